@@ -1,0 +1,9 @@
+//! Corner responses, good-features-to-track and sub-pixel corner refinement.
+
+pub mod corner;
+pub mod gftt;
+pub mod subpix;
+
+pub use corner::{CornerInput, corner_harris, corner_min_eigen_val};
+pub use gftt::{Corner, GfttParams, good_features_to_track, select_corners};
+pub use subpix::{SubPixParams, corner_sub_pix};

@@ -1,0 +1,183 @@
+//! Histogram equalization, bit-exact to OpenCV 5.1's `equalizeHist`.
+//!
+//! ```text
+//! hist  = 256-bin histogram of src
+//! i     = first non-zero bin                      (the darkest grey present)
+//! if hist[i] == N:  dst = src                     (a single-valued image is returned unchanged)
+//! scale = 255f32 / (N − hist[i])                  (float32, as OpenCV)
+//! lut[i] = 0;  lut[j > i] = round_half_even(f32(Σ_{i<k≤j} hist[k]) · scale)
+//! dst   = lut[src]
+//! ```
+//!
+//! The CDF excludes the darkest bin (not the textbook `cdf/N`). Tolerance against OpenCV: exact.
+//!
+//! Fast path: the histogram uses four interleaved sub-histograms (breaking the store-to-load dependency on runs of
+//! equal pixels) and the bands run in parallel; the LUT is applied with plain indexing, which compiles to the
+//! fastest form there is on x86 (AVX2 has no byte gather, so `wide` lanes would not help). The scalar oracle is one
+//! histogram, one pass.
+
+use crate::error::Result;
+use crate::image::{Image, ImageView};
+use crate::par;
+use crate::simd::{self, SimdLevel};
+
+/// The 256-bin histogram of an 8-bit image.
+///
+/// ```
+/// use peregrine_kernels::{Image, hist::calc_hist};
+/// let img = Image::from_vec(3, 1, vec![0u8, 5, 5]).unwrap();
+/// let h = calc_hist(img.view());
+/// assert_eq!((h[0], h[5]), (1, 2));
+/// ```
+#[must_use]
+pub fn calc_hist(src: ImageView<'_, u8>) -> [u32; 256] {
+    match simd::level() {
+        SimdLevel::Scalar => hist_scalar(src),
+        SimdLevel::Wide => hist_fast(src),
+    }
+}
+
+fn hist_scalar(src: ImageView<'_, u8>) -> [u32; 256] {
+    let mut h = [0u32; 256];
+    for r in src.rows() {
+        for &v in r {
+            h[v as usize] += 1;
+        }
+    }
+    h
+}
+
+fn hist_rows_fast(src: ImageView<'_, u8>, rows: std::ops::Range<usize>) -> [u32; 256] {
+    let mut h = [[0u32; 256]; 4];
+    for y in rows {
+        let r = src.row(y);
+        let mut chunks = r.chunks_exact(4);
+        for c in &mut chunks {
+            h[0][c[0] as usize] += 1;
+            h[1][c[1] as usize] += 1;
+            h[2][c[2] as usize] += 1;
+            h[3][c[3] as usize] += 1;
+        }
+        for &v in chunks.remainder() {
+            h[0][v as usize] += 1;
+        }
+    }
+    std::array::from_fn(|i| h[0][i] + h[1][i] + h[2][i] + h[3][i])
+}
+
+fn hist_fast(src: ImageView<'_, u8>) -> [u32; 256] {
+    let n = par::threads();
+    if n <= 1 || src.width() * src.height() < 256 * 1024 {
+        return hist_rows_fast(src, 0..src.height());
+    }
+    use rayon::prelude::*;
+    let band = src.height().div_ceil(n * 2);
+    (0..src.height().div_ceil(band))
+        .into_par_iter()
+        .map(|b| hist_rows_fast(src, b * band..((b + 1) * band).min(src.height())))
+        .reduce(|| [0u32; 256], |a, b| std::array::from_fn(|i| a[i] + b[i]))
+}
+
+/// The equalization look-up table for a histogram of `total` pixels (see the module doc).
+fn equalize_lut(hist: &[u32; 256], total: u64) -> Option<[u8; 256]> {
+    let i = hist.iter().position(|&c| c != 0)?;
+    if u64::from(hist[i]) == total {
+        return None;
+    }
+    let scale = 255.0f32 / (total - u64::from(hist[i])) as f32;
+    let mut lut = [0u8; 256];
+    let mut sum: u64 = 0;
+    for j in i + 1..256 {
+        sum += u64::from(hist[j]);
+        lut[j] = (sum as f32 * scale).round_ties_even().clamp(0.0, 255.0) as u8;
+    }
+    Some(lut)
+}
+
+/// Equalizes the histogram of an 8-bit image (OpenCV `equalizeHist`).
+///
+/// A single-valued image is returned unchanged, as in OpenCV. Errors on an empty image.
+///
+/// ```
+/// use peregrine_kernels::{Image, hist::equalize_hist};
+/// let img = Image::from_vec(4, 1, vec![10u8, 20, 20, 30]).unwrap();
+/// assert_eq!(equalize_hist(img.view()).unwrap().as_slice(), &[0, 170, 170, 255]);
+/// ```
+pub fn equalize_hist(src: ImageView<'_, u8>) -> Result<Image<u8>> {
+    src.require_non_empty("equalize_hist")?;
+    let hist = calc_hist(src);
+    let total = (src.width() * src.height()) as u64;
+    let Some(lut) = equalize_lut(&hist, total) else {
+        return Ok(src.to_image());
+    };
+    let w = src.width();
+    let mut out = Image::<u8>::new(w, src.height());
+    par::row_bands(out.as_mut_slice(), w, |rows, band| {
+        for (i, y) in rows.enumerate() {
+            for (d, &s) in band[i * w..(i + 1) * w].iter_mut().zip(src.row(y)) {
+                *d = lut[s as usize];
+            }
+        }
+    });
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn noise(w: usize, h: usize, stride: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed;
+        (0..stride * h.max(1))
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                // A skewed distribution so that runs of equal values occur.
+                ((s >> 56) as u8) / 3 + ((w % 7) as u8)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fast_histogram_equals_scalar() {
+        for w in 0..=3 * 32 + 3 {
+            for h in 1..=5 {
+                let stride = w + 3;
+                let buf = noise(w, h, stride, (w * 31 + h) as u64);
+                let v = ImageView::new(&buf[1..], w, h, stride).unwrap();
+                assert_eq!(hist_scalar(v), hist_rows_fast(v, 0..h), "{w}×{h}");
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_equals_sequential() {
+        let (w, h) = (700, 500);
+        let buf = noise(w, h, w, 9);
+        let v = ImageView::from_slice(&buf, w, h).unwrap();
+        let a = par::with_threads(1, || equalize_hist(v).unwrap());
+        let b = par::with_threads(3, || equalize_hist(v).unwrap());
+        assert_eq!(a, b);
+        assert_eq!(par::with_threads(3, || hist_fast(v)), hist_scalar(v));
+    }
+
+    #[test]
+    fn constant_images_are_unchanged() {
+        for c in [0u8, 7, 128, 255] {
+            let img = Image::filled(5, 3, c);
+            assert_eq!(equalize_hist(img.view()).unwrap(), img);
+        }
+    }
+
+    #[test]
+    fn rounds_half_to_even_in_f32() {
+        // 0 once, then 1 twice: lut[1] = 2·255/2 = 255; with values 0,1,2,2: scale 255/3, lut[1] = 85, lut[2] = 255.
+        let img = Image::from_vec(4, 1, vec![0u8, 1, 2, 2]).unwrap();
+        assert_eq!(equalize_hist(img.view()).unwrap().as_slice(), &[0, 85, 255, 255]);
+    }
+
+    #[test]
+    fn empty_is_an_error() {
+        let img = Image::<u8>::new(0, 4);
+        assert!(equalize_hist(img.view()).is_err());
+    }
+}

@@ -1,0 +1,5 @@
+//! Histogram kernels.
+
+pub mod equalize;
+
+pub use equalize::{calc_hist, equalize_hist};

@@ -1,0 +1,1 @@
+//! Stereo-camera localizer: LK-tracked Harris corners, stereo landmarks, LM pose. (Not yet implemented.)

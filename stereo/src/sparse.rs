@@ -1,0 +1,1 @@
+//! Sparse stereo matching of given left-image points along rectified rows. (Not yet implemented: issue 6.)
