@@ -1,7 +1,10 @@
 //! Corner responses, good-features-to-track and sub-pixel corner refinement.
 
 pub mod corner;
+mod corner_fused;
+mod corner_scalar;
 pub mod gftt;
+mod gftt_nms;
 pub mod subpix;
 
 pub use corner::{CornerInput, corner_harris, corner_min_eigen_val};
