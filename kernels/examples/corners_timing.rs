@@ -8,9 +8,7 @@
 //! (max 500, quality 0.01, min distance 7, min-eig). With `--dump DIR` it also writes, per input stem, the responses
 //! for a few (block, ksize) settings and the GFTT corner lists as `.npy`, for the python parity check.
 
-use peregrine_kernels::features::{
-    GfttParams, corner_harris, corner_min_eigen_val, good_features_to_track,
-};
+use peregrine_kernels::features::{GfttParams, corner_harris, corner_min_eigen_val, good_features_to_track};
 use peregrine_kernels::{Border, Image, io, par};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -56,27 +54,16 @@ fn main() {
         };
         let stem = path.file_stem().unwrap().to_string_lossy().to_string();
         let v = img.view();
-        let gp = GfttParams {
-            max_corners: 500,
-            quality_level: 0.01,
-            min_distance: 7.0,
-            ..Default::default()
-        };
+        let gp = GfttParams { max_corners: 500, quality_level: 0.01, min_distance: 7.0, ..Default::default() };
         let (th, tm, tg) = par::with_threads(1, || {
             (
-                median_ms(runs, || {
-                    drop(corner_harris(v, 3, 3, 0.04, Border::Reflect101).unwrap())
-                }),
-                median_ms(runs, || {
-                    drop(corner_min_eigen_val(v, 3, 3, Border::Reflect101).unwrap())
-                }),
+                median_ms(runs, || drop(corner_harris(v, 3, 3, 0.04, Border::Reflect101).unwrap())),
+                median_ms(runs, || drop(corner_min_eigen_val(v, 3, 3, Border::Reflect101).unwrap())),
                 median_ms(runs, || drop(good_features_to_track(v, None, &gp).unwrap())),
             )
         });
         let t2 = par::with_threads(2, || {
-            median_ms(runs, || {
-                drop(corner_harris(v, 3, 3, 0.04, Border::Reflect101).unwrap())
-            })
+            median_ms(runs, || drop(corner_harris(v, 3, 3, 0.04, Border::Reflect101).unwrap()))
         });
         println!(
             "{stem} {}x{}: harris {th:.3} ms, min_eig {tm:.3} ms, gftt {tg:.3} ms (1 thread); harris {t2:.3} ms (2 threads)",
@@ -85,27 +72,13 @@ fn main() {
         );
         if let Some(dir) = &dump {
             std::fs::create_dir_all(dir).unwrap();
-            for (b, k) in [
-                (1, 3),
-                (2, 3),
-                (3, 3),
-                (4, 5),
-                (5, 7),
-                (7, 3),
-                (3, 1),
-                (3, -1),
-                (2, 1),
-            ] {
+            for (b, k) in [(1, 3), (2, 3), (3, 3), (4, 5), (5, 7), (7, 3), (3, 1), (3, -1), (2, 1)] {
                 let h = corner_harris(v, b, k, 0.04, Border::Reflect101).unwrap();
                 io::write_npy(dir.join(format!("{stem}_harris_b{b}_k{k}.npy")), &h).unwrap();
                 let m = corner_min_eigen_val(v, b, k, Border::Reflect101).unwrap();
                 io::write_npy(dir.join(format!("{stem}_mineig_b{b}_k{k}.npy")), &m).unwrap();
             }
-            for (bi, border) in [
-                (0, Border::Constant(0.0)),
-                (1, Border::Replicate),
-                (2, Border::Reflect),
-            ] {
+            for (bi, border) in [(0, Border::Constant(0.0)), (1, Border::Replicate), (2, Border::Reflect)] {
                 let h = corner_harris(v, 3, 3, 0.04, border).unwrap();
                 io::write_npy(dir.join(format!("{stem}_harris_border{bi}.npy")), &h).unwrap();
             }
@@ -116,28 +89,12 @@ fn main() {
             )
             .unwrap();
             gftt_dump(dir, &format!("{stem}_gftt_a.npy"), &img, &gp, None);
-            let p = GfttParams {
-                max_corners: 0,
-                min_distance: 0.0,
-                ..gp
-            };
+            let p = GfttParams { max_corners: 0, min_distance: 0.0, ..gp };
             gftt_dump(dir, &format!("{stem}_gftt_b.npy"), &img, &p, None);
-            let p = GfttParams {
-                max_corners: 300,
-                min_distance: 10.0,
-                use_harris: true,
-                ..gp
-            };
+            let p = GfttParams { max_corners: 300, min_distance: 10.0, use_harris: true, ..gp };
             gftt_dump(dir, &format!("{stem}_gftt_c.npy"), &img, &p, None);
-            let mask = Image::from_fn(img.width(), img.height(), |x, y| {
-                u8::from((x / 50 + y / 40) % 3 != 0)
-            });
-            let p = GfttParams {
-                max_corners: 0,
-                min_distance: 4.5,
-                quality_level: 0.02,
-                ..gp
-            };
+            let mask = Image::from_fn(img.width(), img.height(), |x, y| u8::from((x / 50 + y / 40) % 3 != 0));
+            let p = GfttParams { max_corners: 0, min_distance: 4.5, quality_level: 0.02, ..gp };
             gftt_dump(dir, &format!("{stem}_gftt_d.npy"), &img, &p, Some(&mask));
             let p = GfttParams {
                 max_corners: 0,

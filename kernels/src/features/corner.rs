@@ -63,14 +63,8 @@ impl SobelTaps {
     /// Taps for `ksize` (−1 = Scharr), assumed valid.
     pub(crate) fn new(ksize: i32) -> Self {
         match ksize {
-            -1 => SobelTaps {
-                smooth: vec![3.0, 10.0, 3.0],
-                deriv: vec![-1.0, 0.0, 1.0],
-            },
-            1 => SobelTaps {
-                smooth: vec![1.0],
-                deriv: vec![-1.0, 0.0, 1.0],
-            },
+            -1 => SobelTaps { smooth: vec![3.0, 10.0, 3.0], deriv: vec![-1.0, 0.0, 1.0] },
+            1 => SobelTaps { smooth: vec![1.0], deriv: vec![-1.0, 0.0, 1.0] },
             n => {
                 let n = n as usize;
                 let binom = |len: usize| {
@@ -127,11 +121,7 @@ fn validate<T: CornerInput>(
 ) -> Result<()> {
     src.require_non_empty(what)?;
     if block_size == 0 {
-        return Err(Error::InvalidKernelSize {
-            what,
-            ksize: 0,
-            reason: "block size must be at least 1",
-        });
+        return Err(Error::InvalidKernelSize { what, ksize: 0, reason: "block size must be at least 1" });
     }
     if block_size > src.width().max(src.height()).saturating_mul(4) + 64 {
         return Err(Error::InvalidKernelSize {
@@ -171,13 +161,7 @@ impl CornerSpec {
         if T::DEPTH == crate::Depth::U8 {
             denom *= 255.0;
         }
-        Ok(CornerSpec {
-            taps: SobelTaps::new(ksize),
-            block: block_size,
-            scale: 1.0 / denom,
-            border,
-            response,
-        })
+        Ok(CornerSpec { taps: SobelTaps::new(ksize), block: block_size, scale: 1.0 / denom, border, response })
     }
 }
 
@@ -211,14 +195,7 @@ pub fn corner_harris<T: CornerInput>(
     border: Border,
 ) -> Result<Image<f32>> {
     check_finite("corner_harris", "k", k)?;
-    let spec = CornerSpec::new(
-        "corner_harris",
-        &src,
-        block_size,
-        ksize,
-        border,
-        Response::Harris(k as f32),
-    )?;
+    let spec = CornerSpec::new("corner_harris", &src, block_size, ksize, border, Response::Harris(k as f32))?;
     Ok(compute(src, &spec))
 }
 
@@ -241,14 +218,7 @@ pub fn corner_min_eigen_val<T: CornerInput>(
     ksize: i32,
     border: Border,
 ) -> Result<Image<f32>> {
-    let spec = CornerSpec::new(
-        "corner_min_eigen_val",
-        &src,
-        block_size,
-        ksize,
-        border,
-        Response::MinEig,
-    )?;
+    let spec = CornerSpec::new("corner_min_eigen_val", &src, block_size, ksize, border, Response::MinEig)?;
     Ok(compute(src, &spec))
 }
 

@@ -80,11 +80,7 @@ impl Ring {
     fn new(n: usize, len: usize, constant: f32) -> Self {
         let mut data = vec![0.0; (n + 1) * len];
         data[n * len..].fill(constant);
-        Ring {
-            data,
-            len,
-            tags: vec![usize::MAX; n],
-        }
+        Ring { data, len, tags: vec![usize::MAX; n] }
     }
     /// Offset of the constant row.
     fn constant(&self) -> usize {
@@ -115,6 +111,10 @@ struct Band<'s, 'a, T> {
     /// Horizontal terms: (offset into vs, weight) for Dx and (offset into vd, weight) for Dy.
     hx: Vec<(usize, f32)>,
     hy: Vec<(usize, f32)>,
+    /// Reused per row: vertical terms (smooth, deriv) and the product-row offsets of a block window.
+    ts: Vec<(usize, f32)>,
+    td: Vec<(usize, f32)>,
+    offs: Vec<usize>,
 }
 
 impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
@@ -124,11 +124,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         let wp = w + 2 * r;
         let wb = w + spec.block - 1;
         let terms = |taps: &[f32], off0: usize| -> Vec<(usize, f32)> {
-            taps.iter()
-                .enumerate()
-                .filter(|(_, t)| **t != 0.0)
-                .map(|(j, &t)| (off0 + j, t))
-                .collect()
+            taps.iter().enumerate().filter(|(_, t)| **t != 0.0).map(|(j, &t)| (off0 + j, t)).collect()
         };
         let hx = terms(&spec.taps.deriv, r - spec.taps.deriv.len() / 2);
         let hy = terms(&spec.taps.smooth, r - spec.taps.smooth.len() / 2);
@@ -143,6 +139,9 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
             vd: vec![0.0; wp],
             hx,
             hy,
+            ts: Vec::new(),
+            td: Vec::new(),
+            offs: Vec::new(),
         }
     }
 
@@ -151,12 +150,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         let Some(qi) = self.spec.border.index(q, self.src.height()) else {
             return self.src_ring.constant();
         };
-        let (src, xmap, r, cval) = (
-            self.src,
-            &self.xmap,
-            self.r,
-            self.spec.border.value() as f32,
-        );
+        let (src, xmap, r, cval) = (self.src, &self.xmap, self.r, self.spec.border.value() as f32);
         self.src_ring.get(qi, |row| {
             let s = src.row(qi);
             let w = s.len();
@@ -185,18 +179,14 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         for i in 0..n {
             rows[i] = self.src_row(pi as isize + i as isize - r);
         }
-        let taps = &self.spec.taps;
-        let vterms = |t: &[f32]| -> Vec<(usize, f32)> {
-            let off0 = self.r - t.len() / 2;
-            t.iter()
-                .enumerate()
-                .filter(|(_, v)| **v != 0.0)
-                .map(|(i, &v)| (rows[off0 + i], v))
-                .collect()
-        };
-        let (ts, td) = (vterms(&taps.smooth), vterms(&taps.deriv));
-        weighted_rows(&mut self.vs, &self.src_ring.data, &ts);
-        weighted_rows(&mut self.vd, &self.src_ring.data, &td);
+        let spec = self.spec;
+        for (taps, terms) in [(&spec.taps.smooth, &mut self.ts), (&spec.taps.deriv, &mut self.td)] {
+            let off0 = self.r - taps.len() / 2;
+            terms.clear();
+            terms.extend(taps.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, &v)| (rows[off0 + i], v)));
+        }
+        weighted_rows(&mut self.vs, &self.src_ring.data, &self.ts);
+        weighted_rows(&mut self.vd, &self.src_ring.data, &self.td);
         // Horizontal passes and products, straight into the ring slot.
         let w = self.src.width();
         let block = self.spec.block;
@@ -226,9 +216,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
             }
             for ch in [ra, rb, rc] {
                 for i in (0..ax).chain(ax + w..wb) {
-                    ch[i] = border
-                        .index(i as isize - ax as isize, w)
-                        .map_or(0.0, |xi| ch[ax + xi]);
+                    ch[i] = border.index(i as isize - ax as isize, w).map_or(0.0, |xi| ch[ax + xi]);
                 }
             }
         })
@@ -240,13 +228,15 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         let ay = (block / 2) as isize;
         let w = self.src.width();
         let wb = w + block - 1;
-        let mut offs = Vec::with_capacity(block);
+        let mut offs = std::mem::take(&mut self.offs);
+        offs.clear();
         for k in 0..block {
             offs.push(self.prod_row(y as isize - ay + k as isize));
         }
         // Column sums of the three channels into va = [A | B | C].
         let data = &self.prod_ring.data;
         sum_rows(&mut va[..3 * wb], data, &offs);
+        self.offs = offs;
         let (sa, rest) = va.split_at(wb);
         let (sb, sc) = rest.split_at(wb);
         let mut x = 0;
@@ -258,11 +248,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
                 }
                 acc
             };
-            st(
-                out,
-                x,
-                respond_v(self.spec.response, hsum(sa), hsum(sb), hsum(sc)),
-            );
+            st(out, x, respond_v(self.spec.response, hsum(sa), hsum(sb), hsum(sc)));
             x += L;
         }
         for x in x..w {
@@ -349,8 +335,6 @@ pub(crate) fn response_rows<T: CornerInput>(
 pub(crate) fn response<T: CornerInput>(src: ImageView<'_, T>, spec: &CornerSpec) -> Image<f32> {
     let (w, h) = src.size();
     let mut out = Image::<f32>::new(w, h);
-    par::row_bands(out.as_mut_slice(), w, |rows, band| {
-        response_rows(src, spec, rows, band)
-    });
+    par::row_bands(out.as_mut_slice(), w, |rows, band| response_rows(src, spec, rows, band));
     out
 }

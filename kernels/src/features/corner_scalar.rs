@@ -20,10 +20,7 @@ fn at<T: Pixel>(src: &ImageView<'_, T>, border: Border, x: isize, y: isize) -> f
 }
 
 /// The f64 Sobel pair `(Dx, Dy)` at every pixel, row-major.
-pub(crate) fn gradients<T: CornerInput>(
-    src: ImageView<'_, T>,
-    spec: &CornerSpec,
-) -> Vec<(f64, f64)> {
+pub(crate) fn gradients<T: CornerInput>(src: ImageView<'_, T>, spec: &CornerSpec) -> Vec<(f64, f64)> {
     let (w, h) = src.size();
     let s = &spec.taps.smooth;
     let d = &spec.taps.deriv;
@@ -34,17 +31,15 @@ pub(crate) fn gradients<T: CornerInput>(
             let mut gx = 0.0;
             for (j, &dj) in d.iter().enumerate() {
                 for (i, &si) in s.iter().enumerate() {
-                    gx += f64::from(dj)
-                        * f64::from(si)
-                        * at(&src, spec.border, x + j as isize - rd, y + i as isize - rs);
+                    gx +=
+                        f64::from(dj) * f64::from(si) * at(&src, spec.border, x + j as isize - rd, y + i as isize - rs);
                 }
             }
             let mut gy = 0.0;
             for (j, &sj) in s.iter().enumerate() {
                 for (i, &di) in d.iter().enumerate() {
-                    gy += f64::from(sj)
-                        * f64::from(di)
-                        * at(&src, spec.border, x + j as isize - rs, y + i as isize - rd);
+                    gy +=
+                        f64::from(sj) * f64::from(di) * at(&src, spec.border, x + j as isize - rs, y + i as isize - rd);
                 }
             }
             out.push((gx * spec.scale, gy * spec.scale));
@@ -54,16 +49,10 @@ pub(crate) fn gradients<T: CornerInput>(
 }
 
 /// The f64 block sums `(A, B, C)` at every pixel, row-major.
-pub(crate) fn block_sums<T: CornerInput>(
-    src: ImageView<'_, T>,
-    spec: &CornerSpec,
-) -> Vec<[f64; 3]> {
+pub(crate) fn block_sums<T: CornerInput>(src: ImageView<'_, T>, spec: &CornerSpec) -> Vec<[f64; 3]> {
     let (w, h) = src.size();
     let g = gradients(src, spec);
-    let prod: Vec<[f64; 3]> = g
-        .iter()
-        .map(|&(dx, dy)| [dx * dx, dx * dy, dy * dy])
-        .collect();
+    let prod: Vec<[f64; 3]> = g.iter().map(|&(dx, dy)| [dx * dx, dx * dy, dy * dy]).collect();
     let anchor = (spec.block / 2) as isize;
     let mut out = Vec::with_capacity(w * h);
     for y in 0..h as isize {
@@ -72,9 +61,7 @@ pub(crate) fn block_sums<T: CornerInput>(
             for i in 0..spec.block as isize {
                 for j in 0..spec.block as isize {
                     let (px, py) = (x - anchor + j, y - anchor + i);
-                    if let (Some(xi), Some(yi)) =
-                        (spec.border.index(px, w), spec.border.index(py, h))
-                    {
+                    if let (Some(xi), Some(yi)) = (spec.border.index(px, w), spec.border.index(py, h)) {
                         let p = prod[yi * w + xi];
                         for c in 0..3 {
                             acc[c] += p[c];
@@ -102,9 +89,6 @@ pub(crate) fn respond(r: Response, [a, b, c]: [f64; 3]) -> f64 {
 /// The oracle response image.
 pub(crate) fn response<T: CornerInput>(src: ImageView<'_, T>, spec: &CornerSpec) -> Image<f32> {
     let (w, h) = src.size();
-    let data = block_sums(src, spec)
-        .into_iter()
-        .map(|s| respond(spec.response, s) as f32)
-        .collect();
+    let data = block_sums(src, spec).into_iter().map(|s| respond(spec.response, s) as f32).collect();
     Image::from_vec(w, h, data).expect("w·h values")
 }

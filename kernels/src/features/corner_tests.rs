@@ -8,9 +8,7 @@ fn noise(len: usize, seed: u64) -> Vec<u8> {
     let mut s = seed;
     (0..len)
         .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 56) as u8
         })
         .collect()
@@ -27,10 +25,7 @@ fn check_fast<T: CornerInput>(v: ImageView<'_, T>, spec: &CornerSpec, what: &str
     let fast = corner_fused::response(v, spec);
     let sums = corner_scalar::block_sums(v, spec);
     let l1 = |t: &[f32]| t.iter().map(|v| f64::from(v.abs())).sum::<f64>();
-    let max_src = v
-        .rows()
-        .flat_map(|r| r.iter().map(|p| p.to_f64().abs()))
-        .fold(0.0, f64::max);
+    let max_src = v.rows().flat_map(|r| r.iter().map(|p| p.to_f64().abs())).fold(0.0, f64::max);
     let g = spec.scale * l1(&spec.taps.smooth) * l1(&spec.taps.deriv) * max_src;
     let m = 2.0 * (spec.block * spec.block) as f64 * g * g;
     let mag = match spec.response {
@@ -55,28 +50,13 @@ fn check_fast<T: CornerInput>(v: ImageView<'_, T>, spec: &CornerSpec, what: &str
     worst
 }
 
-const CASES: [(usize, i32); 9] = [
-    (1, 3),
-    (2, 3),
-    (3, 3),
-    (3, 1),
-    (4, 5),
-    (5, 7),
-    (3, -1),
-    (7, 3),
-    (2, 1),
-];
+const CASES: [(usize, i32); 9] = [(1, 3), (2, 3), (3, 3), (3, 1), (4, 5), (5, 7), (3, -1), (7, 3), (2, 1)];
 
 #[test]
 fn fast_equals_oracle_over_sizes_and_strides_u8() {
     let mut worst = 0.0f64;
     for &(block, ks) in &CASES {
-        for border in [
-            Border::Reflect101,
-            Border::Reflect,
-            Border::Replicate,
-            Border::Constant(0.0),
-        ] {
+        for border in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(0.0)] {
             for resp in [Response::Harris(0.04), Response::MinEig] {
                 for w in 1..=3 * 8 + 3 {
                     for h in 1..=5 {
@@ -84,11 +64,7 @@ fn fast_equals_oracle_over_sizes_and_strides_u8() {
                         let buf = noise(stride * h + 3, (w * 131 + h * 7 + block) as u64);
                         let v = ImageView::new(&buf[3..], w, h, stride).unwrap();
                         let spec = CornerSpec::new("t", &v, block, ks, border, resp).unwrap();
-                        worst = worst.max(check_fast(
-                            v,
-                            &spec,
-                            &format!("b{block} k{ks} {border:?} {resp:?}"),
-                        ));
+                        worst = worst.max(check_fast(v, &spec, &format!("b{block} k{ks} {border:?} {resp:?}")));
                     }
                 }
             }
@@ -101,10 +77,7 @@ fn fast_equals_oracle_over_sizes_and_strides_u8() {
 fn fast_equals_oracle_f32_and_tall_images() {
     for &(block, ks) in &CASES {
         for (w, h) in [(37, 41), (9, 23), (64, 12)] {
-            let buf: Vec<f32> = noise(w * h, (w + h) as u64)
-                .iter()
-                .map(|&b| f32::from(b) / 255.0 - 0.3)
-                .collect();
+            let buf: Vec<f32> = noise(w * h, (w + h) as u64).iter().map(|&b| f32::from(b) / 255.0 - 0.3).collect();
             let v = ImageView::from_slice(&buf, w, h).unwrap();
             for resp in [Response::Harris(0.06), Response::MinEig] {
                 let spec = CornerSpec::new("t", &v, block, ks, Border::Reflect101, resp).unwrap();
@@ -120,20 +93,8 @@ fn u8_equals_f32_over_255() {
     let (w, h) = (40, 30);
     let b = noise(w * h, 5);
     let f: Vec<f32> = b.iter().map(|&v| f32::from(v) / 255.0).collect();
-    let ru = corner_min_eigen_val(
-        ImageView::from_slice(&b, w, h).unwrap(),
-        3,
-        3,
-        Border::Reflect101,
-    )
-    .unwrap();
-    let rf = corner_min_eigen_val(
-        ImageView::from_slice(&f, w, h).unwrap(),
-        3,
-        3,
-        Border::Reflect101,
-    )
-    .unwrap();
+    let ru = corner_min_eigen_val(ImageView::from_slice(&b, w, h).unwrap(), 3, 3, Border::Reflect101).unwrap();
+    let rf = corner_min_eigen_val(ImageView::from_slice(&f, w, h).unwrap(), 3, 3, Border::Reflect101).unwrap();
     let max = ru.as_slice().iter().fold(0.0f32, |m, v| m.max(v.abs()));
     for (a, b) in ru.as_slice().iter().zip(rf.as_slice()) {
         assert!((a - b).abs() <= 1e-5 * max, "{a} vs {b}"); // tolerance: a few f32 ulps of max|R|
@@ -146,30 +107,12 @@ fn parallel_equals_sequential_bit_exact() {
     let buf = noise(w * h, 11);
     let v = ImageView::from_slice(&buf, w, h).unwrap();
     for (block, ks) in [(3, 3), (4, 5), (7, -1)] {
-        let a = par::with_threads(1, || {
-            corner_harris(v, block, ks, 0.04, Border::Reflect101).unwrap()
-        });
-        let b = par::with_threads(3, || {
-            corner_harris(v, block, ks, 0.04, Border::Reflect101).unwrap()
-        });
-        assert!(
-            a.as_slice()
-                .iter()
-                .zip(b.as_slice())
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        );
-        let a = par::with_threads(1, || {
-            corner_min_eigen_val(v, block, ks, Border::Replicate).unwrap()
-        });
-        let b = par::with_threads(3, || {
-            corner_min_eigen_val(v, block, ks, Border::Replicate).unwrap()
-        });
-        assert!(
-            a.as_slice()
-                .iter()
-                .zip(b.as_slice())
-                .all(|(x, y)| x.to_bits() == y.to_bits())
-        );
+        let a = par::with_threads(1, || corner_harris(v, block, ks, 0.04, Border::Reflect101).unwrap());
+        let b = par::with_threads(3, || corner_harris(v, block, ks, 0.04, Border::Reflect101).unwrap());
+        assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        let a = par::with_threads(1, || corner_min_eigen_val(v, block, ks, Border::Replicate).unwrap());
+        let b = par::with_threads(3, || corner_min_eigen_val(v, block, ks, Border::Replicate).unwrap());
+        assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 }
 
@@ -191,14 +134,8 @@ fn band_start_does_not_matter() {
 fn sobel_taps_match_opencv() {
     assert_eq!(SobelTaps::new(5).smooth, [1.0, 4.0, 6.0, 4.0, 1.0]);
     assert_eq!(SobelTaps::new(5).deriv, [-1.0, -2.0, 0.0, 2.0, 1.0]);
-    assert_eq!(
-        SobelTaps::new(7).smooth,
-        [1.0, 6.0, 15.0, 20.0, 15.0, 6.0, 1.0]
-    );
-    assert_eq!(
-        SobelTaps::new(7).deriv,
-        [-1.0, -4.0, -5.0, 0.0, 5.0, 4.0, 1.0]
-    );
+    assert_eq!(SobelTaps::new(7).smooth, [1.0, 6.0, 15.0, 20.0, 15.0, 6.0, 1.0]);
+    assert_eq!(SobelTaps::new(7).deriv, [-1.0, -4.0, -5.0, 0.0, 5.0, 4.0, 1.0]);
     assert_eq!(SobelTaps::new(1).smooth, [1.0]);
     assert_eq!(SobelTaps::new(-1).smooth, [3.0, 10.0, 3.0]);
 }
@@ -207,33 +144,17 @@ fn sobel_taps_match_opencv() {
 fn invalid_input_is_an_error() {
     let img = Image::<u8>::new(8, 8);
     let v = img.view();
-    assert!(
-        corner_harris(
-            Image::<u8>::new(0, 5).view(),
-            3,
-            3,
-            0.04,
-            Border::Reflect101
-        )
-        .is_err()
-    );
+    assert!(corner_harris(Image::<u8>::new(0, 5).view(), 3, 3, 0.04, Border::Reflect101).is_err());
     assert!(corner_harris(v, 0, 3, 0.04, Border::Reflect101).is_err());
     for ks in [0, 2, 4, -2, -3, 33] {
-        assert!(
-            corner_harris(v, 3, ks, 0.04, Border::Reflect101).is_err(),
-            "ksize {ks}"
-        );
-        assert!(
-            corner_min_eigen_val(v, 3, ks, Border::Reflect101).is_err(),
-            "ksize {ks}"
-        );
+        assert!(corner_harris(v, 3, ks, 0.04, Border::Reflect101).is_err(), "ksize {ks}");
+        assert!(corner_min_eigen_val(v, 3, ks, Border::Reflect101).is_err(), "ksize {ks}");
     }
     assert!(corner_harris(v, 3, 3, f64::NAN, Border::Reflect101).is_err());
     assert!(corner_harris(v, 3, 3, f64::INFINITY, Border::Reflect101).is_err());
     assert!(corner_min_eigen_val(v, 3, 3, Border::Constant(f64::NAN)).is_err());
     assert!(corner_min_eigen_val(v, usize::MAX, 3, Border::Reflect101).is_err());
     // Constant images have no gradient: the responses are exactly 0.
-    let r =
-        corner_min_eigen_val(Image::filled(9, 4, 77u8).view(), 3, 3, Border::Reflect101).unwrap();
+    let r = corner_min_eigen_val(Image::filled(9, 4, 77u8).view(), 3, 3, Border::Reflect101).unwrap();
     assert!(r.as_slice().iter().all(|&v| v == 0.0));
 }

@@ -77,45 +77,22 @@ pub struct Corner {
 
 fn check_selection(what: &'static str, params: &GfttParams) -> Result<()> {
     if params.max_corners < 0 {
-        return Err(Error::invalid(
-            what,
-            "max_corners",
-            params.max_corners,
-            "must be >= 0 (0 = no limit)",
-        ));
+        return Err(Error::invalid(what, "max_corners", params.max_corners, "must be >= 0 (0 = no limit)"));
     }
     check_finite(what, "quality_level", params.quality_level)?;
     if params.quality_level <= 0.0 {
-        return Err(Error::invalid(
-            what,
-            "quality_level",
-            params.quality_level,
-            "must be > 0",
-        ));
+        return Err(Error::invalid(what, "quality_level", params.quality_level, "must be > 0"));
     }
     check_finite(what, "min_distance", params.min_distance)?;
     if params.min_distance < 0.0 {
-        return Err(Error::invalid(
-            what,
-            "min_distance",
-            params.min_distance,
-            "must be >= 0",
-        ));
+        return Err(Error::invalid(what, "min_distance", params.min_distance, "must be >= 0"));
     }
     Ok(())
 }
 
-fn check_mask(
-    what: &'static str,
-    size: (usize, usize),
-    mask: Option<ImageView<'_, u8>>,
-) -> Result<()> {
+fn check_mask(what: &'static str, size: (usize, usize), mask: Option<ImageView<'_, u8>>) -> Result<()> {
     match mask {
-        Some(m) if m.size() != size => Err(Error::SizeMismatch {
-            what,
-            expected: size,
-            got: m.size(),
-        }),
+        Some(m) if m.size() != size => Err(Error::SizeMismatch { what, expected: size, got: m.size() }),
         _ => Ok(()),
     }
 }
@@ -145,20 +122,9 @@ pub fn good_features_to_track<T: CornerInput>(
     check_finite(WHAT, "k", params.k)?;
     check_mask(WHAT, src.size(), mask)?;
     let eig = if params.use_harris {
-        corner_harris(
-            src,
-            params.block_size,
-            params.gradient_size,
-            params.k,
-            Border::Reflect101,
-        )?
+        corner_harris(src, params.block_size, params.gradient_size, params.k, Border::Reflect101)?
     } else {
-        corner_min_eigen_val(
-            src,
-            params.block_size,
-            params.gradient_size,
-            Border::Reflect101,
-        )?
+        corner_min_eigen_val(src, params.block_size, params.gradient_size, Border::Reflect101)?
     };
     select_corners(eig.view(), mask, params)
 }
@@ -197,29 +163,49 @@ pub fn select_corners(
 
 /// Max of the response where the mask is set; 0 when no pixel is (as `minMaxLoc`). NaNs are skipped.
 fn max_over_mask(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>) -> f32 {
-    let mut best: Option<f32> = None;
+    use wide::f32x8;
+    let mut best = f32::NEG_INFINITY;
+    let mut seen = false;
     for y in 0..e.height() {
         let row = e.row(y);
         match mask {
             None => {
-                // Lane-friendly: a plain max over the row (NaN never wins `>`).
-                let m = row
-                    .iter()
-                    .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
-                if row.iter().any(|v| !v.is_nan()) {
-                    best = Some(best.map_or(m, |b| b.max(m)));
+                // Lane-wise `v > m ? v : m` (NaN never wins), and a lane-wise "some value is not NaN".
+                let mut m = f32x8::splat(f32::NEG_INFINITY);
+                let mut ok = f32x8::splat(0.0).simd_ne(f32x8::splat(0.0));
+                let mut chunks = row.chunks_exact(8);
+                for c in &mut chunks {
+                    let a: [f32; 8] = c.try_into().expect("8");
+                    let v = f32x8::from(a);
+                    m = v.simd_gt(m).select(v, m);
+                    ok |= v.simd_eq(v);
+                }
+                seen |= ok.any();
+                for &v in &m.to_array() {
+                    if v > best {
+                        best = v;
+                    }
+                }
+                for &v in chunks.remainder() {
+                    seen |= !v.is_nan();
+                    if v > best {
+                        best = v;
+                    }
                 }
             }
             Some(mk) => {
                 for (&v, &k) in row.iter().zip(mk.row(y)) {
                     if k != 0 && !v.is_nan() {
-                        best = Some(best.map_or(v, |b| if v > b { v } else { b }));
+                        seen = true;
+                        if v > best {
+                            best = v;
+                        }
                     }
                 }
             }
         }
     }
-    best.unwrap_or(0.0)
+    if seen { best } else { 0.0 }
 }
 
 /// Value descending, then raster index descending: a total order, so the result is deterministic.
@@ -235,21 +221,13 @@ fn sort_candidates(c: &mut [(f32, u32)]) {
 
 /// The grid walk over sorted candidates.
 fn pick(cands: &[(f32, u32)], (w, h): (usize, usize), params: &GfttParams) -> Vec<Corner> {
-    let limit = if params.max_corners > 0 {
-        params.max_corners as usize
-    } else {
-        usize::MAX
-    };
+    let limit = if params.max_corners > 0 { params.max_corners as usize } else { usize::MAX };
     let mut out = Vec::with_capacity(cands.len().min(limit));
     let to_xy = |i: u32| ((i as usize) % w, (i as usize) / w);
     if params.min_distance < 1.0 {
         for &(v, i) in cands.iter().take(limit) {
             let (x, y) = to_xy(i);
-            out.push(Corner {
-                x: x as f32,
-                y: y as f32,
-                response: v,
-            });
+            out.push(Corner { x: x as f32, y: y as f32, response: v });
         }
         return out;
     }
@@ -276,11 +254,7 @@ fn pick(cands: &[(f32, u32)], (w, h): (usize, usize), params: &GfttParams) -> Ve
         }
         if good {
             grid[cy * gw + cx].push((fx, fy));
-            out.push(Corner {
-                x: fx,
-                y: fy,
-                response: v,
-            });
+            out.push(Corner { x: fx, y: fy, response: v });
             if out.len() == limit {
                 break;
             }

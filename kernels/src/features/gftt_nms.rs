@@ -27,11 +27,7 @@ fn mask_ok(mask: Option<ImageView<'_, u8>>, x: usize, y: usize) -> bool {
 }
 
 /// The oracle: plain loops, one pixel at a time.
-pub(crate) fn candidates_scalar(
-    e: ImageView<'_, f32>,
-    mask: Option<ImageView<'_, u8>>,
-    thr: f32,
-) -> Vec<(f32, u32)> {
+pub(crate) fn candidates_scalar(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>, thr: f32) -> Vec<(f32, u32)> {
     let (w, h) = e.size();
     let mut out = Vec::new();
     for y in 1..h.saturating_sub(1) {
@@ -138,11 +134,7 @@ fn candidates_rows(
 }
 
 /// The fast path: bands of rows in parallel, concatenated in raster order.
-pub(crate) fn candidates_fast(
-    e: ImageView<'_, f32>,
-    mask: Option<ImageView<'_, u8>>,
-    thr: f32,
-) -> Vec<(f32, u32)> {
+pub(crate) fn candidates_fast(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>, thr: f32) -> Vec<(f32, u32)> {
     let (w, h) = e.size();
     if w < 3 || h < 3 {
         return Vec::new();
@@ -159,13 +151,7 @@ pub(crate) fn candidates_fast(
         .into_par_iter()
         .map(|b| {
             let mut out = Vec::new();
-            candidates_rows(
-                e,
-                mask,
-                thr,
-                1 + b * band..(1 + (b + 1) * band).min(h - 1),
-                &mut out,
-            );
+            candidates_rows(e, mask, thr, 1 + b * band..(1 + (b + 1) * band).min(h - 1), &mut out);
             out
         })
         .collect();
