@@ -3,6 +3,9 @@
 pub mod corner;
 pub mod gftt;
 pub mod subpix;
+#[cfg(test)]
+mod subpix_tests;
+mod subpix_window;
 
 pub use corner::{CornerInput, corner_harris, corner_min_eigen_val};
 pub use gftt::{Corner, GfttParams, good_features_to_track, select_corners};
