@@ -1,0 +1,156 @@
+//! Command-line front end: argument parsing, dispatch and the error/exit-code policy.
+//!
+//! ```text
+//! parse args (clap)        -- usage error: "error: …" on one line, exit 2
+//! run the subcommand       -- library or I/O error: "error: …" on one line, exit 1
+//! ```
+//! Parameter *validity* (even ksize, sigma ≤ 0 with ksize 0, block size 0...) is decided by the library: the CLI
+//! passes values through and prints the library's error, so the CLI and the library accept the same inputs.
+
+pub mod args;
+pub mod bench;
+pub mod demo;
+pub mod draw;
+pub mod kernels;
+pub mod ops;
+pub mod output;
+pub mod resize;
+
+use std::process::ExitCode;
+
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+
+/// An error the program reports before exiting.
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad command line (exit code 2).
+    Usage(String),
+    /// The work failed: unreadable file, parameter refused by the library... (exit code 1).
+    Runtime(String),
+}
+
+impl From<peregrine::Error> for CliError {
+    fn from(e: peregrine::Error) -> Self {
+        CliError::Runtime(e.to_string())
+    }
+}
+
+/// Pure-Rust computer vision, validated against OpenCV 5.1.
+#[derive(Debug, Parser)]
+#[command(name = "peregrine", version, about, propagate_version = true)]
+#[command(
+    after_help = "Run `peregrine <COMMAND> --help` for each command's flags and an example.\n\
+EXIT CODES: 0 success, 1 runtime error (unreadable file, parameter refused by the library), 2 usage error."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Convert an image to 8-bit grey (OpenCV's BGR2GRAY formula for colour files).
+    Gray(ops::GrayArgs),
+    /// Histogram equalization (cv2.equalizeHist), u8 input.
+    Equalize(ops::EqualizeArgs),
+    /// Gaussian blur (cv2.GaussianBlur), u8 / u16 / f32 input.
+    Blur(ops::BlurArgs),
+    /// Sobel derivative (cv2.Sobel) to i16 or f32.
+    Sobel(ops::SobelArgs),
+    /// Scharr derivative (cv2.Scharr) to i16 or f32.
+    Scharr(ops::ScharrArgs),
+    /// Harris corner response (cv2.cornerHarris), f32 output.
+    Harris(ops::HarrisArgs),
+    /// Minimum-eigenvalue corner response (cv2.cornerMinEigenVal), f32 output.
+    MinEig(ops::MinEigArgs),
+    /// Good features to track (cv2.goodFeaturesToTrack), optionally refined with cv2.cornerSubPix.
+    Corners(ops::CornersArgs),
+    /// Time the kernels; prints one JSON object per line (see `peregrine bench --help`).
+    Bench(bench::BenchArgs),
+    /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
+    Demo(demo::DemoArgs),
+}
+
+/// The long `--version` text: version, build profile and the CPU features compiled in.
+fn long_version() -> &'static str {
+    let info = bench::info();
+    let feats = info["info"]["target_features"].as_array().map(|a| {
+        a.iter()
+            .filter_map(|v| v.as_str())
+            .collect::<Vec<_>>()
+            .join(" ")
+    });
+    let s = format!(
+        "{}\nprofile: {}\ntarget features: {}",
+        env!("CARGO_PKG_VERSION"),
+        info["info"]["profile"].as_str().unwrap_or("?"),
+        feats.unwrap_or_default()
+    );
+    Box::leak(s.into_boxed_str())
+}
+
+fn dispatch(cmd: Command) -> Result<(), CliError> {
+    match cmd {
+        Command::Gray(a) => ops::gray(&a),
+        Command::Equalize(a) => ops::equalize(&a),
+        Command::Blur(a) => ops::blur(&a),
+        Command::Sobel(a) => ops::sobel(&a),
+        Command::Scharr(a) => ops::scharr(&a),
+        Command::Harris(a) => ops::harris(&a),
+        Command::MinEig(a) => ops::min_eig(&a),
+        Command::Corners(a) => ops::corners(&a),
+        Command::Bench(a) => bench::run(&a),
+        Command::Demo(a) => demo::run(&a),
+    }
+}
+
+/// Parses the command line, runs the command and maps errors to one stderr line and an exit code.
+pub fn run() -> ExitCode {
+    let matches = match Cli::command()
+        .long_version(long_version())
+        .try_get_matches()
+    {
+        Ok(m) => m,
+        Err(e) => return clap_exit(e),
+    };
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => return clap_exit(e),
+    };
+    match dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(CliError::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Runtime(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Help and version go to stdout with exit 0; a parse error becomes one `error: …` line and exit 2.
+fn clap_exit(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            eprint!("{}", e.render());
+            ExitCode::from(2)
+        }
+        _ => {
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("error: invalid command line");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("error: {first} (see --help)");
+            ExitCode::from(2)
+        }
+    }
+}
