@@ -32,7 +32,7 @@ pub enum Family {
 }
 
 /// One timed call, returning the time it took.
-pub type Runner = Box<dyn FnMut() -> Result<Duration>>;
+pub type Runner = Box<dyn FnMut() -> Result<Duration> + Send>;
 
 /// A bench kernel: its stable name, its family and how to set it up on a grey image.
 pub struct KernelSpec {

@@ -143,13 +143,20 @@ fn clap_exit(e: clap::Error) -> ExitCode {
             ExitCode::from(2)
         }
         _ => {
+            // clap's message is several lines; keep its first sentence plus an indented list that may follow
+            // it ("required arguments were not provided:\n  <INPUT>"), up to the first blank line.
             let text = e.to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("error: invalid command line");
-            let first = first.strip_prefix("error: ").unwrap_or(first);
-            eprintln!("error: {first} (see --help)");
+            let mut lines = text.lines().skip_while(|l| l.trim().is_empty());
+            let first = lines.next().unwrap_or("error: invalid command line");
+            let mut msg = first.strip_prefix("error: ").unwrap_or(first).to_string();
+            if msg.ends_with(':') {
+                let rest: Vec<&str> = lines
+                    .take_while(|l| !l.trim().is_empty())
+                    .map(str::trim)
+                    .collect();
+                msg = format!("{} {}", msg, rest.join(", "));
+            }
+            eprintln!("error: {msg} (see --help)");
             ExitCode::from(2)
         }
     }
