@@ -49,7 +49,7 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Convert an image to 8-bit grey (OpenCV's BGR2GRAY formula for colour files).
+    /// Convert an image to grey (OpenCV's BGR2GRAY formula for colour files); .npy input keeps its dtype.
     Gray(ops::GrayArgs),
     /// Histogram equalization (cv2.equalizeHist), u8 input.
     Equalize(ops::EqualizeArgs),
@@ -106,6 +106,21 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
 
 /// Parses the command line, runs the command and maps errors to one stderr line and an exit code.
 pub fn run() -> ExitCode {
+    // A panic is a bug (every caller-input problem is an Err): report it on one line, without a backtrace, and
+    // keep Rust's panic exit code 101 so that scripts and tests can tell it from exit codes 1 and 2.
+    std::panic::set_hook(Box::new(|info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!("error: internal error (a bug, please report it): {msg}{at}");
+    }));
     let matches = match Cli::command()
         .long_version(long_version())
         .try_get_matches()
