@@ -1,0 +1,230 @@
+//! The golden harness: reads `fixtures/manifest.json`, runs every case, compares, summarises.
+//!
+//! ```text
+//! for case in manifest:
+//!     output  = run(case.kernel, load(case.inputs), case.params)      (a panic or an Err is a failing case)
+//!     verdict = compare(output, load(case.output), case.tolerance)
+//! summary per (kernel, tolerance): cases, passed, worst measured error in the tolerance's units
+//! ```
+
+pub mod compare;
+pub mod run;
+
+use std::collections::BTreeMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+
+use compare::{Measure, Tolerance, Verdict};
+use peregrine::kernels::io;
+use serde::Deserialize;
+
+/// One manifest entry.
+#[derive(Debug, Clone, Deserialize)]
+pub struct Case {
+    pub name: String,
+    pub kernel: String,
+    pub params: serde_json::Value,
+    pub inputs: Vec<String>,
+    pub output: String,
+    pub tolerance: Tolerance,
+    #[serde(default)]
+    pub output_quality: Option<String>,
+}
+
+/// `fixtures/` of this repository.
+pub fn fixtures_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures")
+}
+
+/// Reads the manifest (a JSON list of cases).
+pub fn load_manifest() -> Result<Vec<Case>, String> {
+    let path = fixtures_dir().join("manifest.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn read_golden(fixtures: &Path, rel: &str) -> Result<io::NpyArray, String> {
+    io::read_npy_array(fixtures.join(rel)).map_err(|e| format!("golden {rel}: {e}"))
+}
+
+fn evaluate(fixtures: &Path, case: &Case) -> Verdict {
+    let got = match run::run(fixtures, &case.kernel, &case.params, &case.inputs) {
+        Ok(g) => g,
+        Err(e) => return Verdict::fail(e),
+    };
+    let want = match read_golden(fixtures, &case.output) {
+        Ok(w) => w,
+        Err(e) => return Verdict::fail(e),
+    };
+    match got {
+        run::Output::Dense(d) => {
+            let max_in = if case.tolerance.kind == "abs_vs_max_input" {
+                match run::max_abs_input(fixtures, &case.inputs) {
+                    Ok(m) => Some(m),
+                    Err(e) => return Verdict::fail(e),
+                }
+            } else {
+                None
+            };
+            compare::dense(&d, &want, &case.tolerance, max_in)
+        }
+        run::Output::Corners(c) => {
+            let Some(qrel) = &case.output_quality else {
+                return Verdict::fail("manifest: corner case without output_quality".into());
+            };
+            match read_golden(fixtures, qrel) {
+                Ok(q) => compare::corners(&c, &want, &q, &case.tolerance),
+                Err(e) => Verdict::fail(e),
+            }
+        }
+        run::Output::Points(p) => compare::subpix(&p, &want, &case.tolerance),
+    }
+}
+
+/// Runs one case, turning a panic into a failing verdict.
+pub fn run_case(fixtures: &Path, case: &Case) -> Verdict {
+    match catch_unwind(AssertUnwindSafe(|| evaluate(fixtures, case))) {
+        Ok(v) => v,
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "(non-string panic)".into());
+            Verdict::fail(format!("kernel panicked: {msg}"))
+        }
+    }
+}
+
+/// One line of the summary table.
+#[derive(Default)]
+pub struct Row {
+    pub cases: usize,
+    pub passed: usize,
+    unmeasured: usize,
+    dense_worst: Option<f64>,
+    corners: Option<(usize, usize, f64)>,
+    subpix: Option<(f64, f64)>,
+}
+
+impl Row {
+    pub fn add(&mut self, v: &Verdict) {
+        self.cases += 1;
+        self.passed += usize::from(v.pass);
+        match v.measure {
+            Measure::Dense(w) => {
+                self.dense_worst = Some(self.dense_worst.map_or(w, |o: f64| o.max(w)))
+            }
+            Measure::Corners {
+                bad_ranks,
+                swaps,
+                overlap,
+            } => {
+                let (b, s, o) = self.corners.unwrap_or((0, 0, 1.0));
+                self.corners = Some((b + bad_ranks, s + swaps, o.min(overlap)));
+            }
+            Measure::SubPix { max, median } => {
+                let (m, d) = self.subpix.unwrap_or((0.0, 0.0));
+                self.subpix = Some((m.max(max), d.max(median)));
+            }
+            Measure::None => self.unmeasured += 1,
+        }
+    }
+
+    fn worst(&self, kind: &str) -> String {
+        let note = if self.unmeasured > 0 {
+            format!(" ({} not measured)", self.unmeasured)
+        } else {
+            String::new()
+        };
+        self.measured(kind) + &note
+    }
+
+    fn measured(&self, kind: &str) -> String {
+        if let Some(w) = self.dense_worst {
+            return match kind {
+                "exact" => format!("{w}"),
+                "ulp" => format!("{w} ulp"),
+                _ => format!("{w:.2e}"),
+            };
+        }
+        if let Some((b, s, o)) = self.corners {
+            return format!(
+                "min overlap {:.2}%, {s} near-tie swaps, {b} bad ranks",
+                o * 100.0
+            );
+        }
+        if let Some((m, d)) = self.subpix {
+            return format!("max {m:.2e} px, median {d:.2e} px");
+        }
+        "none".into()
+    }
+}
+
+fn limit_text(t: &Tolerance) -> String {
+    match t.kind.as_str() {
+        "exact" => "exact".into(),
+        "ulp" => format!("≤ {} ulp", t.value),
+        "abs_vs_max_input" => format!("abs ≤ {:e}·max|x|", t.value),
+        "rel" => format!("abs ≤ {:e}·max(1, max|want|)", t.value),
+        "abs_vs_max_output" => format!("abs ≤ {:e}·max|want|", t.value),
+        "corner_list" => format!(
+            "same list/order; swaps only if |Δr| < {:e}·max r; overlap ≥ {}%",
+            t.value,
+            t.min_overlap.unwrap_or(1.0) * 100.0
+        ),
+        "subpix_px" => format!(
+            "max ≤ {:e} px, median ≤ {:e} px",
+            t.value,
+            t.median.unwrap_or(f64::INFINITY)
+        ),
+        k => k.to_string(),
+    }
+}
+
+/// The per-(kernel, tolerance) summary, in manifest order.
+pub struct Summary {
+    keys: Vec<(String, String, String)>,
+    rows: BTreeMap<(String, String, String), Row>,
+}
+
+impl Summary {
+    pub fn new() -> Self {
+        Summary {
+            keys: Vec::new(),
+            rows: BTreeMap::new(),
+        }
+    }
+
+    pub fn add(&mut self, case: &Case, v: &Verdict) {
+        let key = (
+            case.kernel.clone(),
+            case.tolerance.kind.clone(),
+            limit_text(&case.tolerance),
+        );
+        if !self.rows.contains_key(&key) {
+            self.keys.push(key.clone());
+        }
+        self.rows.entry(key).or_default().add(v);
+    }
+
+    /// The summary as a markdown table.
+    pub fn markdown(&self) -> String {
+        let mut s = String::from(
+            "| kernel | tolerance | cases | pass | worst measured (tolerance units) |\n|---|---|---|---|---|\n",
+        );
+        for key in &self.keys {
+            let r = &self.rows[key];
+            let cell = |t: &str| t.replace('|', "\\|");
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} |\n",
+                key.0,
+                cell(&key.2),
+                r.cases,
+                r.passed,
+                cell(&r.worst(&key.1))
+            ));
+        }
+        s
+    }
+}
