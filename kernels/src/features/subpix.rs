@@ -187,8 +187,16 @@ fn check<T: CornerInput>(
     };
     let (cols, rows) = (src.width() as f32, src.height() as f32);
     for (index, p) in corners.iter().enumerate() {
-        check_finite(WHAT, &format!("corners[{index}].x"), f64::from(p.x))?;
-        check_finite(WHAT, &format!("corners[{index}].y"), f64::from(p.y))?;
+        for (axis, v) in [("x", p.x), ("y", p.y)] {
+            if !v.is_finite() {
+                let name = format!("corners[{index}].{axis}");
+                return Err(Error::NonFinite {
+                    what: WHAT,
+                    name,
+                    value: f64::from(v),
+                });
+            }
+        }
         if !contains(*p, cols, rows) {
             return Err(Error::PointOutside {
                 what: WHAT,

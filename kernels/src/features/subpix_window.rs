@@ -36,7 +36,8 @@ pub(crate) struct Window {
     /// Window width rounded up to the `f64x4` lane count; the fast mask is `win_wp × win_h`, zero-padded, in `f64`.
     pub win_wp: usize,
     pub mask_wide: Vec<f64>,
-    /// Row stride of the fast path's patch (≥ win_wp + 2, multiple of 8).
+    /// Row stride of the fast path's patch: the gradient rows are read eight at a time up to column
+    /// round_up(win_wp, 8) + 1, so the stride is round_up(win_wp, 8) + 8.
     pub patch_stride: usize,
 }
 
@@ -73,7 +74,7 @@ impl Window {
                 mask_wide[i * win_wp + j] = f64::from(mask[i * win_w + j]);
             }
         }
-        let patch_stride = (win_wp + 2).div_ceil(8) * 8;
+        let patch_stride = win_wp.div_ceil(8) * 8 + 8;
         Window {
             w,
             h,
@@ -293,13 +294,16 @@ pub(crate) fn sample_wide<T: CornerInput>(
         v.copy_from_slice(&s[..8]);
         f32x8::from(v)
     };
+    // Only the chunks that cover the pw real columns are computed; the patch beyond round_up(pw, 8) stays zero
+    // from allocation (nothing else writes there on this path).
+    let used = pw.div_ceil(8) * 8;
     for y in 0..ph {
         let (r0, r1) = (
             &scratch.stage[y * ss..(y + 1) * ss],
             &scratch.stage[(y + 1) * ss..(y + 2) * ss],
         );
-        let out = &mut scratch.patch[y * ps..(y + 1) * ps];
-        for x in (0..ps).step_by(8) {
+        let out = &mut scratch.patch[y * ps..y * ps + used];
+        for x in (0..used).step_by(8) {
             let (p00, p01, p10, p11) = (
                 load(&r0[x..]),
                 load(&r0[x + 1..]),
@@ -318,32 +322,45 @@ pub(crate) fn sample_wide<T: CornerInput>(
     }
 }
 
-/// Fast gradient sums over `scratch.patch` (stride `win.patch_stride`): four columns per `f64x4`, the padded
-/// columns masked by zeros.
+/// Fast gradient sums over `scratch.patch` (stride `win.patch_stride`): the `f32` gradients of a row eight at a
+/// time (`f32x8`), then the `f64` products and sums four columns at a time (`f64x4`), the padded columns masked
+/// by zeros.
 pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
+    const MAXW: usize = 64;
     let ps = win.patch_stride;
     let wp = win.win_wp;
     let zero = f64x4::splat(0.0);
     let (mut a, mut b, mut c, mut bb1, mut bb2) = (zero, zero, zero, zero, zero);
     let w = win.w as f64;
+    let load = |s: &[f32]| -> f32x8 {
+        let mut v = [0f32; 8];
+        v.copy_from_slice(&s[..8]);
+        f32x8::from(v)
+    };
+    let widen =
+        |s: &[f32]| -> f64x4 { f64x4::from([s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64]) };
+    // Gradient rows, f32, padded to a multiple of 8 (the patch stride leaves room: ps ≥ wp + 2, multiple of 8).
+    let mut gx = [0f32; MAXW];
+    let mut gy = [0f32; MAXW];
+    let chunks8 = wp.div_ceil(8) * 8;
+    if chunks8 + 2 > ps || chunks8 > MAXW {
+        return accumulate_strided(win, patch, ps);
+    }
     for i in 0..win.win_h {
         let py = f64x4::splat(i as f64 - win.h as f64);
         let (up, mid, dn) = (
-            &patch[i * ps..],
-            &patch[(i + 1) * ps..],
+            &patch[i * ps..(i + 1) * ps],
+            &patch[(i + 1) * ps..(i + 2) * ps],
             &patch[(i + 2) * ps..],
         );
+        for j in (0..chunks8).step_by(8) {
+            gx[j..j + 8].copy_from_slice(&(load(&mid[j + 2..]) - load(&mid[j..])).to_array());
+            gy[j..j + 8].copy_from_slice(&(load(&dn[j + 1..]) - load(&up[j + 1..])).to_array());
+        }
         let mrow = &win.mask_wide[i * wp..(i + 1) * wp];
         for j in (0..wp).step_by(4) {
-            let mut gx = [0f64; 4];
-            let mut gy = [0f64; 4];
-            let mut m = [0f64; 4];
-            for k in 0..4 {
-                gx[k] = f64::from(mid[j + k + 2] - mid[j + k]);
-                gy[k] = f64::from(dn[j + k + 1] - up[j + k + 1]);
-            }
-            m.copy_from_slice(&mrow[j..j + 4]);
-            let (tgx, tgy, m) = (f64x4::from(gx), f64x4::from(gy), f64x4::from(m));
+            let (tgx, tgy) = (widen(&gx[j..]), widen(&gy[j..]));
+            let m = f64x4::from([mrow[j], mrow[j + 1], mrow[j + 2], mrow[j + 3]]);
             let px = f64x4::from([
                 j as f64 - w,
                 (j + 1) as f64 - w,
@@ -367,4 +384,14 @@ pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
         bb1: bb1.reduce_add(),
         bb2: bb2.reduce_add(),
     }
+}
+
+/// The oracle's sums over a patch of any row stride (fallback of [`accumulate_wide`] for very wide windows).
+fn accumulate_strided(win: &Window, patch: &[f32], stride: usize) -> Sums {
+    let (pw, ph) = win.patch_size();
+    let mut packed = vec![0f32; pw * ph];
+    for y in 0..ph {
+        packed[y * pw..(y + 1) * pw].copy_from_slice(&patch[y * stride..y * stride + pw]);
+    }
+    accumulate_scalar(win, &packed)
 }
