@@ -8,11 +8,19 @@
 //! a += gx²m   b += gx·gy·m   c += gy²m   bb1 += gx²m·px + gx·gy·m·py   bb2 += gx·gy·m·px + gy²m·py   (f64)
 //! ```
 //!
-//! Bilinear weights are OpenCV's: `ip = floor(c - (n-1)/2)`, `a = c - (n-1)/2 - ip` in `f32`,
-//! `v = ((p00·(1-a)(1-b) + p01·a(1-b)) + p10·(1-a)b) + p11·ab` in `f32`, every source index clamped to the image
-//! (BORDER_REPLICATE). The wheel runs IPP's `ippiCopySubpixIntersect` for this step; measured on astronaut/camera
-//! crops at 400 random centres (borders included) the formula above is within 3 ulp of it (max 4.6e-5 on 0..255
-//! values), which moves refined corners by < 1e-4 px.
+//! Bilinear set-up is OpenCV's: `ip = floor(c - (n-1)/2)`, `a = c - (n-1)/2 - ip` in `f32`, weights
+//! `w00 = (1-a)(1-b), w01 = a(1-b), w10 = (1-a)b, w11 = ab` in `f32`, source indices clamped (BORDER_REPLICATE).
+//! The wheel runs IPP's `ippiCopySubpixIntersect` for this step, and its rounding is reproduced exactly (found by
+//! bit-exact comparison with `cv2.getRectSubPix` on astronaut/camera at hundreds of random centres):
+//! * `u8` patches narrower than 25: `(p00·w00 + p01·w01) + (p10·w10 + p11·w11)`;
+//! * `f32`, and `u8` patches 25 or wider: `fma(p11, w11, fma(p10, w10, fma(p01, w01, p00·w00)))`;
+//! * where the two taps of a direction fall on the same clamped column (row): the two-tap formula along the other
+//!   direction, `p0·(1−t) + p1·t` (plain) or `fma(p1, t, p0·(1−t))` (fused); both clamped: the pixel.
+//!
+//! Interior patches match bit for bit; at the border 0.17 % of patch pixels still differ by 1 ulp (IPP does
+//! something else there that was not pinned down). The oracle emulates FMA in `f64` ([`fma32`]); the fast path
+//! uses the CPU's FMA (`wide::f32x8::mul_add`) when the build has it and otherwise falls back to the oracle's
+//! sampler for fused patches. `f32::mul_add` is never called.
 //!
 //! The fast path computes exactly the same per-pixel terms (same `f32` bilinear and gradients, same `f64`
 //! products); only the order of the `f64` sums differs (four lanes, then a horizontal add), so each sum differs from
@@ -130,29 +138,40 @@ pub(crate) fn fma32(a: f32, b: f32, c: f32) -> f32 {
     (f64::from(a) * f64::from(b) + f64::from(c)) as f32
 }
 
-/// IPP's four-tap combine (what the wheel runs), found by exact comparison with `cv2.getRectSubPix`:
-/// `u8` → `(p00·w00 + p01·w01) + (p10·w10 + p11·w11)`; `f32` → `fma(p11, w11, fma(p10, w10, fma(p01, w01, p00·w00)))`.
+/// Patch width from which IPP's `u8 → f32` kernel switches to the fused formulas of the `f32` kernel (found by
+/// exact comparison with `cv2.getRectSubPix`: widths ≤ 24 use the plain pairwise sum, widths ≥ 25 the FMA chain,
+/// whatever the height). With `cornerSubPix`'s patch of 2w+3 this is w ≥ 11.
+const U8_FUSED_FROM_WIDTH: usize = 25;
+
+/// Whether the patch of width `pw` is combined with the fused (`f32`-kernel) formulas.
 #[inline]
-fn combine4<T: CornerInput>(p: [f32; 4], w: [f32; 4]) -> f32 {
-    if T::DEPTH == Depth::U8 {
-        (p[0] * w[0] + p[1] * w[1]) + (p[2] * w[2] + p[3] * w[3])
-    } else {
+fn fused_formulas<T: CornerInput>(pw: usize) -> bool {
+    T::DEPTH != Depth::U8 || pw >= U8_FUSED_FROM_WIDTH
+}
+
+/// IPP's four-tap combine (what the wheel runs), found by exact comparison with `cv2.getRectSubPix`:
+/// plain → `(p00·w00 + p01·w01) + (p10·w10 + p11·w11)`; fused → `fma(p11, w11, fma(p10, w10, fma(p01, w01, p00·w00)))`.
+#[inline]
+fn combine4(fused: bool, p: [f32; 4], w: [f32; 4]) -> f32 {
+    if fused {
         fma32(
             p[3],
             w[3],
             fma32(p[2], w[2], fma32(p[1], w[1], p[0] * w[0])),
         )
+    } else {
+        (p[0] * w[0] + p[1] * w[1]) + (p[2] * w[2] + p[3] * w[3])
     }
 }
 
-/// IPP's two-tap combine where one direction is clamped by the border: `u8` → `p0·(1−t) + p1·t`;
-/// `f32` → `fma(p1, t, p0·(1−t))`.
+/// IPP's two-tap combine where one direction is clamped by the border: plain → `p0·(1−t) + p1·t`;
+/// fused → `fma(p1, t, p0·(1−t))`.
 #[inline]
-fn combine2<T: CornerInput>(p0: f32, p1: f32, t: f32) -> f32 {
-    if T::DEPTH == Depth::U8 {
-        p0 * (1.0 - t) + p1 * t
-    } else {
+fn combine2(fused: bool, p0: f32, p1: f32, t: f32) -> f32 {
+    if fused {
         fma32(p1, t, p0 * (1.0 - t))
+    } else {
+        p0 * (1.0 - t) + p1 * t
     }
 }
 
@@ -171,6 +190,7 @@ pub(crate) fn sample_scalar<T: CornerInput>(
     let (ipy, b) = origin(cy, ph);
     let wts = weights(a, b);
     let (cols, rows) = (src.width() as i64, src.height() as i64);
+    let fused = fused_formulas::<T>(pw);
     for y in 0..ph {
         let yy = ipy + y as i64;
         let row_clamped = yy < 0 || yy >= rows - 1;
@@ -188,9 +208,9 @@ pub(crate) fn sample_scalar<T: CornerInput>(
                 r1[x1].to_f32(),
             );
             out[y * stride + x] = match (col_clamped, row_clamped) {
-                (false, false) => combine4::<T>([p00, p01, p10, p11], wts),
-                (true, false) => combine2::<T>(p00, p10, b),
-                (false, true) => combine2::<T>(p00, p01, a),
+                (false, false) => combine4(fused, [p00, p01, p10, p11], wts),
+                (true, false) => combine2(fused, p00, p10, b),
+                (false, true) => combine2(fused, p00, p01, a),
                 (true, true) => p00,
             };
         }
@@ -266,8 +286,8 @@ pub(crate) fn sample_wide<T: CornerInput>(
     let (ipy, b) = origin(cy, ph);
     let (cols, rows) = (src.width() as i64, src.height() as i64);
     let inside = ipx >= 0 && ipx + (pw as i64) < cols && ipy >= 0 && ipy + (ph as i64) < rows;
-    let fused = T::DEPTH == Depth::U8 || cfg!(target_feature = "fma");
-    if !inside || !fused {
+    let fused = fused_formulas::<T>(pw);
+    if !inside || (fused && !cfg!(target_feature = "fma")) {
         sample_scalar(src, cx, cy, (pw, ph), &mut scratch.patch, ps);
         for y in 0..ph {
             scratch.patch[y * ps + pw..(y + 1) * ps].fill(0.0);
@@ -310,10 +330,10 @@ pub(crate) fn sample_wide<T: CornerInput>(
                 load(&r1[x..]),
                 load(&r1[x + 1..]),
             );
-            let v = if T::DEPTH == Depth::U8 {
-                (p00 * w11 + p01 * w12) + (p10 * w21 + p11 * w22)
-            } else {
+            let v = if fused {
                 p11.mul_add(w22, p10.mul_add(w21, p01.mul_add(w12, p00 * w11)))
+            } else {
+                (p00 * w11 + p01 * w12) + (p10 * w21 + p11 * w22)
             };
             out[x..x + 8].copy_from_slice(&v.to_array());
         }
