@@ -88,10 +88,9 @@ impl Default for SubPixParams {
 ///
 /// ```
 /// use peregrine_kernels::{Image, features::{corner_sub_pix, SubPixParams}};
-/// // A smooth corner of a bright quadrant whose true corner is at (20.3, 20.6).
+/// // A blurred checkerboard X-corner whose true position is (20.3, 20.6).
 /// let img = Image::from_fn(40, 40, |x, y| {
-///     let s = |t: f32| 1.0 / (1.0 + (-2.0 * t).exp());
-///     (200.0 * s(x as f32 - 20.3) * s(y as f32 - 20.6)) as f32
+///     128.0 + 100.0 * ((x as f32 - 20.3) / 2.0).tanh() * ((y as f32 - 20.6) / 2.0).tanh()
 /// });
 /// let mut pts = [glam::Vec2::new(21.0, 21.0)];
 /// corner_sub_pix(img.view(), &mut pts, &SubPixParams::default())?;
