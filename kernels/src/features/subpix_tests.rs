@@ -321,3 +321,44 @@ fn parallel_equals_sequential() {
     };
     assert_eq!(run(1), run(3));
 }
+
+#[test]
+fn non_finite_pixels_keep_the_start_point() {
+    // NaN sums fail the det test's `≤` and the image-containment test, so OpenCV keeps the point; so do we.
+    let mut img = x_corner(40, 40, 20.3, 19.6, 2.0);
+    for y in 15..25 {
+        img.row_mut(y)[20] = f32::NAN;
+    }
+    for level in [SimdLevel::Scalar, SimdLevel::Wide] {
+        let mut p = [Vec2::new(20.0, 20.0)];
+        corner_sub_pix_with(level, img.view(), &mut p, &SubPixParams::default()).unwrap();
+        assert_eq!(p[0], Vec2::new(20.0, 20.0));
+    }
+}
+
+#[test]
+fn max_count_is_capped_at_100() {
+    // OpenCV clamps maxCount to 100: 1000 iterations with eps 0 must equal 100 iterations with eps 0.
+    let img = to_u8(&texture(80, 80, 3));
+    let pts = grid_points(80, 80, 9, 1.5);
+    let run = |n| {
+        let mut p = pts.clone();
+        let params = SubPixParams {
+            criteria: TermCriteria::new(n, 0.0),
+            ..Default::default()
+        };
+        corner_sub_pix(img.view(), &mut p, &params).unwrap();
+        p
+    };
+    assert_eq!(run(1000), run(100));
+    let only_eps = SubPixParams {
+        criteria: TermCriteria {
+            max_count: None,
+            epsilon: Some(0.0),
+        },
+        ..Default::default()
+    };
+    let mut p = pts.clone();
+    corner_sub_pix(img.view(), &mut p, &only_eps).unwrap();
+    assert_eq!(p, run(100), "no max_count means 100 iterations, as OpenCV");
+}
