@@ -8,11 +8,19 @@
 //! a += gx²m   b += gx·gy·m   c += gy²m   bb1 += gx²m·px + gx·gy·m·py   bb2 += gx·gy·m·px + gy²m·py   (f64)
 //! ```
 //!
-//! Bilinear weights are OpenCV's: `ip = floor(c - (n-1)/2)`, `a = c - (n-1)/2 - ip` in `f32`,
-//! `v = ((p00·(1-a)(1-b) + p01·a(1-b)) + p10·(1-a)b) + p11·ab` in `f32`, every source index clamped to the image
-//! (BORDER_REPLICATE). The wheel runs IPP's `ippiCopySubpixIntersect` for this step; measured on astronaut/camera
-//! crops at 400 random centres (borders included) the formula above is within 3 ulp of it (max 4.6e-5 on 0..255
-//! values), which moves refined corners by < 1e-4 px.
+//! Bilinear set-up is OpenCV's: `ip = floor(c - (n-1)/2)`, `a = c - (n-1)/2 - ip` in `f32`, weights
+//! `w00 = (1-a)(1-b), w01 = a(1-b), w10 = (1-a)b, w11 = ab` in `f32`, source indices clamped (BORDER_REPLICATE).
+//! The wheel runs IPP's `ippiCopySubpixIntersect` for this step, and its rounding is reproduced exactly (found by
+//! bit-exact comparison with `cv2.getRectSubPix` on astronaut/camera at hundreds of random centres):
+//! * `u8` patches narrower than 25: `(p00·w00 + p01·w01) + (p10·w10 + p11·w11)`;
+//! * `f32`, and `u8` patches 25 or wider: `fma(p11, w11, fma(p10, w10, fma(p01, w01, p00·w00)))`;
+//! * where the two taps of a direction fall on the same clamped column (row): the two-tap formula along the other
+//!   direction, `p0·(1−t) + p1·t` (plain) or `fma(p1, t, p0·(1−t))` (fused); both clamped: the pixel.
+//!
+//! Interior patches match bit for bit; at the border 0.17 % of patch pixels still differ by 1 ulp (IPP does
+//! something else there that was not pinned down). The oracle emulates FMA in `f64` ([`fma32`]); the fast path
+//! uses the CPU's FMA (`wide::f32x8::mul_add`) when the build has it and otherwise falls back to the oracle's
+//! sampler for fused patches. `f32::mul_add` is never called.
 //!
 //! The fast path computes exactly the same per-pixel terms (same `f32` bilinear and gradients, same `f64`
 //! products); only the order of the `f64` sums differs (four lanes, then a horizontal add), so each sum differs from
@@ -36,7 +44,8 @@ pub(crate) struct Window {
     /// Window width rounded up to the `f64x4` lane count; the fast mask is `win_wp × win_h`, zero-padded, in `f64`.
     pub win_wp: usize,
     pub mask_wide: Vec<f64>,
-    /// Row stride of the fast path's patch (≥ win_wp + 2, multiple of 8).
+    /// Row stride of the fast path's patch: the gradient rows are read eight at a time up to column
+    /// round_up(win_wp, 8) + 1, so the stride is round_up(win_wp, 8) + 8.
     pub patch_stride: usize,
 }
 
@@ -73,7 +82,7 @@ impl Window {
                 mask_wide[i * win_wp + j] = f64::from(mask[i * win_w + j]);
             }
         }
-        let patch_stride = (win_wp + 2).div_ceil(8) * 8;
+        let patch_stride = win_wp.div_ceil(8) * 8 + 8;
         Window {
             w,
             h,
@@ -129,29 +138,40 @@ pub(crate) fn fma32(a: f32, b: f32, c: f32) -> f32 {
     (f64::from(a) * f64::from(b) + f64::from(c)) as f32
 }
 
-/// IPP's four-tap combine (what the wheel runs), found by exact comparison with `cv2.getRectSubPix`:
-/// `u8` → `(p00·w00 + p01·w01) + (p10·w10 + p11·w11)`; `f32` → `fma(p11, w11, fma(p10, w10, fma(p01, w01, p00·w00)))`.
+/// Patch width from which IPP's `u8 → f32` kernel switches to the fused formulas of the `f32` kernel (found by
+/// exact comparison with `cv2.getRectSubPix`: widths ≤ 24 use the plain pairwise sum, widths ≥ 25 the FMA chain,
+/// whatever the height). With `cornerSubPix`'s patch of 2w+3 this is w ≥ 11.
+const U8_FUSED_FROM_WIDTH: usize = 25;
+
+/// Whether the patch of width `pw` is combined with the fused (`f32`-kernel) formulas.
 #[inline]
-fn combine4<T: CornerInput>(p: [f32; 4], w: [f32; 4]) -> f32 {
-    if T::DEPTH == Depth::U8 {
-        (p[0] * w[0] + p[1] * w[1]) + (p[2] * w[2] + p[3] * w[3])
-    } else {
+fn fused_formulas<T: CornerInput>(pw: usize) -> bool {
+    T::DEPTH != Depth::U8 || pw >= U8_FUSED_FROM_WIDTH
+}
+
+/// IPP's four-tap combine (what the wheel runs), found by exact comparison with `cv2.getRectSubPix`:
+/// plain → `(p00·w00 + p01·w01) + (p10·w10 + p11·w11)`; fused → `fma(p11, w11, fma(p10, w10, fma(p01, w01, p00·w00)))`.
+#[inline]
+fn combine4(fused: bool, p: [f32; 4], w: [f32; 4]) -> f32 {
+    if fused {
         fma32(
             p[3],
             w[3],
             fma32(p[2], w[2], fma32(p[1], w[1], p[0] * w[0])),
         )
+    } else {
+        (p[0] * w[0] + p[1] * w[1]) + (p[2] * w[2] + p[3] * w[3])
     }
 }
 
-/// IPP's two-tap combine where one direction is clamped by the border: `u8` → `p0·(1−t) + p1·t`;
-/// `f32` → `fma(p1, t, p0·(1−t))`.
+/// IPP's two-tap combine where one direction is clamped by the border: plain → `p0·(1−t) + p1·t`;
+/// fused → `fma(p1, t, p0·(1−t))`.
 #[inline]
-fn combine2<T: CornerInput>(p0: f32, p1: f32, t: f32) -> f32 {
-    if T::DEPTH == Depth::U8 {
-        p0 * (1.0 - t) + p1 * t
-    } else {
+fn combine2(fused: bool, p0: f32, p1: f32, t: f32) -> f32 {
+    if fused {
         fma32(p1, t, p0 * (1.0 - t))
+    } else {
+        p0 * (1.0 - t) + p1 * t
     }
 }
 
@@ -170,6 +190,7 @@ pub(crate) fn sample_scalar<T: CornerInput>(
     let (ipy, b) = origin(cy, ph);
     let wts = weights(a, b);
     let (cols, rows) = (src.width() as i64, src.height() as i64);
+    let fused = fused_formulas::<T>(pw);
     for y in 0..ph {
         let yy = ipy + y as i64;
         let row_clamped = yy < 0 || yy >= rows - 1;
@@ -187,9 +208,9 @@ pub(crate) fn sample_scalar<T: CornerInput>(
                 r1[x1].to_f32(),
             );
             out[y * stride + x] = match (col_clamped, row_clamped) {
-                (false, false) => combine4::<T>([p00, p01, p10, p11], wts),
-                (true, false) => combine2::<T>(p00, p10, b),
-                (false, true) => combine2::<T>(p00, p01, a),
+                (false, false) => combine4(fused, [p00, p01, p10, p11], wts),
+                (true, false) => combine2(fused, p00, p10, b),
+                (false, true) => combine2(fused, p00, p01, a),
                 (true, true) => p00,
             };
         }
@@ -265,8 +286,8 @@ pub(crate) fn sample_wide<T: CornerInput>(
     let (ipy, b) = origin(cy, ph);
     let (cols, rows) = (src.width() as i64, src.height() as i64);
     let inside = ipx >= 0 && ipx + (pw as i64) < cols && ipy >= 0 && ipy + (ph as i64) < rows;
-    let fused = T::DEPTH == Depth::U8 || cfg!(target_feature = "fma");
-    if !inside || !fused {
+    let fused = fused_formulas::<T>(pw);
+    if !inside || (fused && !cfg!(target_feature = "fma")) {
         sample_scalar(src, cx, cy, (pw, ph), &mut scratch.patch, ps);
         for y in 0..ph {
             scratch.patch[y * ps + pw..(y + 1) * ps].fill(0.0);
@@ -293,23 +314,26 @@ pub(crate) fn sample_wide<T: CornerInput>(
         v.copy_from_slice(&s[..8]);
         f32x8::from(v)
     };
+    // Only the chunks that cover the pw real columns are computed; the patch beyond round_up(pw, 8) stays zero
+    // from allocation (nothing else writes there on this path).
+    let used = pw.div_ceil(8) * 8;
     for y in 0..ph {
         let (r0, r1) = (
             &scratch.stage[y * ss..(y + 1) * ss],
             &scratch.stage[(y + 1) * ss..(y + 2) * ss],
         );
-        let out = &mut scratch.patch[y * ps..(y + 1) * ps];
-        for x in (0..ps).step_by(8) {
+        let out = &mut scratch.patch[y * ps..y * ps + used];
+        for x in (0..used).step_by(8) {
             let (p00, p01, p10, p11) = (
                 load(&r0[x..]),
                 load(&r0[x + 1..]),
                 load(&r1[x..]),
                 load(&r1[x + 1..]),
             );
-            let v = if T::DEPTH == Depth::U8 {
-                (p00 * w11 + p01 * w12) + (p10 * w21 + p11 * w22)
-            } else {
+            let v = if fused {
                 p11.mul_add(w22, p10.mul_add(w21, p01.mul_add(w12, p00 * w11)))
+            } else {
+                (p00 * w11 + p01 * w12) + (p10 * w21 + p11 * w22)
             };
             out[x..x + 8].copy_from_slice(&v.to_array());
         }
@@ -318,32 +342,45 @@ pub(crate) fn sample_wide<T: CornerInput>(
     }
 }
 
-/// Fast gradient sums over `scratch.patch` (stride `win.patch_stride`): four columns per `f64x4`, the padded
-/// columns masked by zeros.
+/// Fast gradient sums over `scratch.patch` (stride `win.patch_stride`): the `f32` gradients of a row eight at a
+/// time (`f32x8`), then the `f64` products and sums four columns at a time (`f64x4`), the padded columns masked
+/// by zeros.
 pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
+    const MAXW: usize = 64;
     let ps = win.patch_stride;
     let wp = win.win_wp;
     let zero = f64x4::splat(0.0);
     let (mut a, mut b, mut c, mut bb1, mut bb2) = (zero, zero, zero, zero, zero);
     let w = win.w as f64;
+    let load = |s: &[f32]| -> f32x8 {
+        let mut v = [0f32; 8];
+        v.copy_from_slice(&s[..8]);
+        f32x8::from(v)
+    };
+    let widen =
+        |s: &[f32]| -> f64x4 { f64x4::from([s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64]) };
+    // Gradient rows, f32, padded to a multiple of 8 (the patch stride leaves room: ps ≥ wp + 2, multiple of 8).
+    let mut gx = [0f32; MAXW];
+    let mut gy = [0f32; MAXW];
+    let chunks8 = wp.div_ceil(8) * 8;
+    if chunks8 + 2 > ps || chunks8 > MAXW {
+        return accumulate_strided(win, patch, ps);
+    }
     for i in 0..win.win_h {
         let py = f64x4::splat(i as f64 - win.h as f64);
         let (up, mid, dn) = (
-            &patch[i * ps..],
-            &patch[(i + 1) * ps..],
+            &patch[i * ps..(i + 1) * ps],
+            &patch[(i + 1) * ps..(i + 2) * ps],
             &patch[(i + 2) * ps..],
         );
+        for j in (0..chunks8).step_by(8) {
+            gx[j..j + 8].copy_from_slice(&(load(&mid[j + 2..]) - load(&mid[j..])).to_array());
+            gy[j..j + 8].copy_from_slice(&(load(&dn[j + 1..]) - load(&up[j + 1..])).to_array());
+        }
         let mrow = &win.mask_wide[i * wp..(i + 1) * wp];
         for j in (0..wp).step_by(4) {
-            let mut gx = [0f64; 4];
-            let mut gy = [0f64; 4];
-            let mut m = [0f64; 4];
-            for k in 0..4 {
-                gx[k] = f64::from(mid[j + k + 2] - mid[j + k]);
-                gy[k] = f64::from(dn[j + k + 1] - up[j + k + 1]);
-            }
-            m.copy_from_slice(&mrow[j..j + 4]);
-            let (tgx, tgy, m) = (f64x4::from(gx), f64x4::from(gy), f64x4::from(m));
+            let (tgx, tgy) = (widen(&gx[j..]), widen(&gy[j..]));
+            let m = f64x4::from([mrow[j], mrow[j + 1], mrow[j + 2], mrow[j + 3]]);
             let px = f64x4::from([
                 j as f64 - w,
                 (j + 1) as f64 - w,
@@ -367,4 +404,14 @@ pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
         bb1: bb1.reduce_add(),
         bb2: bb2.reduce_add(),
     }
+}
+
+/// The oracle's sums over a patch of any row stride (fallback of [`accumulate_wide`] for very wide windows).
+fn accumulate_strided(win: &Window, patch: &[f32], stride: usize) -> Sums {
+    let (pw, ph) = win.patch_size();
+    let mut packed = vec![0f32; pw * ph];
+    for y in 0..ph {
+        packed[y * pw..(y + 1) * pw].copy_from_slice(&patch[y * stride..y * stride + pw]);
+    }
+    accumulate_scalar(win, &packed)
 }
