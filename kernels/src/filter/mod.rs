@@ -1,11 +1,22 @@
 //! Linear filters: Gaussian, general separable, box, and derivative (Sobel/Scharr) filters.
+//!
+//! File tree: `engine` (the band driver and border padding shared by all), `separable` (the f32 row/column
+//! passes), `gauss_fixed` (the bit-exact u8/u16 Gaussian), `deriv_int` (the integer Sobel/Scharr), and one file
+//! per public family.
 
 pub mod box_filter;
 pub mod deriv;
+mod deriv_int;
+mod engine;
+mod gauss_fixed;
 pub mod gaussian;
 pub mod sep_filter;
+mod separable;
 
 pub use box_filter::box_filter;
-pub use deriv::{DerivInput, ScharrParams, SobelParams, deriv_kernels, scharr_f32, scharr_i16, sobel_f32, sobel_i16};
+pub use deriv::{
+    DerivInput, ScharrParams, SobelParams, deriv_kernels, scharr_f32, scharr_i16, sobel_f32,
+    sobel_i16,
+};
 pub use gaussian::{GaussianPixel, gaussian_blur, gaussian_kernel, gaussian_ksize_for_sigma};
 pub use sep_filter::sep_filter_2d;

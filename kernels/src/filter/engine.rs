@@ -1,0 +1,162 @@
+//! The band driver shared by every separable filter of this module.
+//!
+//! ```text
+//! for each band of output rows y0..y1 (par::row_bands, independent of the thread count):
+//!     ring = ky rows of the row-pass buffer type B
+//!     for y in y0..y1:
+//!         for j in 0..ky:  p = y + j − anchor_y
+//!             if ring slot p mod ky does not hold p:  row_pass(border.index(p, h), slot)   (None = constant row)
+//!         col_pass(the ky ring rows in order j = 0..ky, out row y)
+//! ```
+//!
+//! Each band recomputes the `ky − 1` rows it shares with its neighbours, so a row of the output depends only on
+//! the input, never on where a band starts: results are identical for every thread count.
+
+use crate::border::Border;
+use crate::par;
+
+/// The ring rows a column pass reads: `rows(j)` is the row-pass output of source row `y + j − anchor`.
+pub(crate) struct Rows<'a, B> {
+    ring: &'a [B],
+    slots: &'a [usize],
+    width: usize,
+}
+
+impl<'a, B> Rows<'a, B> {
+    /// Row `j` of the window (`j < len()`).
+    #[inline]
+    pub(crate) fn get(&self, j: usize) -> &'a [B] {
+        let s = self.slots[j] * self.width;
+        &self.ring[s..s + self.width]
+    }
+    /// Number of rows in the window (the column kernel length).
+    #[inline]
+    pub(crate) fn len(&self) -> usize {
+        self.slots.len()
+    }
+}
+
+/// Runs a separable filter over `out` (`width × height`, packed).
+///
+/// * `ky_len`: column kernel length; the anchor is `ky_len / 2`, as OpenCV's default anchor.
+/// * `row_pass(scratch, src_row, buf)`: fills `buf` (`width` elements) with the row pass of source row `src_row`,
+///   or of a constant-border row when `src_row` is `None`. `scratch` is per-band reusable memory.
+/// * `col_pass(rows, out_row)`: combines the window of row-pass rows into one output row.
+pub(crate) fn run<B, U, P, R, C>(
+    out: &mut [U],
+    width: usize,
+    height: usize,
+    ky_len: usize,
+    border: Border,
+    row_pass: R,
+    col_pass: C,
+) where
+    B: Copy + Default + Send,
+    U: Send,
+    P: Default,
+    R: Fn(&mut P, Option<usize>, &mut [B]) + Sync + Send,
+    C: Fn(&Rows<'_, B>, &mut [U]) + Sync + Send,
+{
+    debug_assert!(ky_len > 0 && out.len() == width * height);
+    let anchor = (ky_len / 2) as isize;
+    par::row_bands(out, width, |rows, band| {
+        let mut scratch = P::default();
+        let mut ring = vec![B::default(); ky_len * width];
+        let mut tags: Vec<Option<isize>> = vec![None; ky_len];
+        let mut slots = vec![0usize; ky_len];
+        for (i, y) in rows.enumerate() {
+            for (j, slot_out) in slots.iter_mut().enumerate() {
+                let p = y as isize + j as isize - anchor;
+                let slot = p.rem_euclid(ky_len as isize) as usize;
+                if tags[slot] != Some(p) {
+                    let src = border.index(p, height);
+                    row_pass(
+                        &mut scratch,
+                        src,
+                        &mut ring[slot * width..(slot + 1) * width],
+                    );
+                    tags[slot] = Some(p);
+                }
+                *slot_out = slot;
+            }
+            let window = Rows {
+                ring: &ring,
+                slots: &slots,
+                width,
+            };
+            col_pass(&window, &mut band[i * width..(i + 1) * width]);
+        }
+    });
+}
+
+/// Fills `pad` (`width + lo + hi` elements) with a source row and its horizontal border: `pad[lo + x] = row[x]`,
+/// and the padding per `border` (`cval` where the border is constant). With `row = None` the whole line of
+/// `width + lo + hi` elements is `cval`.
+pub(crate) fn pad_row<T: Copy, S: Copy>(
+    pad: &mut Vec<T>,
+    row: Option<&[S]>,
+    width: usize,
+    lo: usize,
+    hi: usize,
+    border: Border,
+    cval: T,
+    conv: impl Fn(S) -> T,
+) {
+    let Some(row) = row else {
+        pad.clear();
+        pad.resize(width + lo + hi, cval);
+        return;
+    };
+    let w = row.len();
+    pad.clear();
+    pad.reserve(w + lo + hi);
+    for i in 0..lo {
+        pad.push(
+            border
+                .index(i as isize - lo as isize, w)
+                .map_or(cval, |s| conv(row[s])),
+        );
+    }
+    pad.extend(row.iter().map(|&v| conv(v)));
+    for i in 0..hi {
+        pad.push(
+            border
+                .index((w + i) as isize, w)
+                .map_or(cval, |s| conv(row[s])),
+        );
+    }
+}
+
+/// Symmetry of a 1-D kernel, which decides how the passes fold it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Symmetry {
+    /// `k[i] == k[n-1-i]`, odd length.
+    Symmetric,
+    /// `k[i] == -k[n-1-i]` (so the centre is 0), odd length.
+    Antisymmetric,
+    /// Anything else (or even length).
+    General,
+}
+
+/// Classifies a kernel.
+pub(crate) fn symmetry<T: Copy + PartialEq + std::ops::Neg<Output = T>>(k: &[T]) -> Symmetry {
+    let n = k.len();
+    if n.is_multiple_of(2) {
+        return Symmetry::General;
+    }
+    if (0..n / 2).all(|i| k[i] == k[n - 1 - i]) {
+        Symmetry::Symmetric
+    } else if (0..=n / 2).all(|i| k[i] == -k[n - 1 - i]) {
+        Symmetry::Antisymmetric
+    } else {
+        Symmetry::General
+    }
+}
+
+#[cfg(test)]
+impl<'a, B> Rows<'a, B> {
+    /// A window over an explicit ring (tests).
+    pub(crate) fn for_test(ring: &'a [B], slots: &'a [usize], width: usize) -> Self {
+        Rows { ring, slots, width }
+    }
+}
