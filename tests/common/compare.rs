@@ -243,14 +243,18 @@ pub fn corners(got: &[Corner], want: &NpyArray, quality: &NpyArray, tol: &Tolera
     let pass = bad.is_empty() && overlap >= min_overlap;
     let mut detail = String::new();
     if !pass {
+        let first = if bad.is_empty() {
+            "every rank is the same corner or a near-tie swap, but the sets differ".to_string()
+        } else {
+            bad.iter().take(5).cloned().collect::<Vec<_>>().join("; ")
+        };
         detail = format!(
-            "{} of {denom} ranks break the rule (overlap {:.2}%, need {:.0}%; got {} corners, want {}); first: {}",
+            "{} of {denom} ranks break the rule (overlap {:.2}%, need {:.0}%; got {} corners, want {}); first: {first}.",
             bad.len(),
             overlap * 100.0,
             min_overlap * 100.0,
             got.len(),
             want_pos.len(),
-            bad.iter().take(5).cloned().collect::<Vec<_>>().join("; ")
         );
     }
     if !swaps.is_empty() {
