@@ -26,6 +26,10 @@
 //! bit-identical for any thread count. No full-size intermediate image is made. The scalar oracle
 //! (`corner_scalar.rs`) computes each stage separately in f64.
 //!
+//! Measured against cv2 5.1 on skimage's motorcycle (640×480 and 1920×1080, u8 and f32/255, blocks 1–7, ksize
+//! 1/3/5/7/Scharr, all four borders): max |Δ|/max|R| = 1.7e-6. (With block 1 the min-eigen response is 0 in exact
+//! arithmetic, a rank-1 tensor, so both sides are rounding noise: |Δ| ≤ 1.6e-7 of the largest half-trace.)
+//!
 //! Tolerance against OpenCV: |Δ| ≤ 1e-5 · max|R| on real images (OpenCV sums the box in double and scales the
 //! Sobel taps rather than the result; both round differently from us at the f32 level only). Against the oracle
 //! the fast path is within a few f32 ulps of the response's own magnitudes (see the tests).

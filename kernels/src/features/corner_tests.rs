@@ -56,7 +56,9 @@ const CASES: [(usize, i32); 9] = [(1, 3), (2, 3), (3, 3), (3, 1), (4, 5), (5, 7)
 fn fast_equals_oracle_over_sizes_and_strides_u8() {
     let mut worst = 0.0f64;
     for &(block, ks) in &CASES {
-        for border in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(0.0)] {
+        for border in
+            [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(0.0), Border::Constant(37.0)]
+        {
             for resp in [Response::Harris(0.04), Response::MinEig] {
                 for w in 1..=3 * 8 + 3 {
                     for h in 1..=5 {
