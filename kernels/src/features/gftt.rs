@@ -16,8 +16,11 @@
 //!
 //! Tolerance against OpenCV: the same corners in the same order. A difference can only come from the response map
 //! (≤ 1e-5·max|R|, see [`crate::features::corner`]): two candidates whose responses differ by less than that may
-//! swap places, and a candidate within that of `thr` or of a neighbour's value may appear or vanish. Such near-ties
-//! are rare on real images (none on the test images we measured; see the report of the timing example).
+//! swap places, and a candidate within that of `thr` or of a neighbour's value may appear or vanish. Measured on
+//! skimage's motorcycle (grey, INTER_AREA): 640×480, five settings (min-eig/Harris, mask, min distance 0/4.5/7/10,
+//! max corners 0/300/500): identical lists. 1920×1080: identical for max 500/md 7 and Harris max 300; with no limit
+//! the same sets came out with 22, 2 and 2 adjacent entries swapped, all near-ties (|Δ| ≤ 3.4e-8·max|R| in cv2's
+//! own map, or exactly equal there and broken by address).
 //!
 //! Fast path: the threshold, dilate and candidate test are one SIMD pass over bands of rows in parallel
 //! (`gftt_nms.rs`), then one sort with a total order (so no stability question arises), then the grid walk.
