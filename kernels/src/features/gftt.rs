@@ -212,8 +212,8 @@ fn max_over_mask(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>) -> f32 
 }
 
 /// Value descending, then raster index descending: a total order, so the result is deterministic.
-fn sort_candidates(c: &mut [(f32, u32)]) {
-    let cmp = |a: &(f32, u32), b: &(f32, u32)| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1));
+fn sort_candidates(c: &mut [(f32, usize)]) {
+    let cmp = |a: &(f32, usize), b: &(f32, usize)| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1));
     if crate::par::threads() > 1 && c.len() > 1 << 14 {
         use rayon::slice::ParallelSliceMut;
         c.par_sort_unstable_by(cmp);
@@ -223,10 +223,10 @@ fn sort_candidates(c: &mut [(f32, u32)]) {
 }
 
 /// The grid walk over sorted candidates.
-fn pick(cands: &[(f32, u32)], (w, h): (usize, usize), params: &GfttParams) -> Vec<Corner> {
+fn pick(cands: &[(f32, usize)], (w, h): (usize, usize), params: &GfttParams) -> Vec<Corner> {
     let limit = if params.max_corners > 0 { params.max_corners as usize } else { usize::MAX };
     let mut out = Vec::with_capacity(cands.len().min(limit));
-    let to_xy = |i: u32| ((i as usize) % w, (i as usize) / w);
+    let to_xy = |i: usize| (i % w, i / w);
     if params.min_distance < 1.0 {
         for &(v, i) in cands.iter().take(limit) {
             let (x, y) = to_xy(i);

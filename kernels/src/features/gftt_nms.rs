@@ -27,7 +27,7 @@ fn mask_ok(mask: Option<ImageView<'_, u8>>, x: usize, y: usize) -> bool {
 }
 
 /// The oracle: plain loops, one pixel at a time.
-pub(crate) fn candidates_scalar(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>, thr: f32) -> Vec<(f32, u32)> {
+pub(crate) fn candidates_scalar(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>, thr: f32) -> Vec<(f32, usize)> {
     let (w, h) = e.size();
     let mut out = Vec::new();
     for y in 1..h.saturating_sub(1) {
@@ -43,7 +43,7 @@ pub(crate) fn candidates_scalar(e: ImageView<'_, f32>, mask: Option<ImageView<'_
                 }
             }
             if val == dil {
-                out.push((val, (y * w + x) as u32));
+                out.push((val, y * w + x));
             }
         }
     }
@@ -77,14 +77,14 @@ fn candidates_rows(
     mask: Option<ImageView<'_, u8>>,
     thr: f32,
     rows: std::ops::Range<usize>,
-    out: &mut Vec<(f32, u32)>,
+    out: &mut Vec<(f32, usize)>,
 ) {
     let w = e.width();
     let mut t = [vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]];
     let zero = f32x8::splat(0.0);
-    let push = |x: usize, y: usize, v: f32, out: &mut Vec<(f32, u32)>| {
+    let push = |x: usize, y: usize, v: f32, out: &mut Vec<(f32, usize)>| {
         if mask_ok(mask, x, y) {
-            out.push((v, (y * w + x) as u32));
+            out.push((v, y * w + x));
         }
     };
     for y in rows.clone() {
@@ -134,7 +134,7 @@ fn candidates_rows(
 }
 
 /// The fast path: bands of rows in parallel, concatenated in raster order.
-pub(crate) fn candidates_fast(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>, thr: f32) -> Vec<(f32, u32)> {
+pub(crate) fn candidates_fast(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>, thr: f32) -> Vec<(f32, usize)> {
     let (w, h) = e.size();
     if w < 3 || h < 3 {
         return Vec::new();
@@ -147,7 +147,7 @@ pub(crate) fn candidates_fast(e: ImageView<'_, f32>, mask: Option<ImageView<'_, 
         return out;
     }
     let band = inner.div_ceil(n * 4).max(8);
-    let parts: Vec<Vec<(f32, u32)>> = (0..inner.div_ceil(band))
+    let parts: Vec<Vec<(f32, usize)>> = (0..inner.div_ceil(band))
         .into_par_iter()
         .map(|b| {
             let mut out = Vec::new();

@@ -37,10 +37,10 @@ fn fast_candidates_equal_oracle_exactly() {
 }
 
 /// O(n²) reference of the minimum-distance walk.
-fn brute_force(cands: &[(f32, u32)], w: usize, params: &GfttParams) -> Vec<(f32, f32)> {
+fn brute_force(cands: &[(f32, usize)], w: usize, params: &GfttParams) -> Vec<(f32, f32)> {
     let mut kept: Vec<(f32, f32)> = Vec::new();
     for &(_, i) in cands {
-        let (x, y) = ((i as usize % w) as f32, (i as usize / w) as f32);
+        let (x, y) = ((i % w) as f32, (i / w) as f32);
         let md2 = params.min_distance * params.min_distance;
         if params.min_distance < 1.0
             || kept.iter().all(|&(px, py)| f64::from((x - px) * (x - px) + (y - py) * (y - py)) >= md2)
