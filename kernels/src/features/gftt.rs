@@ -16,8 +16,11 @@
 //!
 //! Tolerance against OpenCV: the same corners in the same order. A difference can only come from the response map
 //! (≤ 1e-5·max|R|, see [`crate::features::corner`]): two candidates whose responses differ by less than that may
-//! swap places, and a candidate within that of `thr` or of a neighbour's value may appear or vanish. Such near-ties
-//! are rare on real images (none on the test images we measured; see the report of the timing example).
+//! swap places, and a candidate within that of `thr` or of a neighbour's value may appear or vanish. Measured on
+//! skimage's motorcycle (grey, INTER_AREA): 640×480, five settings (min-eig/Harris, mask, min distance 0/4.5/7/10,
+//! max corners 0/300/500): identical lists. 1920×1080: identical for max 500/md 7 and Harris max 300; with no limit
+//! the same sets came out with 22, 2 and 2 adjacent entries swapped, all near-ties (|Δ| ≤ 3.4e-8·max|R| in cv2's
+//! own map, or exactly equal there and broken by address).
 //!
 //! Fast path: the threshold, dilate and candidate test are one SIMD pass over bands of rows in parallel
 //! (`gftt_nms.rs`), then one sort with a total order (so no stability question arises), then the grid walk.
@@ -209,8 +212,8 @@ fn max_over_mask(e: ImageView<'_, f32>, mask: Option<ImageView<'_, u8>>) -> f32 
 }
 
 /// Value descending, then raster index descending: a total order, so the result is deterministic.
-fn sort_candidates(c: &mut [(f32, u32)]) {
-    let cmp = |a: &(f32, u32), b: &(f32, u32)| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1));
+fn sort_candidates(c: &mut [(f32, usize)]) {
+    let cmp = |a: &(f32, usize), b: &(f32, usize)| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1));
     if crate::par::threads() > 1 && c.len() > 1 << 14 {
         use rayon::slice::ParallelSliceMut;
         c.par_sort_unstable_by(cmp);
@@ -220,10 +223,10 @@ fn sort_candidates(c: &mut [(f32, u32)]) {
 }
 
 /// The grid walk over sorted candidates.
-fn pick(cands: &[(f32, u32)], (w, h): (usize, usize), params: &GfttParams) -> Vec<Corner> {
+fn pick(cands: &[(f32, usize)], (w, h): (usize, usize), params: &GfttParams) -> Vec<Corner> {
     let limit = if params.max_corners > 0 { params.max_corners as usize } else { usize::MAX };
     let mut out = Vec::with_capacity(cands.len().min(limit));
-    let to_xy = |i: u32| ((i as usize) % w, (i as usize) / w);
+    let to_xy = |i: usize| (i % w, i / w);
     if params.min_distance < 1.0 {
         for &(v, i) in cands.iter().take(limit) {
             let (x, y) = to_xy(i);
