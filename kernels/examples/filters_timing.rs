@@ -34,12 +34,13 @@ fn median_ms(mut f: impl FnMut()) -> f64 {
     t[t.len() / 2]
 }
 
-fn borders() -> [(&'static str, Border); 4] {
+fn borders() -> [(&'static str, Border); 5] {
     [
         ("r101", Border::Reflect101),
         ("reflect", Border::Reflect),
         ("replicate", Border::Replicate),
         ("const", Border::Constant(77.0)),
+        ("const0", Border::Constant(0.0)),
     ]
 }
 

@@ -6,9 +6,9 @@
 //!           Scharr: o = 0 → [3,10,3] (normalize: /32),  o = 1 → [−1,0,1]
 //! filter:   kx = kernel(dx), ky = kernel(dy);  scale multiplies kx if dx = 0, else ky   (in f32, as OpenCV)
 //!           dst = sepFilter2D(src, kx, ky) + delta,  border per params (default reflect-101)
-//! i16 out:  ksize ∈ {−1, 1, 3, 5}: exact integer V, then (scale, delta ≠ 1, 0) round_half_even(f32(V)·s + d)
-//!           ksize ≥ 7, integer scaled kernels: exact integer V + round_half_even(delta), saturated
-//!           ksize ≥ 7, otherwise: the f32 pipeline, then round half to even and saturate
+//! i16 out:  ksize ∈ {−1, 1, 3, 5}, border not Reflect: exact integer V, then (scale, delta ≠ 1, 0) round_half_even(f32(V)·s + d)
+//!           otherwise, integer scaled kernels: exact integer V + round_half_even(delta), saturated
+//!           otherwise: the f32 pipeline, then round half to even and saturate
 //! ```
 //!
 //! The i16 rules were measured on OpenCV 5.1.0 (its IPP HAL takes ksize ≤ 5 and Scharr; the generic filter engine
@@ -230,7 +230,7 @@ fn deriv_i16(
     check_common(what, &src, scale, delta, border)?;
     let level = simd::level();
     let to_int = |k: &[f32]| -> Vec<i64> { k.iter().map(|&v| v as i64).collect() };
-    if matches!(ksize, -1 | 1 | 3 | 5) {
+    if matches!(ksize, -1 | 1 | 3 | 5) && border != Border::Reflect {
         // OpenCV 5.1 (IPP HAL): exact integer derivative, then f32 scale and delta, rounded half to even.
         let (kx, ky) = deriv_kernels(dx, dy, ksize, false)?;
         let post = (scale != 1.0 || delta != 0.0).then_some((scale as f32, delta as f32));
