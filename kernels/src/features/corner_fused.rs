@@ -8,8 +8,8 @@
 //!         Dx, Dy = scale·Σ deriv_j · vs[x+j],  scale·Σ smooth_j · vd[x+j]    (horizontal passes; the
 //!                  integer-tap sums are exact for u8 input up to ksize 7, then rounded once by the scale)
 //!         product row = (Dx², Dx·Dy, Dy²), padded by the border rule (0 for a constant border)
-//!     V     = Σ over the block product rows                                    (column sums, direct)
-//!     out   = response(Σ_j V[x + j])                                          (row sums, direct)
+//!     V     = Σ over the block product rows, in f64                           (column sums, direct)
+//!     out   = response(f32(Σ_j V[x + j]))                                     (row sums in f64, direct)
 //! ```
 //!
 //! Every value is the same sequence of f32 operations wherever the band starts (rings are caches of rows that are
@@ -19,7 +19,7 @@
 
 use super::corner::{CornerInput, CornerSpec, Response};
 use crate::{Image, ImageView, par};
-use wide::f32x8;
+use wide::{f32x8, f64x4};
 
 const L: usize = 8;
 
@@ -223,7 +223,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
     }
 
     /// Computes output row `y` into `out`.
-    fn output_row(&mut self, y: usize, out: &mut [f32], va: &mut [f32]) {
+    fn output_row(&mut self, y: usize, out: &mut [f32], va: &mut [f64]) {
         let block = self.spec.block;
         let ay = (block / 2) as isize;
         let w = self.src.width();
@@ -233,7 +233,8 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         for k in 0..block {
             offs.push(self.prod_row(y as isize - ay + k as isize));
         }
-        // Column sums of the three channels into va = [A | B | C].
+        // Column sums of the three channels into va = [A | B | C], in f64 (OpenCV's box filter sums f32 data in
+        // double and rounds once; mirrored windows then give identical sums, which keeps exact ties exact).
         let data = &self.prod_ring.data;
         sum_rows(&mut va[..3 * wb], data, &offs);
         self.offs = offs;
@@ -241,45 +242,71 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         let (sb, sc) = rest.split_at(wb);
         let mut x = 0;
         while x + L <= w {
-            let hsum = |s: &[f32]| {
-                let mut acc = ld(s, x);
+            let hsum = |s: &[f64]| {
+                let (mut lo, mut hi) = (ld64(s, x), ld64(s, x + 4));
                 for j in 1..block {
-                    acc += ld(s, x + j);
+                    lo += ld64(s, x + j);
+                    hi += ld64(s, x + 4 + j);
                 }
-                acc
+                to_f32x8(lo, hi)
             };
             st(out, x, respond_v(self.spec.response, hsum(sa), hsum(sb), hsum(sc)));
             x += L;
         }
         for x in x..w {
-            let hsum = |s: &[f32]| {
+            let hsum = |s: &[f64]| {
                 let mut acc = s[x];
                 for j in 1..block {
                     acc += s[x + j];
                 }
-                acc
+                acc as f32
             };
             out[x] = respond_s(self.spec.response, hsum(sa), hsum(sb), hsum(sc));
         }
     }
 }
 
-/// `dst[i] = Σ_k buf[o_k + i]`, in the order of `offs`.
-fn sum_rows(dst: &mut [f32], buf: &[f32], offs: &[usize]) {
+#[inline(always)]
+fn ld64(s: &[f64], i: usize) -> f64x4 {
+    let a: [f64; 4] = s[i..i + 4].try_into().expect("slice of 4");
+    f64x4::from(a)
+}
+
+#[inline(always)]
+fn to_f32x8(lo: f64x4, hi: f64x4) -> f32x8 {
+    let (lo, hi) = (lo.to_array(), hi.to_array());
+    f32x8::from([
+        lo[0] as f32,
+        lo[1] as f32,
+        lo[2] as f32,
+        lo[3] as f32,
+        hi[0] as f32,
+        hi[1] as f32,
+        hi[2] as f32,
+        hi[3] as f32,
+    ])
+}
+
+/// `dst[i] = Σ_k buf[o_k + i]` in f64, in the order of `offs`.
+fn sum_rows(dst: &mut [f64], buf: &[f32], offs: &[usize]) {
     let n = dst.len();
+    let ld4 = |i: usize| {
+        let a: [f32; 4] = buf[i..i + 4].try_into().expect("slice of 4");
+        f64x4::from([f64::from(a[0]), f64::from(a[1]), f64::from(a[2]), f64::from(a[3])])
+    };
     let mut x = 0;
-    while x + L <= n {
-        let mut acc = ld(buf, offs[0] + x);
+    while x + 4 <= n {
+        let mut acc = ld4(offs[0] + x);
         for &o in &offs[1..] {
-            acc += ld(buf, o + x);
+            acc += ld4(o + x);
         }
-        st(dst, x, acc);
-        x += L;
+        dst[x..x + 4].copy_from_slice(&acc.to_array());
+        x += 4;
     }
     for x in x..n {
-        let mut acc = buf[offs[0] + x];
+        let mut acc = f64::from(buf[offs[0] + x]);
         for &o in &offs[1..] {
-            acc += buf[o + x];
+            acc += f64::from(buf[o + x]);
         }
         dst[x] = acc;
     }
@@ -325,7 +352,7 @@ pub(crate) fn response_rows<T: CornerInput>(
 ) {
     let w = src.width();
     let mut band = Band::new(src, spec);
-    let mut va = vec![0.0f32; 3 * (w + spec.block - 1)];
+    let mut va = vec![0.0f64; 3 * (w + spec.block - 1)];
     for (i, y) in rows.enumerate() {
         band.output_row(y, &mut out[i * w..(i + 1) * w], &mut va);
     }
