@@ -6,7 +6,7 @@
 //! ```
 //!
 //! Timing: each case runs inside `par::with_threads(1, ..)`, 5 warm-up runs, then the median of 41 runs, printed
-//! as `case<TAB>width×height<TAB>milliseconds`. `--dump DIR` instead writes every case's output (and a set of
+//! as `case<TAB>width×height<TAB>milliseconds` (`FILTERS_ONLY=<case>` runs one case). `--dump DIR` instead writes every case's output (and a set of
 //! parity cases over borders and sizes) to `DIR/<name>.npy` for `benches`-style comparison scripts.
 
 use peregrine_kernels::filter::{
@@ -214,7 +214,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 Box::new(|| drop(box_filter(f.view(), (3, 3), true, Border::Reflect101))),
             ),
         ];
+        let only = std::env::var("FILTERS_ONLY").ok();
         for (name, f) in &cases {
+            if only.as_deref().is_some_and(|o| o != *name) {
+                continue;
+            }
             let ms = par::with_threads(1, || median_ms(f));
             println!("{name}\t{w}x{h}\t{ms:.4}");
         }

@@ -465,4 +465,116 @@ mod tests {
             .is_err()
         );
     }
+
+    fn noise(n: usize, seed: u32) -> Vec<u8> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+                (s >> 24) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn integer_path_wide_equals_scalar_and_direct_model() {
+        // Tolerance: exact. Whole images through the band driver: widths 0..=3·16+3, heights 1..=5, offset strided
+        // views, every border; compared with a direct 2-D integer sum through Border::index.
+        for (dx, dy, k) in [(1, 0, 3), (0, 1, -1), (1, 1, 1), (2, 0, 5)] {
+            let (kx, ky) = deriv_kernels(dx, dy, k, false).unwrap();
+            let ix: Vec<i64> = kx.iter().map(|&v| v as i64).collect();
+            let iy: Vec<i64> = ky.iter().map(|&v| v as i64).collect();
+            for border in [
+                Border::Reflect101,
+                Border::Reflect,
+                Border::Replicate,
+                Border::Constant(9.0),
+            ] {
+                for w in 0..=3 * 16 + 3 {
+                    for h in 1..=5 {
+                        let stride = w + 2;
+                        let buf = noise(stride * h + 1, (w * 5 + h) as u32);
+                        let v = ImageView::new(&buf[1..], w, h, stride).unwrap();
+                        let a = deriv_int::filter_u8_i16(
+                            simd::SimdLevel::Scalar,
+                            v,
+                            &ix,
+                            &iy,
+                            0,
+                            None,
+                            border,
+                        );
+                        let b = deriv_int::filter_u8_i16(
+                            simd::SimdLevel::Wide,
+                            v,
+                            &ix,
+                            &iy,
+                            0,
+                            None,
+                            border,
+                        );
+                        assert_eq!(a, b, "{dx}{dy} k{k} {w}×{h} {border:?}");
+                        for y in 0..h {
+                            for x in 0..w {
+                                let mut s = 0i64;
+                                for (j, &b) in iy.iter().enumerate() {
+                                    for (i, &a) in ix.iter().enumerate() {
+                                        let px = (x + i) as isize - (ix.len() / 2) as isize;
+                                        let py = (y + j) as isize - (iy.len() / 2) as isize;
+                                        s += a
+                                            * b
+                                            * match (border.index(px, w), border.index(py, h)) {
+                                                (Some(xx), Some(yy)) => i64::from(v.row(yy)[xx]),
+                                                _ => 9,
+                                            };
+                                    }
+                                }
+                                assert_eq!(
+                                    i64::from(a.row(y)[x]),
+                                    s,
+                                    "{dx}{dy} k{k} {w}×{h} {border:?} ({x},{y})"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_equals_sequential() {
+        let (w, h) = (300, 200);
+        let buf = noise(w * h, 11);
+        let v = ImageView::from_slice(&buf, w, h).unwrap();
+        let vf: Vec<f32> = buf.iter().map(|&x| f32::from(x)).collect();
+        let vf = ImageView::from_slice(&vf, w, h).unwrap();
+        let p7 = SobelParams {
+            dx: 1,
+            dy: 1,
+            ksize: 7,
+            scale: 0.3,
+            delta: 1.5,
+            ..Default::default()
+        };
+        let run = |t: usize| {
+            crate::par::with_threads(t, || {
+                (
+                    sobel_i16(v, &SobelParams::default()).unwrap(),
+                    sobel_i16(v, &p7).unwrap(),
+                    scharr_i16(
+                        v,
+                        &ScharrParams {
+                            scale: 0.5,
+                            delta: 0.5,
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap(),
+                    sobel_f32(vf, &p7).unwrap(),
+                )
+            })
+        };
+        assert_eq!(run(1), run(3));
+    }
 }

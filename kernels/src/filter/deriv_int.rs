@@ -75,15 +75,46 @@ fn fits_i16(kx: &[i64], ky: &[i64], delta: i64) -> bool {
 fn row_i16(level: SimdLevel, k: &[i16], sym: Symmetry, pad: &[i16], out: &mut [i16]) {
     let mut from = 0;
     if level == SimdLevel::Wide {
-        let kv: Vec<i16x16> = k.iter().map(|&v| i16x16::splat(v)).collect();
         from = out.len() / 16 * 16;
-        for x in (0..from).step_by(16) {
-            let s = fold(&kv, sym, i16x16::ZERO, |i| ld(pad, x + i));
-            out[x..x + 16].copy_from_slice(&s.to_array());
-        }
+        engine::specialize!(row_i16_wide, k, sym, pad, &mut out[..from]);
     }
     for x in from..out.len() {
         out[x] = fold(k, sym, 0, |i| pad[x + i]);
+    }
+}
+
+#[inline(always)]
+fn row_i16_wide<const N: usize>(k: &[i16], sym: Symmetry, pad: &[i16], out: &mut [i16]) {
+    let k = engine::fixed::<_, N>(k);
+    let mut kv = [i16x16::ZERO; 32];
+    for (d, &v) in kv.iter_mut().zip(k) {
+        *d = i16x16::splat(v);
+    }
+    let kv = engine::fixed::<_, N>(&kv[..k.len()]);
+    for x in (0..out.len()).step_by(16) {
+        let s = fold(kv, sym, i16x16::ZERO, |i| ld(pad, x + i));
+        out[x..x + 16].copy_from_slice(&s.to_array());
+    }
+}
+
+#[inline(always)]
+fn col_i16_wide<const N: usize>(
+    k: &[i16],
+    sym: Symmetry,
+    delta: i16,
+    lines: &[&[i16]],
+    out: &mut [i16],
+) {
+    let k = engine::fixed::<_, N>(k);
+    let mut kv = [i16x16::ZERO; 32];
+    for (d, &v) in kv.iter_mut().zip(k) {
+        *d = i16x16::splat(v);
+    }
+    let kv = engine::fixed::<_, N>(&kv[..k.len()]);
+    let lines = engine::fixed::<_, N>(lines);
+    for x in (0..out.len()).step_by(16) {
+        let s = fold(kv, sym, i16x16::splat(delta), |j| ld(lines[j], x));
+        out[x..x + 16].copy_from_slice(&s.to_array());
     }
 }
 
@@ -97,13 +128,12 @@ fn col_i16(
 ) {
     let mut from = 0;
     if level == SimdLevel::Wide {
-        let kv: Vec<i16x16> = k.iter().map(|&v| i16x16::splat(v)).collect();
-        let lines: Vec<&[i16]> = (0..k.len()).map(|j| rows.get(j)).collect();
         from = out.len() / 16 * 16;
-        for x in (0..from).step_by(16) {
-            let s = fold(&kv, sym, i16x16::splat(delta), |j| ld(lines[j], x));
-            out[x..x + 16].copy_from_slice(&s.to_array());
-        }
+        engine::with_lines(
+            k.len(),
+            |j| rows.get(j),
+            |lines| engine::specialize!(col_i16_wide, k, sym, delta, lines, &mut out[..from]),
+        );
     }
     for x in from..out.len() {
         out[x] = fold(k, sym, delta, |j| rows.get(j)[x]);

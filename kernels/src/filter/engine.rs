@@ -160,3 +160,45 @@ impl<'a, B> Rows<'a, B> {
         Rows { ring, slots, width }
     }
 }
+
+/// Calls `f` with the slices `get(0..n)`, gathered on the stack when `n ≤ 32` (no allocation per row).
+#[inline(always)]
+pub(crate) fn with_lines<'a, T: 'a, R>(
+    n: usize,
+    get: impl Fn(usize) -> &'a [T],
+    f: impl FnOnce(&[&'a [T]]) -> R,
+) -> R {
+    if n <= 32 {
+        let mut a: [&'a [T]; 32] = [&[]; 32];
+        for (i, s) in a.iter_mut().enumerate().take(n) {
+            *s = get(i);
+        }
+        f(&a[..n])
+    } else {
+        let v: Vec<&'a [T]> = (0..n).map(get).collect();
+        f(&v)
+    }
+}
+
+/// Dispatches `$f::<N>(&kernel_array, SYM, args…)` with the kernel length and symmetry as constants for the
+/// common small kernels (3 and 5 taps), so the tap loops unroll; other kernels take the `N = 0` slice form.
+macro_rules! specialize {
+    ($f:ident, $k:expr, $sym:expr, $($arg:expr),*) => {{
+        use $crate::filter::engine::Symmetry as S;
+        let k = $k;
+        match (k.len(), $sym) {
+            (3, S::Symmetric) => $f::<3>(k, S::Symmetric, $($arg),*),
+            (3, S::Antisymmetric) => $f::<3>(k, S::Antisymmetric, $($arg),*),
+            (5, S::Symmetric) => $f::<5>(k, S::Symmetric, $($arg),*),
+            (5, S::Antisymmetric) => $f::<5>(k, S::Antisymmetric, $($arg),*),
+            (_, s) => $f::<0>(k, s, $($arg),*),
+        }
+    }};
+}
+pub(crate) use specialize;
+
+/// The kernel as a fixed-length slice when `N > 0` (then `k.len() == N` is known to the optimizer).
+#[inline(always)]
+pub(crate) fn fixed<T, const N: usize>(k: &[T]) -> &[T] {
+    if N > 0 { &k[..N] } else { k }
+}

@@ -12,7 +12,7 @@
 //! The u8 path has a `wide` version (u16x16 rows, u32x8 columns) that equals the scalar oracle exactly; the u16
 //! path is scalar (plain loops the compiler vectorizes). Tolerance against OpenCV: exact.
 
-use super::engine::{self, Rows};
+use super::engine::{self, Rows, Symmetry};
 use crate::border::Border;
 use crate::image::{Image, ImageView};
 use crate::simd::SimdLevel;
@@ -67,18 +67,22 @@ fn row_u8_scalar(q: &[u16], pad: &[u8], out: &mut [u16], from: usize) {
 }
 
 fn row_u8_wide(q: &[u16], pad: &[u8], out: &mut [u16]) -> usize {
-    let c = q.len() / 2;
     let done = out.len() / 16 * 16;
-    let mut x = 0;
-    while x < done {
+    engine::specialize!(row_u8_wide_n, q, Symmetry::Symmetric, pad, &mut out[..done]);
+    done
+}
+
+#[inline(always)]
+fn row_u8_wide_n<const N: usize>(q: &[u16], _: Symmetry, pad: &[u8], out: &mut [u16]) {
+    let q = engine::fixed::<_, N>(q);
+    let c = q.len() / 2;
+    for x in (0..out.len()).step_by(16) {
         let mut s = u16x16::splat(q[c]) * ld16(pad, x + c);
         for i in 1..=c {
             s += u16x16::splat(q[c + i]) * (ld16(pad, x + c + i) + ld16(pad, x + c - i));
         }
         out[x..x + 16].copy_from_slice(&s.to_array());
-        x += 16;
     }
-    done
 }
 
 /// u8 column pass: `dst = (q[c]·H_c + Σ q[c+j]·(H_{c+j} + H_{c−j}) + 2^15) >> 16`, from index `from`.
@@ -94,12 +98,30 @@ fn col_u8_scalar(q: &[u32], rows: &Rows<'_, u16>, out: &mut [u8], from: usize) {
 }
 
 fn col_u8_wide(q: &[u32], rows: &Rows<'_, u16>, out: &mut [u8]) -> usize {
-    let c = q.len() / 2;
     let done = out.len() / 8 * 8;
-    let lines: Vec<&[u16]> = (0..q.len()).map(|j| rows.get(j)).collect();
+    engine::with_lines(
+        q.len(),
+        |j| rows.get(j),
+        |lines| {
+            engine::specialize!(
+                col_u8_wide_n,
+                q,
+                Symmetry::Symmetric,
+                lines,
+                &mut out[..done]
+            )
+        },
+    );
+    done
+}
+
+#[inline(always)]
+fn col_u8_wide_n<const N: usize>(q: &[u32], _: Symmetry, lines: &[&[u16]], out: &mut [u8]) {
+    let q = engine::fixed::<_, N>(q);
+    let lines = engine::fixed::<_, N>(lines);
+    let c = q.len() / 2;
     let half = u32x8::splat(1 << 15);
-    let mut x = 0;
-    while x < done {
+    for x in (0..out.len()).step_by(8) {
         let mut s = u32x8::splat(q[c]) * ld32(lines[c], x);
         for j in 1..=c {
             s += u32x8::splat(q[c + j]) * (ld32(lines[c + j], x) + ld32(lines[c - j], x));
@@ -111,9 +133,7 @@ fn col_u8_wide(q: &[u32], rows: &Rows<'_, u16>, out: &mut [u8]) -> usize {
         for (d, v) in out[x..x + 8].iter_mut().zip(v) {
             *d = v as u8;
         }
-        x += 8;
     }
-    done
 }
 
 /// Fixed-point Gaussian of an 8-bit image with the (odd-length, symmetric) float kernels `kx`, `ky`.

@@ -78,41 +78,53 @@ fn pass_wide<'a>(
     src: &dyn Fn(usize) -> &'a [f32],
     out: &mut [f32],
 ) -> usize {
+    let done = out.len() / L * L;
+    engine::with_lines(k.len(), src, |lines| {
+        engine::specialize!(pass_wide_n, k, sym, init, lines, &mut out[..done])
+    });
+    done
+}
+
+#[inline(always)]
+fn pass_wide_n<const N: usize>(
+    k: &[f32],
+    sym: Symmetry,
+    init: f32,
+    lines: &[&[f32]],
+    out: &mut [f32],
+) {
+    let k = engine::fixed::<_, N>(k);
+    let lines = engine::fixed::<_, N>(lines);
     let n = k.len();
     let c = n / 2;
-    let done = out.len() / L * L;
     let vinit = f32x8::splat(init);
-    let lines: Vec<&[f32]> = (0..n).map(src).collect();
-    let kv: Vec<f32x8> = k.iter().map(|&v| f32x8::splat(v)).collect();
-    let mut x = 0;
-    while x < done {
+    let kv = |i: usize| f32x8::splat(k[i]);
+    for x in (0..out.len()).step_by(L) {
         let s = match sym {
             Symmetry::Symmetric => {
-                let mut s = kv[c] * ld(lines[c], x) + vinit;
+                let mut s = kv(c) * ld(lines[c], x) + vinit;
                 for i in 1..=c {
-                    s += kv[c + i] * (ld(lines[c + i], x) + ld(lines[c - i], x));
+                    s += kv(c + i) * (ld(lines[c + i], x) + ld(lines[c - i], x));
                 }
                 s
             }
             Symmetry::Antisymmetric => {
                 let mut s = vinit;
                 for i in 1..=c {
-                    s += kv[c + i] * (ld(lines[c + i], x) - ld(lines[c - i], x));
+                    s += kv(c + i) * (ld(lines[c + i], x) - ld(lines[c - i], x));
                 }
                 s
             }
             Symmetry::General => {
                 let mut s = vinit;
                 for i in 0..n {
-                    s += kv[i] * ld(lines[i], x);
+                    s += kv(i) * ld(lines[i], x);
                 }
                 s
             }
         };
         out[x..x + L].copy_from_slice(&s.to_array());
-        x += L;
     }
-    done
 }
 
 /// Runs one pass at `level`.
