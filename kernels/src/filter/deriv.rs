@@ -288,14 +288,13 @@ fn deriv_f32<T: DerivInput>(
 ) -> Result<Image<f32>> {
     check_common(what, &src, scale, delta, border)?;
     let (kx, ky) = scaled_kernels(dx, dy, ksize, scale)?;
-    Ok(separable::filter(
+    Ok(separable::filter_f32(
         simd::level(),
         src,
         &kx,
         &ky,
         delta as f32,
         border,
-        separable::store_f32,
     ))
 }
 

@@ -69,7 +69,7 @@ impl GaussianPixel for f32 {
     ) -> Image<f32> {
         let fx: Vec<f32> = kx.iter().map(|&v| v as f32).collect();
         let fy: Vec<f32> = ky.iter().map(|&v| v as f32).collect();
-        separable::filter(level, src, &fx, &fy, 0.0, border, separable::store_f32)
+        separable::filter_f32(level, src, &fx, &fy, 0.0, border)
     }
 }
 

@@ -50,14 +50,13 @@ pub fn sep_filter_2d(
     }
     check_finite(WHAT, "delta", f64::from(delta))?;
     check_finite(WHAT, "border value", border.value())?;
-    Ok(separable::filter(
+    Ok(separable::filter_f32(
         simd::level(),
         src,
         kernel_x,
         kernel_y,
         delta,
         border,
-        separable::store_f32,
     ))
 }
 
@@ -134,24 +133,8 @@ mod tests {
                             assert!(sep_filter_2d(v, kx, ky, 0.0, border).is_err());
                             continue;
                         }
-                        let a = separable::filter(
-                            SimdLevel::Scalar,
-                            v,
-                            kx,
-                            ky,
-                            0.25,
-                            border,
-                            separable::store_f32,
-                        );
-                        let b = separable::filter(
-                            SimdLevel::Wide,
-                            v,
-                            kx,
-                            ky,
-                            0.25,
-                            border,
-                            separable::store_f32,
-                        );
+                        let a = separable::filter_f32(SimdLevel::Scalar, v, kx, ky, 0.25, border);
+                        let b = separable::filter_f32(SimdLevel::Wide, v, kx, ky, 0.25, border);
                         assert_eq!(a, b, "{w}×{h} {border:?}");
                         let m = model(v, kx, ky, 0.25, border);
                         for (g, e) in a.as_slice().iter().zip(&m) {

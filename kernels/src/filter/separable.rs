@@ -213,9 +213,36 @@ pub(crate) fn filter<T: Pixel, U: Pixel>(
     out
 }
 
-/// Stores an f32 row unchanged.
-pub(crate) fn store_f32(s: &[f32], d: &mut [f32]) {
-    d.copy_from_slice(s);
+/// [`filter`] for an f32 output: the column pass writes straight into the output row (no staging copy).
+pub(crate) fn filter_f32<T: Pixel>(
+    level: SimdLevel,
+    src: ImageView<'_, T>,
+    kx: &[f32],
+    ky: &[f32],
+    delta: f32,
+    border: Border,
+) -> Image<f32> {
+    let (w, h) = src.size();
+    let mut out = Image::<f32>::new(w, h);
+    let (sx, sy) = (symmetry(kx), symmetry(ky));
+    let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
+    let cval = border.value() as f32;
+    let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| {
+        engine::pad_row(
+            &mut s.pad,
+            y.map(|y| src.row(y)),
+            w,
+            lo,
+            hi,
+            border,
+            cval,
+            |v: T| v.to_f32(),
+        );
+        row_pass(level, kx, sx, &s.pad, buf);
+    };
+    let col = |rows: &Rows<'_, f32>, dst: &mut [f32]| col_pass(level, ky, sy, delta, rows, dst);
+    engine::run::<f32, f32, Scratch, _, _>(out.as_mut_slice(), w, h, ky.len(), border, row, col);
+    out
 }
 
 #[cfg(test)]
