@@ -6,7 +6,7 @@
 //! ```
 //!
 //! Timing: each case runs inside `par::with_threads(1, ..)`, 5 warm-up runs, then the median of 41 runs, printed
-//! as `case<TAB>width×height<TAB>milliseconds` (`FILTERS_ONLY=<case>` runs one case). `--dump DIR` instead writes every case's output (and a set of
+//! as `case<TAB>width×height<TAB>median ms<TAB>min ms` (`FILTERS_ONLY=<case>` runs one case). `--dump DIR` instead writes every case's output (and a set of
 //! parity cases over borders and sizes) to `DIR/<name>.npy` for `benches`-style comparison scripts.
 
 use peregrine_kernels::filter::{
@@ -19,7 +19,8 @@ use std::time::Instant;
 /// One timed case.
 type Case<'a> = Box<dyn Fn() + Send + Sync + 'a>;
 
-fn median_ms(mut f: impl FnMut()) -> f64 {
+/// (median, minimum) wall time in ms over 41 runs after 5 warm-up runs.
+fn median_ms(mut f: impl FnMut()) -> (f64, f64) {
     for _ in 0..5 {
         f();
     }
@@ -31,7 +32,7 @@ fn median_ms(mut f: impl FnMut()) -> f64 {
         })
         .collect();
     t.sort_by(f64::total_cmp);
-    t[t.len() / 2]
+    (t[t.len() / 2], t[0])
 }
 
 fn borders() -> [(&'static str, Border); 5] {
@@ -219,8 +220,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if only.as_deref().is_some_and(|o| o != *name) {
                 continue;
             }
-            let ms = par::with_threads(1, || median_ms(f));
-            println!("{name}\t{w}x{h}\t{ms:.4}");
+            let (ms, min) = par::with_threads(1, || median_ms(f));
+            println!("{name}\t{w}x{h}\t{ms:.4}\tmin {min:.4}");
         }
     }
     Ok(())
