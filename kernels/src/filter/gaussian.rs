@@ -12,14 +12,15 @@
 //! ```
 //!
 //! Border: any [`Border`] (OpenCV's default is reflect-101). Tolerance against OpenCV: u8/u16 exact; f32
-//! |Δ| ≤ 1e-6·max|x|; kernels: the tables are exact, computed kernels within 1e-13 relative (OpenCV's software
-//! `exp` against libm's: typically 0–5 ulp, up to ~200 ulp on far tails; this misses the 2-ulp goal).
+//! |Δ| ≤ 1e-6·max|x|; kernels: the tables are exact, computed kernels bit-exact (OpenCV's software-double `exp`
+//! is reproduced in `soft_exp.rs`; libm's `exp` alone gave 0–5 ulp, up to ~200 ulp on far tails).
 //!
 //! Deliberate differences: OpenCV clamps a negative sigma to 0 when a ksize is given; here any negative or
 //! non-finite sigma is an error. OpenCV takes its float path for an 8-bit ROI that is a sub-matrix; views here
 //! are always treated as whole images (`BORDER_ISOLATED`), so u8 is always the bit-exact path.
 
 use super::{gauss_fixed, separable};
+use super::soft_exp::soft_exp;
 use crate::Border;
 use crate::error::{Error, Result, check_finite};
 use crate::image::{Depth, Image, ImageView, Pixel};
@@ -130,7 +131,7 @@ pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>> {
     let mut sum = 0.0f64;
     for i in 0..half {
         let x = 2 * i as i64 + 1 - ksize as i64;
-        let t = ((x * x) as f64 * scale2x).exp();
+        let t = soft_exp((x * x) as f64 * scale2x);
         values.push(t);
         sum += t;
     }
@@ -272,10 +273,9 @@ mod tests {
     }
 
     #[test]
-    fn kernels_match_opencv_within_2_ulp() {
-        // Bit patterns of cv2.getGaussianKernel (OpenCV 5.1.0), first half + centre. Tolerance: relative 1e-13.
-        // This does NOT meet the 2-ulp target: OpenCV's software exp differs from libm's by up to ~200 ulp on far
-        // tails (measured over n ≤ 39, 13 sigmas: 3 ulp at (11, 0), median 5 ulp); the centre of (11, 0) is 2 ulp.
+    fn kernels_match_opencv_bit_exactly() {
+        // Bit patterns of cv2.getGaussianKernel (OpenCV 5.1.0), first half + centre. Tolerance: exact (0 ulp), since
+        // soft_exp reproduces OpenCV's exponential; with libm's exp these were up to 3 ulp off.
         let want11: [u64; 6] = [
             0x3f820c2564ee6772,
             0x3f9bcb86a082c301,
@@ -294,12 +294,7 @@ mod tests {
             let k = gaussian_kernel(n, s).unwrap();
             for (i, &w) in want.iter().enumerate() {
                 let want = f64::from_bits(w);
-                assert!(
-                    (k[i] - want).abs() <= 1e-13 * want,
-                    "n={n} i={i}: {} vs {want} ({} ulp)",
-                    k[i],
-                    ulps(k[i], want)
-                );
+                assert_eq!(ulps(k[i], want), 0, "n={n} i={i}: {} vs {want}", k[i]);
                 assert_eq!(k[i], k[n - 1 - i]);
             }
         }

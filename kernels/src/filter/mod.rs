@@ -12,6 +12,7 @@ mod gauss_fixed;
 pub mod gaussian;
 pub mod sep_filter;
 mod separable;
+mod soft_exp;
 
 pub use box_filter::box_filter;
 pub use deriv::{
