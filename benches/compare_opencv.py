@@ -249,7 +249,7 @@ def main():
     print("\n".join(header))
     print("  ".join(c.ljust(widths[i]) for i, c in enumerate(cols)))
     for r in rows:
-        print("  ".join(v.ljust(widths[i]) for i, v in enumerate(r)))
+        print("  ".join(v.ljust(widths[i]) for i, v in enumerate(r)).rstrip())
     if args.markdown:
         md = ["# Peregrine vs OpenCV", ""] + [f"- {h}" for h in header] + ["", "| " + " | ".join(cols) + " |",
                                                                              "|" + "---|" * len(cols)]
