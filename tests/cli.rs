@@ -21,10 +21,7 @@ struct Out {
 }
 
 fn run(args: &[&str]) -> Out {
-    let o = Command::new(BIN)
-        .args(args)
-        .output()
-        .expect("run peregrine");
+    let o = Command::new(BIN).args(args).output().expect("run peregrine");
     Out {
         code: o.status.code().unwrap_or(-1),
         stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
@@ -41,23 +38,10 @@ fn ok(args: &[&str]) -> Out {
 /// Runs a command that must fail with `code`, printing exactly one `error: ` line and no panic.
 fn fails(args: &[&str], code: i32) -> String {
     let o = run(args);
-    assert_eq!(
-        o.code, code,
-        "peregrine {args:?}: exit {} (stderr {:?})",
-        o.code, o.stderr
-    );
-    assert!(
-        !o.stderr.contains("panicked"),
-        "panic in {args:?}: {}",
-        o.stderr
-    );
+    assert_eq!(o.code, code, "peregrine {args:?}: exit {} (stderr {:?})", o.code, o.stderr);
+    assert!(!o.stderr.contains("panicked"), "panic in {args:?}: {}", o.stderr);
     let lines: Vec<&str> = o.stderr.lines().collect();
-    assert_eq!(
-        lines.len(),
-        1,
-        "peregrine {args:?} must print one line, got {:?}",
-        o.stderr
-    );
+    assert_eq!(lines.len(), 1, "peregrine {args:?} must print one line, got {:?}", o.stderr);
     assert!(lines[0].starts_with("error: "), "{:?}", lines[0]);
     lines[0].to_string()
 }
@@ -72,13 +56,7 @@ fn tmp(name: &str) -> PathBuf {
 
 /// A 64×48 grey test picture with corners (checkerboard of 8-px squares plus a gradient).
 fn grey_image() -> Image<u8> {
-    Image::from_fn(64, 48, |x, y| {
-        if (x / 8 + y / 8) % 2 == 0 {
-            40 + (x as u8)
-        } else {
-            200 - (y as u8)
-        }
-    })
+    Image::from_fn(64, 48, |x, y| if (x / 8 + y / 8) % 2 == 0 { 40 + (x as u8) } else { 200 - (y as u8) })
 }
 
 fn write_inputs(dir: &Path) -> (String, String) {
@@ -86,10 +64,7 @@ fn write_inputs(dir: &Path) -> (String, String) {
     io::save_png(&png, &grey_image()).unwrap();
     let npy = dir.join("in_f32.npy");
     io::write_npy(&npy, &grey_image().map(|v| f32::from(v) / 255.0)).unwrap();
-    (
-        png.to_string_lossy().into_owned(),
-        npy.to_string_lossy().into_owned(),
-    )
+    (png.to_string_lossy().into_owned(), npy.to_string_lossy().into_owned())
 }
 
 fn p(dir: &Path, name: &str) -> String {
@@ -101,9 +76,7 @@ fn gray_converts_colour_with_opencv_formula() {
     let d = tmp("gray");
     let c = d.join("colour.png");
     // Pure red: OpenCV BGR2GRAY gives (255*9798 + 2^14) >> 15 = 76.
-    image::RgbImage::from_pixel(5, 3, image::Rgb([255, 0, 0]))
-        .save(&c)
-        .unwrap();
+    image::RgbImage::from_pixel(5, 3, image::Rgb([255, 0, 0])).save(&c).unwrap();
     let out = p(&d, "g.png");
     ok(&["gray", c.to_str().unwrap(), "--out", &out]);
     let g = io::load_gray_u8(&out).unwrap();
@@ -112,14 +85,7 @@ fn gray_converts_colour_with_opencv_formula() {
     // Without --out: a JSON summary.
     let o = ok(&["gray", c.to_str().unwrap()]);
     let v: serde_json::Value = serde_json::from_str(o.stdout.trim()).unwrap();
-    assert_eq!(
-        (
-            v["width"].as_u64(),
-            v["height"].as_u64(),
-            v["dtype"].as_str()
-        ),
-        (Some(5), Some(3), Some("uint8"))
-    );
+    assert_eq!((v["width"].as_u64(), v["height"].as_u64(), v["dtype"].as_str()), (Some(5), Some(3), Some("uint8")));
 }
 
 #[test]
@@ -129,10 +95,7 @@ fn equalize_writes_png_and_npy() {
     ok(&["equalize", &png, "--out", &p(&d, "eq.png")]);
     assert_eq!(io::load_gray_u8(p(&d, "eq.png")).unwrap().size(), (64, 48));
     ok(&["equalize", &png, "--out", &p(&d, "eq.npy")]);
-    assert!(matches!(
-        io::load(p(&d, "eq.npy")).unwrap(),
-        AnyImage::U8(_)
-    ));
+    assert!(matches!(io::load(p(&d, "eq.npy")).unwrap(), AnyImage::U8(_)));
     // f32 input is refused at run time (equalizeHist is 8-bit only).
     fails(&["equalize", &npy], 1);
 }
@@ -143,45 +106,13 @@ fn blur_keeps_dtype_and_size() {
     let (png, npy) = write_inputs(&d);
     ok(&["blur", &png, "--ksize", "5", "--out", &p(&d, "b.npy")]);
     assert!(matches!(io::load(p(&d, "b.npy")).unwrap(), AnyImage::U8(i) if i.size() == (64, 48)));
-    ok(&[
-        "blur",
-        &npy,
-        "--ksize",
-        "0",
-        "--sigma",
-        "1.6",
-        "--border",
-        "replicate",
-        "--out",
-        &p(&d, "bf.npy"),
-    ]);
+    ok(&["blur", &npy, "--ksize", "0", "--sigma", "1.6", "--border", "replicate", "--out", &p(&d, "bf.npy")]);
     assert!(matches!(io::load(p(&d, "bf.npy")).unwrap(), AnyImage::F32(i) if i.size() == (64, 48)));
     let u16p = p(&d, "in16.npy");
     io::write_npy(&u16p, &grey_image().map(|v| u16::from(v) * 200)).unwrap();
-    ok(&[
-        "blur",
-        &u16p,
-        "--ksize",
-        "3,5",
-        "--sigma",
-        "1",
-        "--sigma-y",
-        "2",
-        "--out",
-        &p(&d, "b16.npy"),
-    ]);
-    assert!(matches!(
-        io::load(p(&d, "b16.npy")).unwrap(),
-        AnyImage::U16(_)
-    ));
-    ok(&[
-        "blur",
-        &png,
-        "--border",
-        "constant:7",
-        "--out",
-        &p(&d, "bc.png"),
-    ]);
+    ok(&["blur", &u16p, "--ksize", "3,5", "--sigma", "1", "--sigma-y", "2", "--out", &p(&d, "b16.npy")]);
+    assert!(matches!(io::load(p(&d, "b16.npy")).unwrap(), AnyImage::U16(_)));
+    ok(&["blur", &png, "--border", "constant:7", "--out", &p(&d, "bc.png")]);
 }
 
 #[test]
@@ -190,60 +121,13 @@ fn derivatives_choose_depth() {
     let (png, npy) = write_inputs(&d);
     ok(&["sobel", &png, "--out", &p(&d, "sx.npy")]);
     assert!(matches!(io::load(p(&d, "sx.npy")).unwrap(), AnyImage::I16(i) if i.size() == (64, 48)));
-    ok(&[
-        "sobel",
-        &png,
-        "--dx",
-        "0",
-        "--dy",
-        "1",
-        "--ksize",
-        "5",
-        "--depth",
-        "f32",
-        "--out",
-        &p(&d, "sy.npy"),
-    ]);
-    assert!(matches!(
-        io::load(p(&d, "sy.npy")).unwrap(),
-        AnyImage::F32(_)
-    ));
-    ok(&[
-        "sobel",
-        &npy,
-        "--scale",
-        "-2",
-        "--delta",
-        "-1.5",
-        "--out",
-        &p(&d, "sf.npy"),
-    ]);
-    assert!(matches!(
-        io::load(p(&d, "sf.npy")).unwrap(),
-        AnyImage::F32(_)
-    ));
-    ok(&[
-        "sobel",
-        &png,
-        "--out",
-        &p(&d, "sx.png"),
-        "--png-scale",
-        "abs",
-    ]);
-    ok(&[
-        "scharr",
-        &png,
-        "--dx",
-        "0",
-        "--dy",
-        "1",
-        "--out",
-        &p(&d, "cy.npy"),
-    ]);
-    assert!(matches!(
-        io::load(p(&d, "cy.npy")).unwrap(),
-        AnyImage::I16(_)
-    ));
+    ok(&["sobel", &png, "--dx", "0", "--dy", "1", "--ksize", "5", "--depth", "f32", "--out", &p(&d, "sy.npy")]);
+    assert!(matches!(io::load(p(&d, "sy.npy")).unwrap(), AnyImage::F32(_)));
+    ok(&["sobel", &npy, "--scale", "-2", "--delta", "-1.5", "--out", &p(&d, "sf.npy")]);
+    assert!(matches!(io::load(p(&d, "sf.npy")).unwrap(), AnyImage::F32(_)));
+    ok(&["sobel", &png, "--out", &p(&d, "sx.png"), "--png-scale", "abs"]);
+    ok(&["scharr", &png, "--dx", "0", "--dy", "1", "--out", &p(&d, "cy.npy")]);
+    assert!(matches!(io::load(p(&d, "cy.npy")).unwrap(), AnyImage::I16(_)));
     ok(&["scharr", &npy, "--out", &p(&d, "cf.npy")]);
     // i16 output needs 8-bit input.
     fails(&["sobel", &npy, "--depth", "i16"], 1);
@@ -253,44 +137,17 @@ fn derivatives_choose_depth() {
 fn corner_responses_are_f32() {
     let d = tmp("resp");
     let (png, npy) = write_inputs(&d);
-    ok(&[
-        "harris",
-        &png,
-        "--block-size",
-        "3",
-        "--ksize",
-        "3",
-        "--k",
-        "0.04",
-        "--out",
-        &p(&d, "h.npy"),
-    ]);
+    ok(&["harris", &png, "--block-size", "3", "--ksize", "3", "--k", "0.04", "--out", &p(&d, "h.npy")]);
     assert!(matches!(io::load(p(&d, "h.npy")).unwrap(), AnyImage::F32(i) if i.size() == (64, 48)));
-    ok(&[
-        "min-eig",
-        &npy,
-        "--block-size",
-        "5",
-        "--ksize",
-        "-1",
-        "--out",
-        &p(&d, "m.npy"),
-    ]);
-    assert!(matches!(
-        io::load(p(&d, "m.npy")).unwrap(),
-        AnyImage::F32(_)
-    ));
+    ok(&["min-eig", &npy, "--block-size", "5", "--ksize", "-1", "--out", &p(&d, "m.npy")]);
+    assert!(matches!(io::load(p(&d, "m.npy")).unwrap(), AnyImage::F32(_)));
     ok(&["min-eig", &png, "--out", &p(&d, "m.png")]);
 }
 
 fn corner_list(stdout: &str) -> Vec<(f64, f64)> {
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).expect("corners JSON");
     let obj = v.as_object().unwrap();
-    assert_eq!(
-        obj.keys().collect::<Vec<_>>(),
-        ["corners"],
-        "only a corners key"
-    );
+    assert_eq!(obj.keys().collect::<Vec<_>>(), ["corners"], "only a corners key");
     obj["corners"]
         .as_array()
         .unwrap()
@@ -307,68 +164,25 @@ fn corner_list(stdout: &str) -> Vec<(f64, f64)> {
 fn corners_json_subpix_mask_and_draw() {
     let d = tmp("corners");
     let (png, npy) = write_inputs(&d);
-    let o = ok(&[
-        "corners",
-        &png,
-        "--max-corners",
-        "20",
-        "--min-distance",
-        "5",
-    ]);
+    let o = ok(&["corners", &png, "--max-corners", "20", "--min-distance", "5"]);
     let pts = corner_list(&o.stdout);
     assert!(!pts.is_empty() && pts.len() <= 20, "{} corners", pts.len());
-    assert!(
-        pts.iter()
-            .all(|&(x, y)| (0.0..64.0).contains(&x) && (0.0..48.0).contains(&y))
-    );
+    assert!(pts.iter().all(|&(x, y)| (0.0..64.0).contains(&x) && (0.0..48.0).contains(&y)));
     // GFTT returns integer positions.
-    assert!(
-        pts.iter()
-            .all(|&(x, y)| x.fract() == 0.0 && y.fract() == 0.0)
-    );
+    assert!(pts.iter().all(|&(x, y)| x.fract() == 0.0 && y.fract() == 0.0));
     let draw = p(&d, "c.png");
-    let o = ok(&[
-        "corners",
-        &png,
-        "--max-corners",
-        "20",
-        "--subpix-win",
-        "3",
-        "--criteria-count",
-        "10",
-        "--draw",
-        &draw,
-    ]);
+    let o =
+        ok(&["corners", &png, "--max-corners", "20", "--subpix-win", "3", "--criteria-count", "10", "--draw", &draw]);
     assert_eq!(corner_list(&o.stdout).len(), pts.len());
     let rgb = image::open(&draw).unwrap();
     assert_eq!((rgb.width(), rgb.height()), (64, 48));
     assert!(rgb.as_rgb8().is_some(), "overlay is RGB");
     // A mask that is zero everywhere but the left half keeps only corners with x < 32.
     let mask = p(&d, "mask.png");
-    io::save_png(
-        &mask,
-        &Image::from_fn(64, 48, |x, _| if x < 32 { 255 } else { 0 }),
-    )
-    .unwrap();
-    let o = ok(&[
-        "corners",
-        &png,
-        "--mask",
-        &mask,
-        "--use-harris",
-        "--k",
-        "0.05",
-    ]);
+    io::save_png(&mask, &Image::from_fn(64, 48, |x, _| if x < 32 { 255 } else { 0 })).unwrap();
+    let o = ok(&["corners", &png, "--mask", &mask, "--use-harris", "--k", "0.05"]);
     assert!(corner_list(&o.stdout).iter().all(|&(x, _)| x < 32.0));
-    let o = ok(&[
-        "corners",
-        &npy,
-        "--subpix",
-        "--subpix-zero-zone",
-        "-1,-1",
-        "--criteria-eps",
-        "0.001",
-    ]);
+    let o = ok(&["corners", &npy, "--subpix", "--subpix-zero-zone", "-1,-1", "--criteria-eps", "0.001"]);
     assert!(!corner_list(&o.stdout).is_empty());
 }
 
@@ -376,24 +190,9 @@ fn corners_json_subpix_mask_and_draw() {
 fn bench_prints_one_json_line_per_kernel() {
     let d = tmp("bench");
     let (png, _) = write_inputs(&d);
-    let o = ok(&[
-        "bench",
-        "--image",
-        &png,
-        "--runs",
-        "2",
-        "--warmup",
-        "0",
-        "--sizes",
-        "64x48,32x24",
-        "--threads",
-        "1,2",
-    ]);
-    let lines: Vec<serde_json::Value> = o
-        .stdout
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let o =
+        ok(&["bench", "--image", &png, "--runs", "2", "--warmup", "0", "--sizes", "64x48,32x24", "--threads", "1,2"]);
+    let lines: Vec<serde_json::Value> = o.stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let n_kernels = ok(&["bench", "--list"]).stdout.lines().count();
     assert_eq!(n_kernels, 10);
     assert_eq!(lines.len(), n_kernels * 2 * 2);
@@ -401,21 +200,11 @@ fn bench_prints_one_json_line_per_kernel() {
         let o = l.as_object().unwrap();
         let mut keys: Vec<_> = o.keys().map(String::as_str).collect();
         keys.sort_unstable();
-        assert_eq!(
-            keys,
-            ["height", "kernel", "median_ms", "runs", "threads", "width"]
-        );
+        assert_eq!(keys, ["height", "kernel", "median_ms", "runs", "threads", "width"]);
         assert!(l["median_ms"].as_f64().unwrap() >= 0.0);
         assert_eq!(l["runs"], 2);
     }
-    assert_eq!(
-        (
-            &lines[0]["width"],
-            &lines[0]["height"],
-            &lines[0]["threads"]
-        ),
-        (&64.into(), &48.into(), &1.into())
-    );
+    assert_eq!((&lines[0]["width"], &lines[0]["height"], &lines[0]["threads"]), (&64.into(), &48.into(), &1.into()));
     assert_eq!(lines.last().unwrap()["width"], 32);
     // Default image (the repository's or the embedded photo), one kernel.
     let o = ok(&[
@@ -432,8 +221,7 @@ fn bench_prints_one_json_line_per_kernel() {
         "sobel_dx_i16",
     ]);
     assert_eq!(o.stdout.lines().count(), 1);
-    let info: serde_json::Value =
-        serde_json::from_str(ok(&["bench", "--info"]).stdout.trim()).unwrap();
+    let info: serde_json::Value = serde_json::from_str(ok(&["bench", "--info"]).stdout.trim()).unwrap();
     assert!(info["info"]["target_features"].is_array());
     fails(&["bench", "--kernels", "nope"], 2);
     fails(&["bench", "--sizes", "64"], 2);
@@ -475,10 +263,7 @@ fn bad_input_is_one_line_and_no_panic() {
 
 #[test]
 fn every_subcommand_has_help_with_an_example() {
-    for sub in [
-        "gray", "equalize", "blur", "sobel", "scharr", "harris", "min-eig", "corners", "bench",
-        "demo",
-    ] {
+    for sub in ["gray", "equalize", "blur", "sobel", "scharr", "harris", "min-eig", "corners", "bench", "demo"] {
         let o = ok(&[sub, "--help"]);
         assert!(o.stdout.contains("EXAMPLE"), "{sub} --help has no example");
         assert!(o.stdout.contains("Usage: peregrine"), "{sub}");
@@ -493,15 +278,7 @@ fn demo_writes_its_outputs() {
     let out = p(&d, "demo-out");
     let o = ok(&["demo", "--out", &out]);
     assert!(o.stdout.contains("goodFeaturesToTrack"), "{}", o.stdout);
-    for f in [
-        "gray.png",
-        "equalized.png",
-        "blur_5x5.png",
-        "sobel_dx.png",
-        "harris.png",
-        "min_eig.png",
-        "corners.png",
-    ] {
+    for f in ["gray.png", "equalized.png", "blur_5x5.png", "sobel_dx.png", "harris.png", "min_eig.png", "corners.png"] {
         assert!(d.join("demo-out").join(f).is_file(), "{f} missing");
     }
     let json = std::fs::read_to_string(d.join("demo-out/corners.json")).unwrap();

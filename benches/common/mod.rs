@@ -38,10 +38,7 @@ pub fn bench_family(c: &mut Criterion, family: Family, group_name: &str) {
         }
     };
     let mut group = c.benchmark_group(group_name);
-    group
-        .sample_size(10)
-        .warm_up_time(Duration::from_millis(300))
-        .measurement_time(Duration::from_secs(1));
+    group.sample_size(10).warm_up_time(Duration::from_millis(300)).measurement_time(Duration::from_secs(1));
     for (w, h) in SIZES {
         let img = resize::resize_area(&base, w, h);
         for t in THREADS {

@@ -18,23 +18,17 @@ pub fn parse_border(s: &str) -> Result<Border, String> {
         "replicate" => Border::Replicate,
         "constant" => {
             let v = match value {
-                Some(v) => v
-                    .parse::<f64>()
-                    .map_err(|_| format!("constant border value '{v}' is not a number"))?,
+                Some(v) => v.parse::<f64>().map_err(|_| format!("constant border value '{v}' is not a number"))?,
                 None => 0.0,
             };
             return Ok(Border::Constant(v));
         }
         _ => {
-            return Err(format!(
-                "unknown border '{s}' (use reflect101, reflect, replicate or constant[:v])"
-            ));
+            return Err(format!("unknown border '{s}' (use reflect101, reflect, replicate or constant[:v])"));
         }
     };
     if value.is_some() {
-        return Err(format!(
-            "border '{name}' takes no value (only constant:v does)"
-        ));
+        return Err(format!("border '{name}' takes no value (only constant:v does)"));
     }
     Ok(border)
 }
@@ -43,10 +37,7 @@ pub fn parse_border(s: &str) -> Result<Border, String> {
 fn parse_pair<T: std::str::FromStr + Copy>(s: &str) -> Result<(T, T), String> {
     let s = s.trim();
     let parts: Vec<&str> = s.split([',', 'x', 'X']).map(str::trim).collect();
-    let one = |p: &str| {
-        p.parse::<T>()
-            .map_err(|_| format!("'{p}' is not a valid number in '{s}'"))
-    };
+    let one = |p: &str| p.parse::<T>().map_err(|_| format!("'{p}' is not a valid number in '{s}'"));
     match parts.as_slice() {
         [a] => {
             let a = one(a)?;
@@ -65,11 +56,7 @@ pub fn parse_usize_pair(s: &str) -> Result<(usize, usize), String> {
 /// Parses a signed pair `N` or `W,H` (e.g. the zero zone `-1,-1`). Only `,` separates signed values.
 pub fn parse_i32_pair(s: &str) -> Result<(i32, i32), String> {
     let s = s.trim();
-    let one = |p: &str| {
-        p.trim()
-            .parse::<i32>()
-            .map_err(|_| format!("'{p}' is not a valid integer in '{s}'"))
-    };
+    let one = |p: &str| p.trim().parse::<i32>().map_err(|_| format!("'{p}' is not a valid integer in '{s}'"));
     match s.split_once(',') {
         None => {
             let a = one(s)?;
@@ -81,18 +68,10 @@ pub fn parse_i32_pair(s: &str) -> Result<(i32, i32), String> {
 
 /// Parses an image size `WxH` (both at least 1).
 pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
-    let (w, h) = s
-        .trim()
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("size '{s}' is not WIDTHxHEIGHT (e.g. 640x480)"))?;
-    let w: usize = w
-        .trim()
-        .parse()
-        .map_err(|_| format!("size '{s}': width '{w}' is not a number"))?;
-    let h: usize = h
-        .trim()
-        .parse()
-        .map_err(|_| format!("size '{s}': height '{h}' is not a number"))?;
+    let (w, h) =
+        s.trim().split_once(['x', 'X']).ok_or_else(|| format!("size '{s}' is not WIDTHxHEIGHT (e.g. 640x480)"))?;
+    let w: usize = w.trim().parse().map_err(|_| format!("size '{s}': width '{w}' is not a number"))?;
+    let h: usize = h.trim().parse().map_err(|_| format!("size '{s}': height '{h}' is not a number"))?;
     if w == 0 || h == 0 {
         return Err(format!("size '{s}' must be at least 1x1"));
     }
@@ -101,12 +80,7 @@ pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
 
 /// Parses a comma-separated list with `item`.
 pub fn parse_list<T>(s: &str, item: impl Fn(&str) -> Result<T, String>) -> Result<Vec<T>, String> {
-    let v: Vec<T> = s
-        .split(',')
-        .map(str::trim)
-        .filter(|p| !p.is_empty())
-        .map(item)
-        .collect::<Result<_, _>>()?;
+    let v: Vec<T> = s.split(',').map(str::trim).filter(|p| !p.is_empty()).map(item).collect::<Result<_, _>>()?;
     if v.is_empty() {
         return Err(format!("'{s}' is an empty list"));
     }
@@ -121,9 +95,7 @@ pub fn parse_sizes(s: &str) -> Result<Vec<(usize, usize)>, String> {
 /// Parses a list of thread counts `1,2` (each at least 1).
 pub fn parse_threads(s: &str) -> Result<Vec<usize>, String> {
     parse_list(s, |p| match p.parse::<usize>() {
-        Ok(0) | Err(_) => Err(format!(
-            "thread count '{p}' must be a whole number of at least 1"
-        )),
+        Ok(0) | Err(_) => Err(format!("thread count '{p}' must be a whole number of at least 1")),
         Ok(n) => Ok(n),
     })
 }
@@ -154,10 +126,7 @@ mod tests {
         assert!(parse_usize_pair("1,2,3").is_err());
         assert_eq!(parse_i32_pair("-1"), Ok((-1, -1)));
         assert_eq!(parse_i32_pair("-1,2"), Ok((-1, 2)));
-        assert_eq!(
-            parse_sizes("640x480, 1920x1080"),
-            Ok(vec![(640, 480), (1920, 1080)])
-        );
+        assert_eq!(parse_sizes("640x480, 1920x1080"), Ok(vec![(640, 480), (1920, 1080)]));
         assert!(parse_sizes("0x480").is_err());
         assert!(parse_sizes("640").is_err());
         assert_eq!(parse_threads("1,2"), Ok(vec![1, 2]));

@@ -94,9 +94,7 @@ pub fn info() -> serde_json::Value {
     macro_rules! feat {
         ($($f:literal),*) => { $( if cfg!(target_feature = $f) { feats.push($f); } )* };
     }
-    feat!(
-        "sse4.2", "avx", "avx2", "fma", "bmi2", "avx512f", "avx512bw", "neon"
-    );
+    feat!("sse4.2", "avx", "avx2", "fma", "bmi2", "avx512f", "avx512bw", "neon");
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
@@ -131,11 +129,7 @@ fn select(list: &str) -> Result<Vec<&'static KernelSpec>, CliError> {
 fn median_ms(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    }
+    if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
 }
 
 /// Runs one kernel `runs` times after `warmup` runs in a pool of `threads` threads; returns the median in ms.
@@ -168,12 +162,7 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     }
     if a.list {
         for k in KERNELS {
-            println!(
-                "{:<28} {:<8} {}",
-                k.name,
-                format!("{:?}", k.family).to_lowercase(),
-                k.what
-            );
+            println!("{:<28} {:<8} {}", k.name, format!("{:?}", k.family).to_lowercase(), k.what);
         }
         return Ok(());
     }
@@ -209,10 +198,7 @@ mod tests {
         assert_eq!(median_ms(vec![3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median_ms(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
         assert_eq!(select("all").unwrap().len(), KERNELS.len());
-        assert_eq!(
-            select("sobel_dx_i16, equalize_hist").unwrap()[1].name,
-            "equalize_hist"
-        );
+        assert_eq!(select("sobel_dx_i16, equalize_hist").unwrap()[1].name, "equalize_hist");
         assert!(matches!(select("nope"), Err(CliError::Usage(_))));
     }
 
@@ -225,11 +211,7 @@ mod tests {
     #[test]
     fn kernel_names_are_unique() {
         for (i, k) in KERNELS.iter().enumerate() {
-            assert!(
-                KERNELS[..i].iter().all(|o| o.name != k.name),
-                "duplicate {}",
-                k.name
-            );
+            assert!(KERNELS[..i].iter().all(|o| o.name != k.name), "duplicate {}", k.name);
         }
     }
 }

@@ -40,8 +40,7 @@ pub struct DemoArgs {
 
 /// `peregrine demo`.
 pub fn run(a: &DemoArgs) -> Result<(), CliError> {
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| CliError::Runtime(format!("{}: {e}", a.out.display())))?;
+    std::fs::create_dir_all(&a.out).map_err(|e| CliError::Runtime(format!("{}: {e}", a.out.display())))?;
     let steps = 8;
     let pb = ProgressBar::new(steps);
     if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
@@ -82,50 +81,29 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     let t = Instant::now();
     let dx = filter::sobel_i16(img.view(), &SobelParams::default())?;
     say(format!("Sobel dx (i16): {:.3} ms", ms(t)));
-    io::save_png(
-        a.out.join("sobel_dx.png"),
-        &to_png_u8(&AnyImage::I16(dx), PngScale::Abs),
-    )?;
+    io::save_png(a.out.join("sobel_dx.png"), &to_png_u8(&AnyImage::I16(dx), PngScale::Abs))?;
     pb.inc(1);
 
     pb.set_message("cornerHarris");
     let t = Instant::now();
     let hr = features::corner_harris(img.view(), 3, 3, 0.04, Border::Reflect101)?;
-    let hmax = hr
-        .as_slice()
-        .iter()
-        .copied()
-        .fold(f32::NEG_INFINITY, f32::max);
-    say(format!(
-        "cornerHarris 3/3/0.04: {:.3} ms, max response {hmax:.3e}",
-        ms(t)
-    ));
+    let hmax = hr.as_slice().iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    say(format!("cornerHarris 3/3/0.04: {:.3} ms, max response {hmax:.3e}", ms(t)));
     save("harris.png", &AnyImage::F32(hr))?;
     pb.inc(1);
 
     pb.set_message("cornerMinEigenVal");
     let t = Instant::now();
     let me = features::corner_min_eigen_val(img.view(), 3, 3, Border::Reflect101)?;
-    let mmax = me
-        .as_slice()
-        .iter()
-        .copied()
-        .fold(f32::NEG_INFINITY, f32::max);
-    say(format!(
-        "cornerMinEigenVal 3/3: {:.3} ms, max response {mmax:.3e}",
-        ms(t)
-    ));
+    let mmax = me.as_slice().iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    say(format!("cornerMinEigenVal 3/3: {:.3} ms, max response {mmax:.3e}", ms(t)));
     save("min_eig.png", &AnyImage::F32(me))?;
     pb.inc(1);
 
     pb.set_message("goodFeaturesToTrack");
     let t = Instant::now();
     let found = features::good_features_to_track(img.view(), None, &bench_gftt_params())?;
-    say(format!(
-        "goodFeaturesToTrack 500/0.01/7: {} corners, {:.3} ms",
-        found.len(),
-        ms(t)
-    ));
+    say(format!("goodFeaturesToTrack 500/0.01/7: {} corners, {:.3} ms", found.len(), ms(t)));
     pb.inc(1);
 
     pb.set_message("cornerSubPix");
@@ -133,15 +111,8 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     let mut refined = start.clone();
     let t = Instant::now();
     features::corner_sub_pix(img.view(), &mut refined, &bench_subpix_params())?;
-    let moved = start
-        .iter()
-        .zip(&refined)
-        .map(|(a, b)| a.distance(*b))
-        .fold(0f32, f32::max);
-    say(format!(
-        "cornerSubPix (5,5): {:.3} ms, largest shift {moved:.3} px",
-        ms(t)
-    ));
+    let moved = start.iter().zip(&refined).map(|(a, b)| a.distance(*b)).fold(0f32, f32::max);
+    say(format!("cornerSubPix (5,5): {:.3} ms, largest shift {moved:.3} px", ms(t)));
     let s: Vec<(f32, f32)> = start.iter().map(|p| (p.x, p.y)).collect();
     let r: Vec<(f32, f32)> = refined.iter().map(|p| (p.x, p.y)).collect();
     let mut canvas = Canvas::from_gray(&img);
@@ -155,9 +126,6 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::Runtime(format!("{}: {e}", json_path.display())))?;
     pb.inc(1);
     pb.finish_and_clear();
-    say(format!(
-        "wrote 7 PNGs and corners.json to {}",
-        a.out.display()
-    ));
+    say(format!("wrote 7 PNGs and corners.json to {}", a.out.display()));
     Ok(())
 }

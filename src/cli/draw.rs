@@ -21,11 +21,7 @@ impl Canvas {
     /// A canvas showing the grey image `img`.
     pub fn from_gray(img: &Image<u8>) -> Self {
         let rgb = img.as_slice().iter().flat_map(|&v| [v, v, v]).collect();
-        Canvas {
-            width: img.width(),
-            height: img.height(),
-            rgb,
-        }
+        Canvas { width: img.width(), height: img.height(), rgb }
     }
 
     /// Sets pixel (x, y) if it lies inside the canvas.
@@ -50,16 +46,7 @@ impl Canvas {
         let (cx, cy) = (x.round() as i64, y.round() as i64);
         let (mut dx, mut dy, mut err) = (r, 0i64, 1 - r);
         while dx >= dy {
-            for (px, py) in [
-                (dx, dy),
-                (dy, dx),
-                (-dy, dx),
-                (-dx, dy),
-                (-dx, -dy),
-                (-dy, -dx),
-                (dy, -dx),
-                (dx, -dy),
-            ] {
+            for (px, py) in [(dx, dy), (dy, dx), (-dy, dx), (-dx, dy), (-dx, -dy), (-dy, -dx), (dy, -dx), (dx, -dy)] {
                 self.put(cx + px, cy + py, color);
             }
             dy += 1;
@@ -90,15 +77,10 @@ impl Canvas {
 
     /// Writes the canvas as an RGB PNG.
     pub fn save_png(&self, path: &Path) -> Result<(), Error> {
-        let decode = |reason: String| Error::Decode {
-            path: path.to_path_buf(),
-            reason,
-        };
-        let buf =
-            image::RgbImage::from_raw(self.width as u32, self.height as u32, self.rgb.clone())
-                .ok_or_else(|| decode("canvas size does not match its buffer".into()))?;
-        buf.save_with_format(path, image::ImageFormat::Png)
-            .map_err(|e| decode(format!("cannot write PNG: {e}")))
+        let decode = |reason: String| Error::Decode { path: path.to_path_buf(), reason };
+        let buf = image::RgbImage::from_raw(self.width as u32, self.height as u32, self.rgb.clone())
+            .ok_or_else(|| decode("canvas size does not match its buffer".into()))?;
+        buf.save_with_format(path, image::ImageFormat::Png).map_err(|e| decode(format!("cannot write PNG: {e}")))
     }
 }
 

@@ -15,8 +15,7 @@ use std::time::{Duration, Instant};
 
 use peregrine::kernels::TermCriteria;
 use peregrine::kernels::features::{
-    GfttParams, SubPixParams, corner_harris, corner_min_eigen_val, corner_sub_pix,
-    good_features_to_track,
+    GfttParams, SubPixParams, corner_harris, corner_min_eigen_val, corner_sub_pix, good_features_to_track,
 };
 use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, scharr_i16, sobel_i16};
 use peregrine::kernels::hist::equalize_hist;
@@ -58,21 +57,12 @@ fn timed<R>(f: impl FnOnce() -> Result<R>) -> Result<Duration> {
 
 /// GFTT parameters of the bench: 500 corners, quality 0.01, min distance 7, min-eigenvalue, block 3, Sobel 3.
 pub fn bench_gftt_params() -> GfttParams {
-    GfttParams {
-        max_corners: 500,
-        quality_level: 0.01,
-        min_distance: 7.0,
-        ..GfttParams::default()
-    }
+    GfttParams { max_corners: 500, quality_level: 0.01, min_distance: 7.0, ..GfttParams::default() }
 }
 
 /// cornerSubPix parameters of the bench: half-window (5, 5), no zero zone, 30 iterations / 0.01.
 pub fn bench_subpix_params() -> SubPixParams {
-    SubPixParams {
-        win_size: (5, 5),
-        zero_zone: (-1, -1),
-        criteria: TermCriteria::new(30, 0.01),
-    }
+    SubPixParams { win_size: (5, 5), zero_zone: (-1, -1), criteria: TermCriteria::new(30, 0.01) }
 }
 
 /// Every bench kernel, in the order `peregrine bench` runs them.
@@ -92,9 +82,7 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Filters,
         prepare: |img| {
             let img = img.clone();
-            Ok(Box::new(move || {
-                timed(|| gaussian_blur(img.view(), (5, 5), 0.0, 0.0, Border::Reflect101))
-            }))
+            Ok(Box::new(move || timed(|| gaussian_blur(img.view(), (5, 5), 0.0, 0.0, Border::Reflect101))))
         },
     },
     KernelSpec {
@@ -103,9 +91,7 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Filters,
         prepare: |img| {
             let img = img.clone();
-            Ok(Box::new(move || {
-                timed(|| gaussian_blur(img.view(), (0, 0), 1.6, 0.0, Border::Reflect101))
-            }))
+            Ok(Box::new(move || timed(|| gaussian_blur(img.view(), (0, 0), 1.6, 0.0, Border::Reflect101))))
         },
     },
     KernelSpec {
@@ -114,9 +100,7 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Filters,
         prepare: |img| {
             let img = img.map(f32::from);
-            Ok(Box::new(move || {
-                timed(|| gaussian_blur(img.view(), (5, 5), 0.0, 0.0, Border::Reflect101))
-            }))
+            Ok(Box::new(move || timed(|| gaussian_blur(img.view(), (5, 5), 0.0, 0.0, Border::Reflect101))))
         },
     },
     KernelSpec {
@@ -145,9 +129,7 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Corners,
         prepare: |img| {
             let img = img.clone();
-            Ok(Box::new(move || {
-                timed(|| corner_harris(img.view(), 3, 3, 0.04, Border::Reflect101))
-            }))
+            Ok(Box::new(move || timed(|| corner_harris(img.view(), 3, 3, 0.04, Border::Reflect101))))
         },
     },
     KernelSpec {
@@ -156,9 +138,7 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Corners,
         prepare: |img| {
             let img = img.clone();
-            Ok(Box::new(move || {
-                timed(|| corner_min_eigen_val(img.view(), 3, 3, Border::Reflect101))
-            }))
+            Ok(Box::new(move || timed(|| corner_min_eigen_val(img.view(), 3, 3, Border::Reflect101))))
         },
     },
     KernelSpec {
@@ -168,9 +148,7 @@ pub const KERNELS: &[KernelSpec] = &[
         prepare: |img| {
             let img = img.clone();
             let p = bench_gftt_params();
-            Ok(Box::new(move || {
-                timed(|| good_features_to_track(img.view(), None, &p))
-            }))
+            Ok(Box::new(move || timed(|| good_features_to_track(img.view(), None, &p))))
         },
     },
     KernelSpec {
@@ -179,11 +157,10 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Corners,
         prepare: |img| {
             let img = img.clone();
-            let start: Vec<glam::Vec2> =
-                good_features_to_track(img.view(), None, &bench_gftt_params())?
-                    .iter()
-                    .map(|c| glam::Vec2::new(c.x, c.y))
-                    .collect();
+            let start: Vec<glam::Vec2> = good_features_to_track(img.view(), None, &bench_gftt_params())?
+                .iter()
+                .map(|c| glam::Vec2::new(c.x, c.y))
+                .collect();
             let mut pts = start.clone();
             let p = bench_subpix_params();
             Ok(Box::new(move || {

@@ -38,10 +38,8 @@ impl From<peregrine::Error> for CliError {
 /// Pure-Rust computer vision, validated against OpenCV 5.1.
 #[derive(Debug, Parser)]
 #[command(name = "peregrine", version, about, propagate_version = true)]
-#[command(
-    after_help = "Run `peregrine <COMMAND> --help` for each command's flags and an example.\n\
-EXIT CODES: 0 success, 1 runtime error (unreadable file, parameter refused by the library), 2 usage error."
-)]
+#[command(after_help = "Run `peregrine <COMMAND> --help` for each command's flags and an example.\n\
+EXIT CODES: 0 success, 1 runtime error (unreadable file, parameter refused by the library), 2 usage error.")]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -74,12 +72,9 @@ enum Command {
 /// The long `--version` text: version, build profile and the CPU features compiled in.
 fn long_version() -> &'static str {
     let info = bench::info();
-    let feats = info["info"]["target_features"].as_array().map(|a| {
-        a.iter()
-            .filter_map(|v| v.as_str())
-            .collect::<Vec<_>>()
-            .join(" ")
-    });
+    let feats = info["info"]["target_features"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str()).collect::<Vec<_>>().join(" "));
     let s = format!(
         "{}\nprofile: {}\ntarget features: {}",
         env!("CARGO_PKG_VERSION"),
@@ -115,16 +110,10 @@ pub fn run() -> ExitCode {
             .map(|s| s.to_string())
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown panic".into());
-        let at = info
-            .location()
-            .map(|l| format!(" at {}:{}", l.file(), l.line()))
-            .unwrap_or_default();
+        let at = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
         eprintln!("error: internal error (a bug, please report it): {msg}{at}");
     }));
-    let matches = match Cli::command()
-        .long_version(long_version())
-        .try_get_matches()
-    {
+    let matches = match Cli::command().long_version(long_version()).try_get_matches() {
         Ok(m) => m,
         Err(e) => return clap_exit(e),
     };
@@ -165,10 +154,7 @@ fn clap_exit(e: clap::Error) -> ExitCode {
             let first = lines.next().unwrap_or("error: invalid command line");
             let mut msg = first.strip_prefix("error: ").unwrap_or(first).to_string();
             if msg.ends_with(':') {
-                let rest: Vec<&str> = lines
-                    .take_while(|l| !l.trim().is_empty())
-                    .map(str::trim)
-                    .collect();
+                let rest: Vec<&str> = lines.take_while(|l| !l.trim().is_empty()).map(str::trim).collect();
                 msg = format!("{} {}", msg, rest.join(", "));
             }
             eprintln!("error: {msg} (see --help)");

@@ -48,10 +48,7 @@ impl IoArgs {
 }
 
 fn depth_error(what: &str, accepted: &str, img: &AnyImage) -> CliError {
-    CliError::Runtime(format!(
-        "{what} takes {accepted} input, got {}",
-        super::output::dtype_name(img)
-    ))
+    CliError::Runtime(format!("{what} takes {accepted} input, got {}", super::output::dtype_name(img)))
 }
 
 /// `peregrine gray` arguments.
@@ -87,10 +84,8 @@ pub fn equalize(a: &EqualizeArgs) -> Result<(), CliError> {
 
 /// `peregrine blur` arguments.
 #[derive(Debug, clap::Args)]
-#[command(
-    after_help = "EXAMPLES:\n  peregrine blur photo.png --ksize 5 --out blur.png\n  \
-peregrine blur photo.png --ksize 0 --sigma 1.6 --border replicate --out blur.npy"
-)]
+#[command(after_help = "EXAMPLES:\n  peregrine blur photo.png --ksize 5 --out blur.png\n  \
+peregrine blur photo.png --ksize 0 --sigma 1.6 --border replicate --out blur.npy")]
 pub struct BlurArgs {
     #[command(flatten)]
     io: IoArgs,
@@ -205,14 +200,7 @@ fn deriv(
 /// `peregrine sobel`: `cv2.Sobel`.
 pub fn sobel(a: &SobelArgs) -> Result<(), CliError> {
     let d = &a.d;
-    let p = SobelParams {
-        dx: d.dx,
-        dy: d.dy,
-        ksize: a.ksize,
-        scale: d.scale,
-        delta: d.delta,
-        border: d.border,
-    };
+    let p = SobelParams { dx: d.dx, dy: d.dy, ksize: a.ksize, scale: d.scale, delta: d.delta, border: d.border };
     deriv(
         d,
         "Sobel",
@@ -225,13 +213,7 @@ pub fn sobel(a: &SobelArgs) -> Result<(), CliError> {
 /// `peregrine scharr`: `cv2.Scharr`.
 pub fn scharr(a: &ScharrArgs) -> Result<(), CliError> {
     let d = &a.d;
-    let p = ScharrParams {
-        dx: d.dx,
-        dy: d.dy,
-        scale: d.scale,
-        delta: d.delta,
-        border: d.border,
-    };
+    let p = ScharrParams { dx: d.dx, dy: d.dy, scale: d.scale, delta: d.delta, border: d.border };
     deriv(
         d,
         "Scharr",
@@ -243,9 +225,7 @@ pub fn scharr(a: &ScharrArgs) -> Result<(), CliError> {
 
 /// `peregrine harris` arguments.
 #[derive(Debug, clap::Args)]
-#[command(
-    after_help = "EXAMPLE:\n  peregrine harris photo.png --block-size 3 --ksize 3 --k 0.04 --out harris.npy"
-)]
+#[command(after_help = "EXAMPLE:\n  peregrine harris photo.png --block-size 3 --ksize 3 --k 0.04 --out harris.npy")]
 pub struct HarrisArgs {
     #[command(flatten)]
     io: IoArgs,
@@ -267,9 +247,7 @@ pub struct HarrisArgs {
 pub fn harris(a: &HarrisArgs) -> Result<(), CliError> {
     let out = match a.io.load()? {
         AnyImage::U8(i) => features::corner_harris(i.view(), a.block_size, a.ksize, a.k, a.border)?,
-        AnyImage::F32(i) => {
-            features::corner_harris(i.view(), a.block_size, a.ksize, a.k, a.border)?
-        }
+        AnyImage::F32(i) => features::corner_harris(i.view(), a.block_size, a.ksize, a.k, a.border)?,
         other => return Err(depth_error("cornerHarris", "u8 or f32", &other)),
     };
     a.io.emit(&AnyImage::F32(out))
@@ -277,9 +255,7 @@ pub fn harris(a: &HarrisArgs) -> Result<(), CliError> {
 
 /// `peregrine min-eig` arguments.
 #[derive(Debug, clap::Args)]
-#[command(
-    after_help = "EXAMPLE:\n  peregrine min-eig photo.png --block-size 3 --ksize 3 --out mineig.png"
-)]
+#[command(after_help = "EXAMPLE:\n  peregrine min-eig photo.png --block-size 3 --ksize 3 --out mineig.png")]
 pub struct MinEigArgs {
     #[command(flatten)]
     io: IoArgs,
@@ -297,12 +273,8 @@ pub struct MinEigArgs {
 /// `peregrine min-eig`: `cv2.cornerMinEigenVal` (u8 or f32 input, f32 output).
 pub fn min_eig(a: &MinEigArgs) -> Result<(), CliError> {
     let out = match a.io.load()? {
-        AnyImage::U8(i) => {
-            features::corner_min_eigen_val(i.view(), a.block_size, a.ksize, a.border)?
-        }
-        AnyImage::F32(i) => {
-            features::corner_min_eigen_val(i.view(), a.block_size, a.ksize, a.border)?
-        }
+        AnyImage::U8(i) => features::corner_min_eigen_val(i.view(), a.block_size, a.ksize, a.border)?,
+        AnyImage::F32(i) => features::corner_min_eigen_val(i.view(), a.block_size, a.ksize, a.border)?,
         other => return Err(depth_error("cornerMinEigenVal", "u8 or f32", &other)),
     };
     a.io.emit(&AnyImage::F32(out))
@@ -310,11 +282,9 @@ pub fn min_eig(a: &MinEigArgs) -> Result<(), CliError> {
 
 /// `peregrine corners` arguments.
 #[derive(Debug, clap::Args)]
-#[command(
-    after_help = "OUTPUT: one JSON object on stdout, {\"corners\": [[x, y], ...]}, strongest first.\n\n\
+#[command(after_help = "OUTPUT: one JSON object on stdout, {\"corners\": [[x, y], ...]}, strongest first.\n\n\
 EXAMPLES:\n  peregrine corners photo.png --max-corners 500 --min-distance 7\n  \
-peregrine corners photo.png --max-corners 200 --subpix --subpix-win 5,5 --draw corners.png"
-)]
+peregrine corners photo.png --max-corners 200 --subpix --subpix-win 5,5 --draw corners.png")]
 pub struct CornersArgs {
     /// Input: an image file (colour is converted to grey) or a .npy array (u8 or f32).
     input: PathBuf,
@@ -424,9 +394,6 @@ pub fn detect<T: features::CornerInput>(
 
 /// `{"corners": [[x, y], ...]}`.
 pub fn corners_json(pts: &[(f32, f32)]) -> serde_json::Value {
-    let list: Vec<serde_json::Value> = pts
-        .iter()
-        .map(|&(x, y)| serde_json::json!([x, y]))
-        .collect();
+    let list: Vec<serde_json::Value> = pts.iter().map(|&(x, y)| serde_json::json!([x, y])).collect();
     serde_json::json!({ "corners": list })
 }

@@ -36,18 +36,10 @@ pub enum OutKind {
 
 /// Checks the output file's extension before any work is done (a usage error, exit code 2).
 pub fn out_kind(path: &Path) -> Result<OutKind, CliError> {
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .as_deref()
-    {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("png") => Ok(OutKind::Png),
         Some("npy") => Ok(OutKind::Npy),
-        _ => Err(CliError::Usage(format!(
-            "--out {}: the file name must end in .png or .npy",
-            path.display()
-        ))),
+        _ => Err(CliError::Usage(format!("--out {}: the file name must end in .png or .npy", path.display()))),
     }
 }
 
@@ -55,46 +47,25 @@ pub fn out_kind(path: &Path) -> Result<OutKind, CliError> {
 pub fn check_png(flag: &str, path: &Path) -> Result<(), CliError> {
     match out_kind(path) {
         Ok(OutKind::Png) => Ok(()),
-        _ => Err(CliError::Usage(format!(
-            "{flag} {}: the file name must end in .png",
-            path.display()
-        ))),
+        _ => Err(CliError::Usage(format!("{flag} {}: the file name must end in .png", path.display()))),
     }
 }
 
 fn map_u8<T: peregrine::kernels::Pixel>(img: &Image<T>, scale: PngScale) -> Image<u8> {
     let vals = img.as_slice();
     let sat = |v: f64| {
-        if v.is_nan() {
-            0
-        } else {
-            v.round_ties_even().clamp(0.0, 255.0) as u8
-        }
+        if v.is_nan() { 0 } else { v.round_ties_even().clamp(0.0, 255.0) as u8 }
     };
     match scale {
         PngScale::Raw => img.map(|v| sat(v.to_f64())),
         PngScale::Auto => {
             let finite = vals.iter().map(|v| v.to_f64()).filter(|v| v.is_finite());
-            let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-                (lo.min(v), hi.max(v))
-            });
-            if hi > lo {
-                img.map(|v| sat((v.to_f64() - lo) * 255.0 / (hi - lo)))
-            } else {
-                img.map(|_| 0)
-            }
+            let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            if hi > lo { img.map(|v| sat((v.to_f64() - lo) * 255.0 / (hi - lo))) } else { img.map(|_| 0) }
         }
         PngScale::Abs => {
-            let m = vals
-                .iter()
-                .map(|v| v.to_f64().abs())
-                .filter(|v| v.is_finite())
-                .fold(0.0, f64::max);
-            if m > 0.0 {
-                img.map(|v| sat(v.to_f64().abs() * 255.0 / m))
-            } else {
-                img.map(|_| 0)
-            }
+            let m = vals.iter().map(|v| v.to_f64().abs()).filter(|v| v.is_finite()).fold(0.0, f64::max);
+            if m > 0.0 { img.map(|v| sat(v.to_f64().abs() * 255.0 / m)) } else { img.map(|_| 0) }
         }
     }
 }

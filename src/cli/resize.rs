@@ -41,11 +41,7 @@ fn linear_taps(src: usize, dst: usize) -> Vec<Vec<(usize, f32)>> {
             let s0 = f.floor() as usize;
             let s1 = (s0 + 1).min(src - 1);
             let t = (f - s0 as f64) as f32;
-            if s1 == s0 {
-                vec![(s0, 1.0)]
-            } else {
-                vec![(s0, 1.0 - t), (s1, t)]
-            }
+            if s1 == s0 { vec![(s0, 1.0)] } else { vec![(s0, 1.0 - t), (s1, t)] }
         })
         .collect()
 }
@@ -63,11 +59,7 @@ pub fn resize_area(src: &Image<u8>, width: usize, height: usize) -> Image<u8> {
     }
     let shrink = width <= sw && height <= sh;
     let taps = |s, d| {
-        if shrink {
-            area_taps(s, d)
-        } else {
-            linear_taps(s, d)
-        }
+        if shrink { area_taps(s, d) } else { linear_taps(s, d) }
     };
     let (tx, ty) = (taps(sw, width), taps(sh, height));
     // Horizontal pass into f32 rows, then vertical pass.
