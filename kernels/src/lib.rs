@@ -23,10 +23,12 @@ pub mod criteria;
 pub mod error;
 pub mod features;
 pub mod filter;
+pub mod flow;
 pub mod hist;
 pub mod image;
 pub mod io;
 pub mod par;
+pub mod pyramid;
 pub mod simd;
 
 pub use border::Border;

@@ -1,0 +1,26 @@
+//! Sparse optical flow: OpenCV-compatible optical-flow pyramids and pyramidal Lucas-Kanade.
+//!
+//! ```text
+//! P = build_optical_flow_pyramid(prev, win, max_level)     padded levels + interleaved Scharr (Ix, Iy)
+//! N = build_optical_flow_pyramid(next, win, max_level)
+//! for each point (in parallel): for L = top … 0: Gauss-Newton on the window, 14-bit fixed-point bilinear
+//! ```
+//!
+//! * [`build_optical_flow_pyramid`] — `cv::buildOpticalFlowPyramid` (bit-exact levels and derivatives).
+//! * [`calc_optical_flow_pyr_lk`] — `cv::calcOpticalFlowPyrLK` (≤ 1e-3 px on ≥ 99 % of points).
+//! * [`Tracker`] — keeps pyramids between frames and offers a forward-backward check.
+//!
+//! Module map: `pyramid.rs` (levels, padding, Scharr), `window.rs` (the fixed-point window loops, scalar and
+//! `wide`), `lk.rs` (the per-point iteration), `tracker.rs` (frame-to-frame state).
+
+mod lk;
+mod pyramid;
+mod tracker;
+mod window;
+
+pub use lk::{LkOutput, LkParams, calc_optical_flow_pyr_lk, calc_optical_flow_pyr_lk_pyramids};
+pub use pyramid::{FlowPyramid, build_optical_flow_pyramid, pyramid_max_level};
+pub use tracker::Tracker;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,144 @@
+//! `pyr_down` row kernels: horizontal 5-tap pass at stride 2, then the vertical 5-tap pass.
+//!
+//! Both passes exist twice: a scalar oracle and a `wide` path. The integer (u8) passes are exact, so the two agree
+//! bit for bit; the f32 passes add in the same order in both paths (no fused multiply-add), so they agree bit for
+//! bit as well.
+
+use wide::{f32x8, u16x16};
+
+/// Horizontal taps `[1, 4, 6, 4, 1]` at stride 2, as OpenCV orders the sum: `6·s0 + 4·(s−1 + s+1) + s−2 + s+2`.
+pub trait DownPixel: crate::Pixel {
+    /// Row accumulator: `u16` for `u8` (max 16·255), `f32` for `f32`.
+    type Acc: Copy + Default + Send + Sync;
+    /// `out[x] = taps(src at 2x−2..=2x+2)` for every `x`, reading outside the row through `idx`.
+    fn hrow_scalar(src: &[Self], idx: &dyn Fn(isize) -> usize, out: &mut [Self::Acc]);
+    /// Same as [`hrow_scalar`](Self::hrow_scalar), interior in `wide` lanes.
+    fn hrow_fast(src: &[Self], idx: &dyn Fn(isize) -> usize, out: &mut [Self::Acc]);
+    /// `out[x] = descale(6·r2 + 4·(r1 + r3) + r0 + r4)`.
+    fn vrow_scalar(r: [&[Self::Acc]; 5], out: &mut [Self]);
+    /// Same as [`vrow_scalar`](Self::vrow_scalar) in `wide` lanes.
+    fn vrow_fast(r: [&[Self::Acc]; 5], out: &mut [Self]);
+}
+
+/// First and one-past-last `x` whose taps `2x−2..=2x+2` lie inside a row of `w` pixels.
+#[inline]
+fn interior(w: usize, dw: usize) -> (usize, usize) {
+    let hi = if w >= 3 { ((w - 3) / 2 + 1).min(dw) } else { 0 };
+    let lo = 1.min(hi);
+    (lo, hi.max(lo))
+}
+
+impl DownPixel for u8 {
+    type Acc = u16;
+
+    fn hrow_scalar(src: &[u8], idx: &dyn Fn(isize) -> usize, out: &mut [u16]) {
+        for (x, o) in out.iter_mut().enumerate() {
+            let c = 2 * x as isize;
+            let p = |d: isize| u16::from(src[idx(c + d)]);
+            *o = p(0) * 6 + (p(-1) + p(1)) * 4 + p(-2) + p(2);
+        }
+    }
+
+    fn hrow_fast(src: &[u8], idx: &dyn Fn(isize) -> usize, out: &mut [u16]) {
+        let (lo, hi) = interior(src.len(), out.len());
+        for x in (0..lo).chain(hi..out.len()) {
+            let c = 2 * x as isize;
+            let p = |d: isize| u16::from(src[idx(c + d)]);
+            out[x] = p(0) * 6 + (p(-1) + p(1)) * 4 + p(-2) + p(2);
+        }
+        let mut x = lo;
+        let (six, four) = (u16x16::splat(6), u16x16::splat(4));
+        while x + 16 <= hi {
+            // 35 source bytes starting at 2x−2 cover the taps of the 16 outputs.
+            let s: &[u8; 35] = src[2 * x - 2..2 * x + 33].try_into().expect("35 bytes");
+            let tap = |k: usize| u16x16::new(std::array::from_fn(|j| u16::from(s[2 * j + k])));
+            let v = tap(2) * six + (tap(1) + tap(3)) * four + tap(0) + tap(4);
+            out[x..x + 16].copy_from_slice(&v.to_array());
+            x += 16;
+        }
+        for x in x..hi {
+            let s = &src[2 * x - 2..2 * x + 3];
+            let p = |k: usize| u16::from(s[k]);
+            out[x] = p(2) * 6 + (p(1) + p(3)) * 4 + p(0) + p(4);
+        }
+    }
+
+    fn vrow_scalar(r: [&[u16]; 5], out: &mut [u8]) {
+        for (x, o) in out.iter_mut().enumerate() {
+            let s = u32::from(r[2][x]) * 6 + (u32::from(r[1][x]) + u32::from(r[3][x])) * 4;
+            let s = s + u32::from(r[0][x]) + u32::from(r[4][x]);
+            *o = ((s + 128) >> 8) as u8;
+        }
+    }
+
+    fn vrow_fast(r: [&[u16]; 5], out: &mut [u8]) {
+        // 16·4080 + 128 = 65 408 fits u16, so the whole sum stays in 16-bit lanes.
+        let n = out.len() / 16 * 16;
+        let (six, four, rnd) = (u16x16::splat(6), u16x16::splat(4), u16x16::splat(128));
+        for x in (0..n).step_by(16) {
+            let l = |k: usize| u16x16::from(&r[k][x..x + 16]);
+            let v: u16x16 = (l(2) * six + (l(1) + l(3)) * four + l(0) + l(4) + rnd) >> 8;
+            for (o, s) in out[x..x + 16].iter_mut().zip(v.to_array()) {
+                *o = s as u8;
+            }
+        }
+        let tail: [&[u16]; 5] = std::array::from_fn(|k| &r[k][n..]);
+        Self::vrow_scalar(tail, &mut out[n..]);
+    }
+}
+
+impl DownPixel for f32 {
+    type Acc = f32;
+
+    fn hrow_scalar(src: &[f32], idx: &dyn Fn(isize) -> usize, out: &mut [f32]) {
+        for (x, o) in out.iter_mut().enumerate() {
+            let c = 2 * x as isize;
+            let p = |d: isize| src[idx(c + d)];
+            *o = p(0) * 6.0 + (p(-1) + p(1)) * 4.0 + p(-2) + p(2);
+        }
+    }
+
+    fn hrow_fast(src: &[f32], idx: &dyn Fn(isize) -> usize, out: &mut [f32]) {
+        let (lo, hi) = interior(src.len(), out.len());
+        for x in (0..lo).chain(hi..out.len()) {
+            let c = 2 * x as isize;
+            let p = |d: isize| src[idx(c + d)];
+            out[x] = p(0) * 6.0 + (p(-1) + p(1)) * 4.0 + p(-2) + p(2);
+        }
+        let mut x = lo;
+        let (six, four) = (f32x8::splat(6.0), f32x8::splat(4.0));
+        while x + 8 <= hi {
+            let s: &[f32; 19] = src[2 * x - 2..2 * x + 17].try_into().expect("19 floats");
+            let tap = |k: usize| f32x8::new(std::array::from_fn(|j| s[2 * j + k]));
+            let v = tap(2) * six + (tap(1) + tap(3)) * four + tap(0) + tap(4);
+            out[x..x + 8].copy_from_slice(&v.to_array());
+            x += 8;
+        }
+        for x in x..hi {
+            let s = &src[2 * x - 2..2 * x + 3];
+            out[x] = s[2] * 6.0 + (s[1] + s[3]) * 4.0 + s[0] + s[4];
+        }
+    }
+
+    fn vrow_scalar(r: [&[f32]; 5], out: &mut [f32]) {
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = (r[2][x] * 6.0 + (r[1][x] + r[3][x]) * 4.0 + r[0][x] + r[4][x]) * (1.0 / 256.0);
+        }
+    }
+
+    fn vrow_fast(r: [&[f32]; 5], out: &mut [f32]) {
+        let n = out.len() / 8 * 8;
+        let (six, four, sc) = (
+            f32x8::splat(6.0),
+            f32x8::splat(4.0),
+            f32x8::splat(1.0 / 256.0),
+        );
+        for x in (0..n).step_by(8) {
+            let l = |k: usize| f32x8::from(&r[k][x..x + 8]);
+            let v = (l(2) * six + (l(1) + l(3)) * four + l(0) + l(4)) * sc;
+            out[x..x + 8].copy_from_slice(&v.to_array());
+        }
+        let tail: [&[f32]; 5] = std::array::from_fn(|k| &r[k][n..]);
+        Self::vrow_scalar(tail, &mut out[n..]);
+    }
+}

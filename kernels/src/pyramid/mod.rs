@@ -1,0 +1,182 @@
+//! Gaussian image pyramids: `pyr_down` and `pyr_up`, bit-exact to OpenCV 5.1's `pyrDown` / `pyrUp`.
+//!
+//! ```text
+//! pyr_down: dst is ((w+1)/2) × ((h+1)/2)
+//!   k = [1, 4, 6, 4, 1]
+//!   row(x)   = Σ_i k[i] · src(2x + i − 2, y')          horizontal first, source index through the border
+//!   dst(x,y) = descale(Σ_j k[j] · row(x, 2y + j − 2))   u8: (s + 128) >> 8,  f32: s · (1/256)
+//! pyr_up: dst is 2w × 2h
+//!   dst(2x)   = src(x−1) + 6·src(x) + src(x+1)          (per axis, weights /8)
+//!   dst(2x+1) = 4·src(x) + 4·src(x+1)
+//!   u8: (s + 32) >> 6,  f32: s · (1/64)
+//! ```
+//!
+//! Borders: `pyr_down` reads outside the source through [`Border`] (default [`Border::Reflect101`], applied
+//! repeatedly, as OpenCV's `borderInterpolate`; `Reflect` and `Replicate` are offered too, `Constant` is refused as
+//! in OpenCV). `pyr_up` only has OpenCV's default, whose two edges differ (measured on the cv2 wheel): index −1 reads
+//! index 1 (reflect-101) but index `w` reads `w − 1` (replicate).
+//!
+//! Tolerance against OpenCV: u8 exact (every size, including 1×N and N×1); f32 within 1e-6 absolute on values in
+//! 0..255 (same summation order as OpenCV; OpenCV's SIMD may fuse multiply-adds, we do not).
+//!
+//! Fast path: the horizontal pass gathers the five taps of 16 (u8) or 8 (f32) outputs into `wide` lanes; the
+//! vertical pass is plain lane arithmetic, in 16-bit lanes for u8 (the largest sum, 16·4080 + 128, fits). Each
+//! source row is filtered horizontally once per band (a five-row cache), and bands of output rows run in parallel
+//! through [`crate::par::row_bands`].
+
+mod down;
+mod up;
+
+use crate::border::Border;
+use crate::error::{Error, Result};
+use crate::image::{Image, ImageView};
+use crate::par;
+use crate::simd::{self, SimdLevel};
+use std::ops::Range;
+
+/// Pixel types the pyramid functions accept: `u8` and `f32`.
+pub trait PyrPixel: down::DownPixel + up::UpPixel {}
+impl PyrPixel for u8 {}
+impl PyrPixel for f32 {}
+
+/// Size of `pyr_down`'s output for a `w × h` source: `((w + 1) / 2, (h + 1) / 2)`.
+///
+/// ```
+/// assert_eq!(peregrine_kernels::pyramid::pyr_down_size(5, 1), (3, 1));
+/// ```
+#[must_use]
+pub fn pyr_down_size(width: usize, height: usize) -> (usize, usize) {
+    (width.div_ceil(2), height.div_ceil(2))
+}
+
+fn check_border(what: &'static str, border: Border) -> Result<()> {
+    if let Border::Constant(_) = border {
+        return Err(Error::invalid(
+            what,
+            "border",
+            format!("{border:?}"),
+            "OpenCV's pyrDown has no constant border",
+        ));
+    }
+    Ok(())
+}
+
+/// Halves an image with the 5×5 Gaussian `[1,4,6,4,1]²/256` (OpenCV `pyrDown` with the default size and
+/// `BORDER_REFLECT_101`).
+///
+/// ```
+/// use peregrine_kernels::{Image, pyramid::pyr_down};
+/// // cv2.pyrDown(np.array([[0, 255], [255, 0]], np.uint8)) == [[128]]
+/// let img = Image::from_vec(2, 2, vec![0u8, 255, 255, 0]).unwrap();
+/// assert_eq!(pyr_down(img.view()).unwrap().as_slice(), &[128]);
+/// ```
+pub fn pyr_down<T: PyrPixel>(src: ImageView<'_, T>) -> Result<Image<T>> {
+    pyr_down_border(src, Border::Reflect101)
+}
+
+/// [`pyr_down`] with another border (`Reflect101`, `Reflect` or `Replicate`; `Constant` is an error).
+pub fn pyr_down_border<T: PyrPixel>(src: ImageView<'_, T>, border: Border) -> Result<Image<T>> {
+    src.require_non_empty("pyr_down")?;
+    check_border("pyr_down", border)?;
+    let (dw, dh) = pyr_down_size(src.width(), src.height());
+    let mut out = Image::<T>::new(dw, dh);
+    down_into(src, border, simd::level(), out.as_mut_slice(), dw, 0);
+    Ok(out)
+}
+
+/// Writes `pyr_down(src)` into `out`, whose rows are `stride` elements apart, at column `x_off`; runs bands of
+/// rows in parallel. `out` holds exactly `dh` rows of `stride` elements.
+pub(crate) fn down_into<T: PyrPixel>(
+    src: ImageView<'_, T>,
+    border: Border,
+    level: SimdLevel,
+    out: &mut [T],
+    stride: usize,
+    x_off: usize,
+) {
+    let (dw, dh) = pyr_down_size(src.width(), src.height());
+    debug_assert!(out.len() == dh * stride && x_off + dw <= stride);
+    par::row_bands(out, stride, |rows, band| {
+        down_band(src, border, level, rows, band, stride, x_off)
+    });
+}
+
+/// Output rows `rows` of `pyr_down(src)` into `band` (row `y` at `(y − rows.start) · stride + x_off`).
+fn down_band<T: PyrPixel>(
+    src: ImageView<'_, T>,
+    border: Border,
+    level: SimdLevel,
+    rows: Range<usize>,
+    band: &mut [T],
+    stride: usize,
+    x_off: usize,
+) {
+    let (w, h) = src.size();
+    let dw = pyr_down_size(w, h).0;
+    let xidx = |p: isize| border.index(p, w).unwrap_or(0);
+    let mut bufs: Vec<Vec<T::Acc>> = (0..5).map(|_| vec![T::Acc::default(); dw]).collect();
+    let mut tags: [Option<usize>; 5] = [None; 5];
+    for (i, y) in rows.enumerate() {
+        let need: [usize; 5] = std::array::from_fn(|k| {
+            border
+                .index(2 * y as isize + k as isize - 2, h)
+                .unwrap_or(0)
+        });
+        let mut map = [usize::MAX; 5];
+        for k in 0..5 {
+            if let Some(j) = tags.iter().position(|&t| t == Some(need[k])) {
+                map[k] = j;
+            }
+        }
+        for k in 0..5 {
+            if map[k] != usize::MAX {
+                continue;
+            }
+            // A buffer holding no row this output needs.
+            let j = (0..5)
+                .find(|&j| !map.contains(&j) && tags[j].is_none_or(|t| !need.contains(&t)))
+                .expect("five buffers for at most five rows");
+            let row = src.row(need[k]);
+            match level {
+                SimdLevel::Scalar => T::hrow_scalar(row, &xidx, &mut bufs[j]),
+                SimdLevel::Wide => T::hrow_fast(row, &xidx, &mut bufs[j]),
+            }
+            tags[j] = Some(need[k]);
+            for m in k..5 {
+                if need[m] == need[k] {
+                    map[m] = j;
+                }
+            }
+        }
+        let r: [&[T::Acc]; 5] = std::array::from_fn(|k| bufs[map[k]].as_slice());
+        let out = &mut band[i * stride + x_off..i * stride + x_off + dw];
+        match level {
+            SimdLevel::Scalar => T::vrow_scalar(r, out),
+            SimdLevel::Wide => T::vrow_fast(r, out),
+        }
+    }
+}
+
+/// Doubles an image with the `[1,4,6,4,1]` kernel on the zero-interleaved source (OpenCV `pyrUp`, default size and
+/// border; see the module doc for its edge rule).
+///
+/// ```
+/// use peregrine_kernels::{Image, pyramid::pyr_up};
+/// let img = Image::filled(3, 2, 77u8);
+/// let up = pyr_up(img.view()).unwrap();
+/// assert_eq!(up.size(), (6, 4));
+/// assert!(up.as_slice().iter().all(|&v| v == 77));
+/// ```
+pub fn pyr_up<T: PyrPixel>(src: ImageView<'_, T>) -> Result<Image<T>> {
+    src.require_non_empty("pyr_up")?;
+    let (w, h) = src.size();
+    let mut out = Image::<T>::new(2 * w, 2 * h);
+    let level = simd::level();
+    par::row_bands(out.as_mut_slice(), 2 * w, |rows, band| {
+        up::up_band(src, level, rows, band)
+    });
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests;
