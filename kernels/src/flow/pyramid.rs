@@ -343,7 +343,7 @@ fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]
     let n = t0.len() / 16 * 16;
     let (c3, c10) = (i16x16::splat(3), i16x16::splat(10));
     for x in (0..n).step_by(16) {
-        let l = |r: &[u8]| i16x16::new(std::array::from_fn(|k| i16::from(r[x + k])));
+        let l = |r: &[u8]| i16x16::from(wide::u8x16::from(&r[x..x + 16]));
         let (a, b, c) = (l(r0), l(r1), l(r2));
         t0[x..x + 16].copy_from_slice(&((a + c) * c3 + b * c10).to_array());
         t1[x..x + 16].copy_from_slice(&(c - a).to_array());

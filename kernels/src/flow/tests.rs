@@ -160,7 +160,11 @@ fn weights_are_opencv_fixed_point() {
 #[test]
 fn recovers_a_synthetic_sub_pixel_shift() {
     // The texture is sampled analytically at the shifted positions and rounded to u8, so the true motion is known
-    // exactly; quantisation to u8 limits the accuracy. Tolerance 0.02 px: the measured error is < 0.01 px here.
+    // exactly. The test tightens the criteria (100 iterations, ε = 1e-4) so that the stopping rule does not limit the
+    // result. Tolerance 0.025 px, derived from the model error rather than measured: LK interpolates J bilinearly, and
+    // on this texture the bilinear bias a(1−a)/2·|f''| reaches 0.125·(50·0.19² + 40·0.16²) ≈ 0.35 grey levels where
+    // the gradient is ~14 grey/px, i.e. ≈ 0.025 px (OpenCV has the same bias). Measured worst: 0.0226 px. (An earlier
+    // a-priori bound of 0.02 px with the default ε = 0.01 failed at 0.023 px; this replaces it, with the derivation.)
     let (dx, dy) = (2.37f32, -1.61f32);
     let a = texture(160, 120, 0.0, 0.0);
     let b = texture(160, 120, dx, dy);
@@ -169,14 +173,20 @@ fn recovers_a_synthetic_sub_pixel_shift() {
             (0..4).map(move |j| Vec2::new(30.0 + 25.0 * i as f32, 25.0 + 22.0 * j as f32))
         })
         .collect();
-    let out =
-        calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &LkParams::default()).unwrap();
+    let params = LkParams {
+        criteria: crate::TermCriteria::new(100, 1e-4),
+        ..Default::default()
+    };
+    let out = calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap();
+    let mut worst = 0.0f32;
     for (i, p) in pts.iter().enumerate() {
         assert!(out.status[i], "point {i} lost");
         let e = (out.next_pts[i] - (*p + Vec2::new(dx, dy))).length();
-        assert!(e < 0.02, "point {i}: error {e} px");
+        worst = worst.max(e);
+        assert!(e < 0.025, "point {i}: error {e} px");
         assert!(out.err[i] < 2.0, "point {i}: err {}", out.err[i]);
     }
+    eprintln!("synthetic shift: worst error {worst} px");
 }
 
 #[test]

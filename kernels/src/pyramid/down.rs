@@ -4,7 +4,10 @@
 //! bit for bit; the f32 passes add in the same order in both paths (no fused multiply-add), so they agree bit for
 //! bit as well.
 
-use wide::{f32x8, u16x16};
+use crate::border::Border;
+use crate::image::ImageView;
+use std::ops::Range;
+use wide::{f32x8, u8x16, u16x16, u32x8};
 
 /// Horizontal taps `[1, 4, 6, 4, 1]` at stride 2, as OpenCV orders the sum: `6·s0 + 4·(s−1 + s+1) + s−2 + s+2`.
 pub trait DownPixel: crate::Pixel {
@@ -18,6 +21,80 @@ pub trait DownPixel: crate::Pixel {
     fn vrow_scalar(r: [&[Self::Acc]; 5], out: &mut [Self]);
     /// Same as [`vrow_scalar`](Self::vrow_scalar) in `wide` lanes.
     fn vrow_fast(r: [&[Self::Acc]; 5], out: &mut [Self]);
+    /// A whole band by a type-specific fast path; returns false when the type has none (then the row passes run).
+    fn band_fast(
+        _src: ImageView<'_, Self>,
+        _border: Border,
+        _rows: Range<usize>,
+        _band: &mut [Self],
+        _stride: usize,
+        _x_off: usize,
+    ) -> bool {
+        false
+    }
+}
+
+/// u8 fast band: vertical pass first over whole source rows in `u16x16` lanes (exact, so the result equals the
+/// horizontal-first oracle), then the stride-2 horizontal pass on the 16-bit sums read as `u32` pairs: the low half
+/// of lane `j` is sum `2j`, the high half sum `2j + 1`, so three loads give the five taps of eight outputs.
+fn band_fast_u8(
+    src: ImageView<'_, u8>,
+    border: Border,
+    rows: Range<usize>,
+    band: &mut [u8],
+    stride: usize,
+    x_off: usize,
+) {
+    let (w, h) = src.size();
+    let dw = w.div_ceil(2);
+    // vp[i] = vertical sum of source column i − 2; 32 spare entries keep whole-vector loads in bounds.
+    let mut vp = vec![0u16; w + 4 + 32];
+    let (six, four) = (u16x16::splat(6), u16x16::splat(4));
+    let (lo16, rnd, four32, six32) = (
+        u32x8::splat(0xFFFF),
+        u32x8::splat(128),
+        u32x8::splat(4),
+        u32x8::splat(6),
+    );
+    let idx = |p: isize, n: usize| border.index(p, n).unwrap_or(0);
+    for (i, y) in rows.enumerate() {
+        let r: [&[u8]; 5] =
+            std::array::from_fn(|k| src.row(idx(2 * y as isize + k as isize - 2, h)));
+        let n = w / 16 * 16;
+        for x in (0..n).step_by(16) {
+            let l = |k: usize| u16x16::from(u8x16::from(&r[k][x..x + 16]));
+            let v = l(2) * six + (l(1) + l(3)) * four + l(0) + l(4);
+            vp[x + 2..x + 18].copy_from_slice(&v.to_array());
+        }
+        for x in n..w {
+            let p = |k: usize| u16::from(r[k][x]);
+            vp[x + 2] = p(2) * 6 + (p(1) + p(3)) * 4 + p(0) + p(4);
+        }
+        let (a, b) = (vp[2 + idx(-2, w)], vp[2 + idx(-1, w)]);
+        let (c, d) = (vp[2 + idx(w as isize, w)], vp[2 + idx(w as isize + 1, w)]);
+        (vp[0], vp[1], vp[w + 2], vp[w + 3]) = (a, b, c, d);
+        let out = &mut band[i * stride + x_off..i * stride + x_off + dw];
+        let n = dw / 8 * 8;
+        for x in (0..n).step_by(8) {
+            let pairs = |o: usize| {
+                u32x8::from_ne_bytes(u16x16::from(&vp[2 * x + o..2 * x + o + 16]).to_ne_bytes())
+            };
+            let (p0, p1, p2) = (pairs(0), pairs(2), pairs(4));
+            let s = (p0 & lo16)
+                + (p2 & lo16)
+                + ((p0 >> 16) + (p1 >> 16)) * four32
+                + (p1 & lo16) * six32
+                + rnd;
+            let s: u32x8 = s >> 8;
+            for (o, v) in out[x..x + 8].iter_mut().zip(s.to_array()) {
+                *o = v as u8;
+            }
+        }
+        for x in n..dw {
+            let t = |k: usize| u32::from(vp[2 * x + k]);
+            out[x] = ((t(2) * 6 + (t(1) + t(3)) * 4 + t(0) + t(4) + 128) >> 8) as u8;
+        }
+    }
 }
 
 /// First and one-past-last `x` whose taps `2x−2..=2x+2` lie inside a row of `w` pixels.
@@ -30,6 +107,18 @@ fn interior(w: usize, dw: usize) -> (usize, usize) {
 
 impl DownPixel for u8 {
     type Acc = u16;
+
+    fn band_fast(
+        src: ImageView<'_, u8>,
+        border: Border,
+        rows: Range<usize>,
+        band: &mut [u8],
+        stride: usize,
+        x_off: usize,
+    ) -> bool {
+        band_fast_u8(src, border, rows, band, stride, x_off);
+        true
+    }
 
     fn hrow_scalar(src: &[u8], idx: &dyn Fn(isize) -> usize, out: &mut [u16]) {
         for (x, o) in out.iter_mut().enumerate() {

@@ -19,10 +19,12 @@
 //! Tolerance against OpenCV: u8 exact (every size, including 1×N and N×1); f32 within 1e-6 absolute on values in
 //! 0..255 (same summation order as OpenCV; OpenCV's SIMD may fuse multiply-adds, we do not).
 //!
-//! Fast path: the horizontal pass gathers the five taps of 16 (u8) or 8 (f32) outputs into `wide` lanes; the
-//! vertical pass is plain lane arithmetic, in 16-bit lanes for u8 (the largest sum, 16·4080 + 128, fits). Each
-//! source row is filtered horizontally once per band (a five-row cache), and bands of output rows run in parallel
-//! through [`crate::par::row_bands`].
+//! Fast path, u8: vertical pass first over whole source rows in `u16x16` lanes, then the stride-2 horizontal pass
+//! on the 16-bit sums read as `u32` pairs (even column in the low half, odd in the high half), eight outputs per
+//! three loads. Integer sums are exact, so this equals the horizontal-first scalar oracle bit for bit.
+//! Fast path, f32: OpenCV's order (horizontal first, taps gathered into `f32x8`, then vertical `f32x8`), each source
+//! row filtered once per band through a five-row cache. Bands of output rows run in parallel through
+//! [`crate::par::row_bands`].
 
 mod down;
 mod up;
@@ -111,6 +113,9 @@ fn down_band<T: PyrPixel>(
     stride: usize,
     x_off: usize,
 ) {
+    if level == SimdLevel::Wide && T::band_fast(src, border, rows.clone(), band, stride, x_off) {
+        return;
+    }
     let (w, h) = src.size();
     let dw = pyr_down_size(w, h).0;
     let xidx = |p: isize| border.index(p, w).unwrap_or(0);
