@@ -14,7 +14,7 @@
 //! beyond `w`, so a whole vector per chunk contributes nothing past the window; the image buffers carry
 //! [`SLACK`](super::pyramid::SLACK) spare columns so those loads stay inside them.
 
-use wide::i32x8;
+use wide::{i16x16, i32x8};
 
 /// Fixed-point bilinear weights `[w00, w01, w10, w11]` for the fractional offsets `(a, b)`, as OpenCV.
 #[inline]
@@ -29,6 +29,8 @@ pub(crate) fn weights(a: f32, b: f32) -> [i32; 4] {
 /// Per-point scratch: the prev-frame patch and its derivatives, `ws × h` each.
 #[derive(Default)]
 pub(crate) struct Patch {
+    /// Window width the buffers were zeroed for.
+    w: usize,
     pub(crate) ws: usize,
     pub(crate) i: Vec<i32>,
     pub(crate) ix: Vec<i32>,
@@ -36,13 +38,17 @@ pub(crate) struct Patch {
 }
 
 impl Patch {
-    /// Resizes for a `w × h` window (allocates only when it grows) and zeroes the padding lanes.
+    /// Sizes the buffers for a `w × h` window (allocating only when the window changes). Lanes beyond `w` are zero
+    /// from then on: both extraction paths write only zeros there.
     pub(crate) fn prepare(&mut self, w: usize, h: usize) {
-        self.ws = w.div_ceil(8) * 8;
-        let n = self.ws * h;
-        for v in [&mut self.i, &mut self.ix, &mut self.iy] {
-            v.clear();
-            v.resize(n, 0);
+        let ws = w.div_ceil(8) * 8;
+        let n = ws * h;
+        if (self.w, self.ws) != (w, ws) || self.i.len() != n {
+            (self.w, self.ws) = (w, ws);
+            for v in [&mut self.i, &mut self.ix, &mut self.iy] {
+                v.clear();
+                v.resize(n, 0);
+            }
         }
     }
 }
@@ -104,12 +110,6 @@ fn load_u8(buf: &[u8], at: usize) -> i32x8 {
 }
 
 #[inline(always)]
-fn load_i16(buf: &[i16], at: usize) -> i32x8 {
-    let s: &[i16; 8] = buf[at..at + 8].try_into().expect("8 values");
-    i32x8::new(std::array::from_fn(|k| i32::from(s[k])))
-}
-
-#[inline(always)]
 fn load_i32(buf: &[i32], at: usize) -> i32x8 {
     i32x8::new(buf[at..at + 8].try_into().expect("8 values"))
 }
@@ -119,7 +119,15 @@ fn lanes_i64(v: i32x8) -> i64 {
     v.to_array().iter().map(|&x| i64::from(x)).sum()
 }
 
-/// [`extract_scalar`] in `i32x8` lanes.
+/// Eight interleaved `(Ix, Iy)` pairs read as `i32` lanes, split into `(Ix, Iy)` by sign-extending shifts.
+#[inline(always)]
+fn load_pairs(buf: &[i16], at: usize) -> (i32x8, i32x8) {
+    let raw = i32x8::from_ne_bytes(i16x16::from(&buf[at..at + 16]).to_ne_bytes());
+    ((raw << 16) >> 16, raw >> 16)
+}
+
+/// [`extract_scalar`] in `i32x8` lanes: whole vectors per row (the last one masked to the window), derivatives
+/// de-interleaved in registers, `A` summed in the same pass.
 pub(crate) fn extract_fast(
     img: Src<'_, u8>,
     der: Src<'_, i16>,
@@ -130,66 +138,45 @@ pub(crate) fn extract_fast(
 ) -> [i64; 3] {
     let [w0, w1, w2, w3] = wt.map(i32x8::splat);
     let (r9, r14) = (i32x8::splat(1 << 8), i32x8::splat(1 << 13));
-    let full = w / 8 * 8;
     let (is, ds) = (img.stride, der.stride);
+    let lane = i32x8::new([0, 1, 2, 3, 4, 5, 6, 7]);
+    let mut out = [0i64; 3];
+    let mut acc = [i32x8::ZERO; 3];
+    let mut count = 0;
     for y in 0..h {
         let r0 = img.at + y * is;
         let d0 = der.at + y * ds;
         let row = y * p.ws;
-        let mut x = 0;
-        while x < full {
+        for x in (0..p.ws).step_by(8) {
+            // All-ones lanes inside the window, zero beyond it.
+            let keep = lane.simd_lt(i32x8::splat((w - x) as i32));
             let v = load_u8(img.buf, r0 + x) * w0
                 + load_u8(img.buf, r0 + x + 1) * w1
                 + load_u8(img.buf, r0 + x + is) * w2
                 + load_u8(img.buf, r0 + x + is + 1) * w3;
-            let iv: i32x8 = (v + r9) >> 9;
+            let iv: i32x8 = ((v + r9) >> 9) & keep;
             p.i[row + x..row + x + 8].copy_from_slice(&iv.to_array());
-            // Interleaved derivatives: 8 lanes = 4 pixels (Ix, Iy) per load.
-            for half in 0..2 {
-                let o = d0 + 2 * x + 8 * half;
-                let g = load_i16(der.buf, o) * w0
-                    + load_i16(der.buf, o + 2) * w1
-                    + load_i16(der.buf, o + ds) * w2
-                    + load_i16(der.buf, o + ds + 2) * w3;
-                let g: i32x8 = (g + r14) >> 14;
-                let g = g.to_array();
-                for k in 0..4 {
-                    p.ix[row + x + 4 * half + k] = g[2 * k];
-                    p.iy[row + x + 4 * half + k] = g[2 * k + 1];
+            let o = d0 + 2 * x;
+            let (x00, y00) = load_pairs(der.buf, o);
+            let (x01, y01) = load_pairs(der.buf, o + 2);
+            let (x10, y10) = load_pairs(der.buf, o + ds);
+            let (x11, y11) = load_pairs(der.buf, o + ds + 2);
+            let gx: i32x8 = ((x00 * w0 + x01 * w1 + x10 * w2 + x11 * w3 + r14) >> 14) & keep;
+            let gy: i32x8 = ((y00 * w0 + y01 * w1 + y10 * w2 + y11 * w3 + r14) >> 14) & keep;
+            p.ix[row + x..row + x + 8].copy_from_slice(&gx.to_array());
+            p.iy[row + x..row + x + 8].copy_from_slice(&gy.to_array());
+            // A-sums: |g|² ≤ 4080², 128 products per lane stay below 2³¹.
+            acc[0] += gx * gx;
+            acc[1] += gx * gy;
+            acc[2] += gy * gy;
+            count += 1;
+            if count == 128 {
+                for k in 0..3 {
+                    out[k] += lanes_i64(acc[k]);
+                    acc[k] = i32x8::ZERO;
                 }
+                count = 0;
             }
-            x += 8;
-        }
-        if x < w {
-            // Tail pixels through the scalar formula (their patch lanes beyond w stay 0).
-            for x in x..w {
-                let s = |o: usize| i32::from(img.buf[r0 + x + o]);
-                let v = s(0) * wt[0] + s(1) * wt[1] + s(is) * wt[2] + s(is + 1) * wt[3];
-                p.i[row + x] = (v + (1 << 8)) >> 9;
-                let d = |o: usize| i32::from(der.buf[d0 + 2 * x + o]);
-                let gx = d(0) * wt[0] + d(2) * wt[1] + d(ds) * wt[2] + d(ds + 2) * wt[3];
-                let gy = d(1) * wt[0] + d(3) * wt[1] + d(ds + 1) * wt[2] + d(ds + 3) * wt[3];
-                p.ix[row + x] = (gx + (1 << 13)) >> 14;
-                p.iy[row + x] = (gy + (1 << 13)) >> 14;
-            }
-        }
-    }
-    // A-sums: |g|² ≤ 4080², 128 products per lane stay below 2³¹.
-    let mut out = [0i64; 3];
-    let mut acc = [i32x8::ZERO; 3];
-    let mut count = 0;
-    for c in (0..p.ws * h).step_by(8) {
-        let (gx, gy) = (load_i32(&p.ix, c), load_i32(&p.iy, c));
-        acc[0] += gx * gx;
-        acc[1] += gx * gy;
-        acc[2] += gy * gy;
-        count += 1;
-        if count == 128 {
-            for k in 0..3 {
-                out[k] += lanes_i64(acc[k]);
-                acc[k] = i32x8::ZERO;
-            }
-            count = 0;
         }
     }
     for k in 0..3 {
