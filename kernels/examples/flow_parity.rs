@@ -69,12 +69,15 @@ fn main() -> Result<()> {
             write_npy(d.join(format!("pyr_{name}_pg_der{l}.npy")), &der)?;
         }
     }
-    let manifest = std::fs::read_to_string(d.join("manifest.txt")).map_err(|source| {
-        peregrine_kernels::Error::Io {
-            path: d.join("manifest.txt"),
+    // Optional second argument: another manifest; its lines may add max_count and epsilon of the criteria.
+    let mname = std::env::args()
+        .nth(2)
+        .unwrap_or_else(|| "manifest.txt".into());
+    let manifest =
+        std::fs::read_to_string(d.join(&mname)).map_err(|source| peregrine_kernels::Error::Io {
+            path: d.join(&mname),
             source,
-        }
-    })?;
+        })?;
     for line in manifest.lines().filter(|l| !l.trim().is_empty()) {
         let f: Vec<&str> = line.split_whitespace().collect();
         let (case, img, win, lv) = (
@@ -91,11 +94,17 @@ fn main() -> Result<()> {
             .chunks_exact(2)
             .map(|c| Vec2::new(c[0] as f32, c[1] as f32))
             .collect();
-        let params = LkParams {
+        let mut params = LkParams {
             win_size: (win, win),
             max_level: lv,
             ..Default::default()
         };
+        if let (Some(c), Some(e)) = (
+            f.get(4).and_then(|s| s.parse().ok()),
+            f.get(5).and_then(|s| s.parse().ok()),
+        ) {
+            params.criteria = peregrine_kernels::TermCriteria::new(c, e);
+        }
         let out = calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params)?;
         let flat: Vec<f32> = out.next_pts.iter().flat_map(|p| [p.x, p.y]).collect();
         let n = pts.len() as u64;

@@ -15,9 +15,8 @@
 //!
 //! Everything OpenCV does in fixed point is reproduced: the 14-bit weights rounded half-to-even in f32, the ×32
 //! intensities, the range tests, the oscillation rule, f32 arithmetic for the 2×2 solve and the step, the f64
-//! comparison of `|δ|²` with `ε²`. The one deliberate difference: OpenCV adds the window products into f32
-//! accumulators, we add them exactly in integers and round once (relative difference ≤ 1e-7 in `A` and `b`, far
-//! below the 1e-3 px tolerance). Border rule: the pyramid's padding (reflect-101 images, zero derivatives).
+//! comparison of `|δ|²` with `ε²`, and the f32 summation order of OpenCV's SSE window loops (see `window.rs`: a
+//! 1-ulp difference there shows up as ~1e-4 px through the fixed-point weights). Border rule: the pyramid's padding (reflect-101 images, zero derivatives).
 //!
 //! Tolerance against OpenCV (measured with `examples/flow_parity.rs`, see the crate report): status equal on
 //! ≥ 99.5 % of points; tracked points 99 % within 1e-3 px, all within 0.05 px on real pairs; err within 0.01.
@@ -364,16 +363,15 @@ impl Ctx<'_> {
                 stride: 2 * lp.stride,
                 at: Self::offset(ip, self.prev.pad, lp.stride, 2),
             };
-            let ia = match self.level {
-                SimdLevel::Scalar => window::extract_scalar(img, der, wt, patch, ww, wh),
-                SimdLevel::Wide => window::extract_fast(img, der, wt, patch, ww, wh),
-            };
+            let fast = self.level == SimdLevel::Wide;
+            if fast {
+                window::extract_fast(img, der, wt, patch, ww, wh);
+            } else {
+                window::extract_scalar(img, der, wt, patch, ww, wh);
+            }
+            let ia = window::a_sums(patch, ww, wh, fast);
             const FLT_SCALE: f32 = 1.0 / (1 << 20) as f32;
-            let (a11, a12, a22) = (
-                ia[0] as f32 * FLT_SCALE,
-                ia[1] as f32 * FLT_SCALE,
-                ia[2] as f32 * FLT_SCALE,
-            );
+            let (a11, a12, a22) = (ia[0] * FLT_SCALE, ia[1] * FLT_SCALE, ia[2] * FLT_SCALE);
             let det = a11 * a22 - a12 * a12;
             let min_eig = (a22 + a11 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt())
                 / (2 * ww * wh) as f32;
@@ -407,7 +405,7 @@ impl Ctx<'_> {
                     SimdLevel::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
                     SimdLevel::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
                 };
-                let (b1, b2) = (ib1 as f32 * FLT_SCALE, ib2 as f32 * FLT_SCALE);
+                let (b1, b2) = (ib1 * FLT_SCALE, ib2 * FLT_SCALE);
                 let delta = Vec2::new((a12 * b2 - a22 * b1) * inv, (a12 * b1 - a11 * b2) * inv);
                 q += delta;
                 next_pt = q + half;

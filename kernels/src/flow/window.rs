@@ -8,13 +8,16 @@
 //! diff     = ((Σ J·w + 2⁸) >> 9) − I
 //! ```
 //!
-//! Every sum is an exact integer. The scalar oracle accumulates in `i64`; the `wide` path multiplies in `i32x8`
-//! lanes and moves the lane sums into `i64` before they can overflow (a lane holds at most 64 products of
-//! |diff·Ix| ≤ 8160·4080), so both paths give identical sums. Patch rows are stored `ws` = ⌈w/8⌉·8 wide with zeros
+//! Interpolation and products are exact integers. The window sums `A` and `b` are then added in f32 in exactly the
+//! order of OpenCV's SSE code (four f32 lanes over groups of eight pixels, a scalar f32 for each row's remaining
+//! pixels, then `tail + ((l0 + l2) + (l1 + l3))`): exact integer sums were tried first and gave 1-ulp differences in
+//! the points that the 14-bit weights amplify to ~1e-4 px; this order reproduces OpenCV bit for bit (checked with a
+//! numpy model on 299 points, then with the parity example). The scalar oracle and the `wide` path (`i32x8`
+//! interpolation, `f32x4` accumulation) perform the same IEEE operations, so they agree bit for bit. Patch rows are stored `ws` = ⌈w/8⌉·8 wide with zeros
 //! beyond `w`, so a whole vector per chunk contributes nothing past the window; the image buffers carry
 //! [`SLACK`](super::pyramid::SLACK) spare columns so those loads stay inside them.
 
-use wide::{i16x16, i32x8};
+use wide::{f32x4, i16x16, i32x4, i32x8};
 
 /// Fixed-point bilinear weights `[w00, w01, w10, w11]` for the fractional offsets `(a, b)`, as OpenCV.
 #[inline]
@@ -62,21 +65,54 @@ pub(crate) struct Src<'a, T> {
     pub(crate) at: usize,
 }
 
-/// Sums `(A11, A12, A22)` of a patch already extracted.
-fn sums_scalar(p: &Patch, w: usize, h: usize) -> [i64; 3] {
-    let mut s = [0i64; 3];
-    for y in 0..h {
-        for x in 0..w {
-            let (gx, gy) = (i64::from(p.ix[y * p.ws + x]), i64::from(p.iy[y * p.ws + x]));
-            s[0] += gx * gx;
-            s[1] += gx * gy;
-            s[2] += gy * gy;
+/// `Σ P·Q` over the window in OpenCV's f32 order: whole groups of eight pixels go, four at a time, into four f32
+/// lanes; the remaining pixels of each row into one f32 in row-major order; the result is
+/// `tail + ((l0 + l2) + (l1 + l3))`. Products are exact integers (< 2²⁴).
+fn cv_sum_pq(p: &[i32], q: &[i32], ws: usize, w: usize, h: usize, fast: bool) -> f32 {
+    let full = w / 8 * 8;
+    let mut tail = 0.0f32;
+    let l = if fast {
+        let mut acc = f32x4::ZERO;
+        for y in 0..h {
+            let r = y * ws;
+            for x in (r..r + full).step_by(4) {
+                let pp = i32x4::new(p[x..x + 4].try_into().expect("4 values"));
+                let qq = i32x4::new(q[x..x + 4].try_into().expect("4 values"));
+                acc += (pp * qq).round_float();
+            }
+            for x in r + full..r + w {
+                tail += (p[x] * q[x]) as f32;
+            }
         }
-    }
-    s
+        acc.to_array()
+    } else {
+        let mut acc = [0.0f32; 4];
+        for y in 0..h {
+            let r = y * ws;
+            for x in (r..r + full).step_by(4) {
+                for k in 0..4 {
+                    acc[k] += (p[x + k] * q[x + k]) as f32;
+                }
+            }
+            for x in r + full..r + w {
+                tail += (p[x] * q[x]) as f32;
+            }
+        }
+        acc
+    };
+    tail + ((l[0] + l[2]) + (l[1] + l[3]))
 }
 
-/// Extracts the patch at `img`/`der` with weights `wt` and returns `[A11, A12, A22]` as exact integers.
+/// `[A11, A12, A22]` (unscaled f32 sums, OpenCV's order) of an extracted patch.
+pub(crate) fn a_sums(p: &Patch, w: usize, h: usize, fast: bool) -> [f32; 3] {
+    [
+        cv_sum_pq(&p.ix, &p.ix, p.ws, w, h, fast),
+        cv_sum_pq(&p.ix, &p.iy, p.ws, w, h, fast),
+        cv_sum_pq(&p.iy, &p.iy, p.ws, w, h, fast),
+    ]
+}
+
+/// Extracts the patch at `img`/`der` with weights `wt` (then [`a_sums`] gives the matrix).
 pub(crate) fn extract_scalar(
     img: Src<'_, u8>,
     der: Src<'_, i16>,
@@ -84,7 +120,7 @@ pub(crate) fn extract_scalar(
     p: &mut Patch,
     w: usize,
     h: usize,
-) -> [i64; 3] {
+) {
     for y in 0..h {
         let r0 = img.at + y * img.stride;
         let d0 = der.at + y * der.stride;
@@ -100,7 +136,6 @@ pub(crate) fn extract_scalar(
             p.iy[y * p.ws + x] = (gy + (1 << 13)) >> 14;
         }
     }
-    sums_scalar(p, w, h)
 }
 
 #[inline(always)]
@@ -114,11 +149,6 @@ fn load_i32(buf: &[i32], at: usize) -> i32x8 {
     i32x8::new(buf[at..at + 8].try_into().expect("8 values"))
 }
 
-#[inline(always)]
-fn lanes_i64(v: i32x8) -> i64 {
-    v.to_array().iter().map(|&x| i64::from(x)).sum()
-}
-
 /// Eight interleaved `(Ix, Iy)` pairs read as `i32` lanes, split into `(Ix, Iy)` by sign-extending shifts.
 #[inline(always)]
 fn load_pairs(buf: &[i16], at: usize) -> (i32x8, i32x8) {
@@ -127,7 +157,7 @@ fn load_pairs(buf: &[i16], at: usize) -> (i32x8, i32x8) {
 }
 
 /// [`extract_scalar`] in `i32x8` lanes: whole vectors per row (the last one masked to the window), derivatives
-/// de-interleaved in registers, `A` summed in the same pass.
+/// de-interleaved in registers.
 pub(crate) fn extract_fast(
     img: Src<'_, u8>,
     der: Src<'_, i16>,
@@ -135,14 +165,11 @@ pub(crate) fn extract_fast(
     p: &mut Patch,
     w: usize,
     h: usize,
-) -> [i64; 3] {
+) {
     let [w0, w1, w2, w3] = wt.map(i32x8::splat);
     let (r9, r14) = (i32x8::splat(1 << 8), i32x8::splat(1 << 13));
     let (is, ds) = (img.stride, der.stride);
     let lane = i32x8::new([0, 1, 2, 3, 4, 5, 6, 7]);
-    let mut out = [0i64; 3];
-    let mut acc = [i32x8::ZERO; 3];
-    let mut count = 0;
     for y in 0..h {
         let r0 = img.at + y * is;
         let d0 = der.at + y * ds;
@@ -165,63 +192,69 @@ pub(crate) fn extract_fast(
             let gy: i32x8 = ((y00 * w0 + y01 * w1 + y10 * w2 + y11 * w3 + r14) >> 14) & keep;
             p.ix[row + x..row + x + 8].copy_from_slice(&gx.to_array());
             p.iy[row + x..row + x + 8].copy_from_slice(&gy.to_array());
-            // A-sums: |g|² ≤ 4080², 128 products per lane stay below 2³¹.
-            acc[0] += gx * gx;
-            acc[1] += gx * gy;
-            acc[2] += gy * gy;
-            count += 1;
-            if count == 128 {
-                for k in 0..3 {
-                    out[k] += lanes_i64(acc[k]);
-                    acc[k] = i32x8::ZERO;
-                }
-                count = 0;
-            }
         }
     }
-    for k in 0..3 {
-        out[k] += lanes_i64(acc[k]);
-    }
-    out
 }
 
-/// `(Σ diff·Ix, Σ diff·Iy)` of the next-frame window at `img` with weights `wt`.
+/// `(Σ diff·Ix, Σ diff·Iy)` of the next-frame window at `img` with weights `wt`, in OpenCV's f32 order: per
+/// group of eight pixels, lane `k` of an f32×4 accumulator adds `f32(dₖ·Ixₖ + dₖ₊₄·Ixₖ₊₄)` (the pair sum is an exact
+/// i32, then rounded); the remaining pixels of each row go into one f32 in row-major order; the result is
+/// `tail + ((l0 + l2) + (l1 + l3))`.
 pub(crate) fn mismatch_scalar(
     img: Src<'_, u8>,
     wt: [i32; 4],
     p: &Patch,
     w: usize,
     h: usize,
-) -> (i64, i64) {
-    let (mut b1, mut b2) = (0i64, 0i64);
+) -> (f32, f32) {
+    let full = w / 8 * 8;
+    let (mut qx, mut qy) = ([0.0f32; 4], [0.0f32; 4]);
+    let (mut t1, mut t2) = (0.0f32, 0.0f32);
+    let mut d = [0i32; 8];
     for y in 0..h {
         let r0 = img.at + y * img.stride;
-        for x in 0..w {
+        let row = y * p.ws;
+        let diff = |x: usize| {
             let s = |o: usize| i32::from(img.buf[r0 + x + o]);
             let v = s(0) * wt[0] + s(1) * wt[1] + s(img.stride) * wt[2] + s(img.stride + 1) * wt[3];
-            let diff = i64::from(((v + (1 << 8)) >> 9) - p.i[y * p.ws + x]);
-            b1 += diff * i64::from(p.ix[y * p.ws + x]);
-            b2 += diff * i64::from(p.iy[y * p.ws + x]);
+            ((v + (1 << 8)) >> 9) - p.i[row + x]
+        };
+        for x in (0..full).step_by(8) {
+            for k in 0..8 {
+                d[k] = diff(x + k);
+            }
+            for k in 0..4 {
+                let (a, b) = (row + x + k, row + x + k + 4);
+                qx[k] += (d[k] * p.ix[a] + d[k + 4] * p.ix[b]) as f32;
+                qy[k] += (d[k] * p.iy[a] + d[k + 4] * p.iy[b]) as f32;
+            }
+        }
+        for x in full..w {
+            let dv = diff(x);
+            t1 += (dv * p.ix[row + x]) as f32;
+            t2 += (dv * p.iy[row + x]) as f32;
         }
     }
-    (b1, b2)
+    (
+        t1 + ((qx[0] + qx[2]) + (qx[1] + qx[3])),
+        t2 + ((qy[0] + qy[2]) + (qy[1] + qy[3])),
+    )
 }
 
-/// [`mismatch_scalar`] in `i32x8` lanes (whole vectors per row; the zero patch lanes cancel the overhang).
+/// [`mismatch_scalar`] with the interpolation and products in `i32x8` lanes and the f32×4 accumulation in `f32x4`.
 pub(crate) fn mismatch_fast(
     img: Src<'_, u8>,
     wt: [i32; 4],
     p: &Patch,
     w: usize,
     h: usize,
-) -> (i64, i64) {
+) -> (f32, f32) {
     let [w0, w1, w2, w3] = wt.map(i32x8::splat);
     let r9 = i32x8::splat(1 << 8);
     let is = img.stride;
-    let (mut b1, mut b2) = (0i64, 0i64);
-    let (mut a1, mut a2) = (i32x8::ZERO, i32x8::ZERO);
-    let mut count = 0;
-    let _ = w;
+    let full = w / 8 * 8;
+    let (mut qx, mut qy) = (f32x4::ZERO, f32x4::ZERO);
+    let (mut t1, mut t2) = (0.0f32, 0.0f32);
     for y in 0..h {
         let r0 = img.at + y * is;
         let row = y * p.ws;
@@ -232,17 +265,27 @@ pub(crate) fn mismatch_fast(
                 + load_u8(img.buf, r0 + x + is + 1) * w3;
             let jv: i32x8 = (v + r9) >> 9;
             let diff = jv - load_i32(&p.i, row + x);
-            a1 += diff * load_i32(&p.ix, row + x);
-            a2 += diff * load_i32(&p.iy, row + x);
-            count += 1;
-            if count == 64 {
-                b1 += lanes_i64(a1);
-                b2 += lanes_i64(a2);
-                (a1, a2, count) = (i32x8::ZERO, i32x8::ZERO, 0);
+            let px = (diff * load_i32(&p.ix, row + x)).to_array();
+            let py = (diff * load_i32(&p.iy, row + x)).to_array();
+            if x < full {
+                let sx = i32x4::new(std::array::from_fn(|k| px[k] + px[k + 4]));
+                let sy = i32x4::new(std::array::from_fn(|k| py[k] + py[k + 4]));
+                qx += sx.round_float();
+                qy += sy.round_float();
+            } else {
+                // The row's remaining pixels, in order (lanes beyond w hold zero patch values but are not added).
+                for k in 0..w - x {
+                    t1 += px[k] as f32;
+                    t2 += py[k] as f32;
+                }
             }
         }
     }
-    (b1 + lanes_i64(a1), b2 + lanes_i64(a2))
+    let (qx, qy) = (qx.to_array(), qy.to_array());
+    (
+        t1 + ((qx[0] + qx[2]) + (qx[1] + qx[3])),
+        t2 + ((qy[0] + qy[2]) + (qy[1] + qy[3])),
+    )
 }
 
 /// `Σ |diff|` over the window (the LK error numerator).
