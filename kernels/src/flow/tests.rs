@@ -125,9 +125,13 @@ fn window_loops_fast_equal_scalar() {
                 };
                 pa.prepare(w, h);
                 pb.prepare(w, h);
-                let sa = window::extract_scalar(si, sd, wt, &mut pa, w, h);
-                let sb = window::extract_fast(si, sd, wt, &mut pb, w, h);
-                assert_eq!(sa, sb, "A sums {w}×{h}");
+                window::extract_scalar(si, sd, wt, &mut pa, w, h);
+                window::extract_fast(si, sd, wt, &mut pb, w, h);
+                let (sa, sb) = (
+                    window::a_sums(&pa, w, h, false),
+                    window::a_sums(&pb, w, h, true),
+                );
+                assert_eq!(sa.map(f32::to_bits), sb.map(f32::to_bits), "A sums {w}×{h}");
                 assert_eq!(
                     (&pa.i, &pa.ix, &pa.iy),
                     (&pb.i, &pb.ix, &pb.iy),
@@ -138,9 +142,11 @@ fn window_loops_fast_equal_scalar() {
                     stride,
                     at: at + 1,
                 };
+                let (b1s, b2s) = window::mismatch_scalar(sn, wt, &pa, w, h);
+                let (b1f, b2f) = window::mismatch_fast(sn, wt, &pa, w, h);
                 assert_eq!(
-                    window::mismatch_scalar(sn, wt, &pa, w, h),
-                    window::mismatch_fast(sn, wt, &pa, w, h),
+                    (b1s.to_bits(), b2s.to_bits()),
+                    (b1f.to_bits(), b2f.to_bits()),
                     "b {w}×{h}"
                 );
             }
