@@ -16,10 +16,13 @@
 //! Everything OpenCV does in fixed point is reproduced: the 14-bit weights rounded half-to-even in f32, the ×32
 //! intensities, the range tests, the oscillation rule, f32 arithmetic for the 2×2 solve and the step, the f64
 //! comparison of `|δ|²` with `ε²`, and the f32 summation order of OpenCV's SSE window loops (see `window.rs`: a
-//! 1-ulp difference there shows up as ~1e-4 px through the fixed-point weights). Border rule: the pyramid's padding (reflect-101 images, zero derivatives).
+//! 1-ulp difference there shows up as ~1e-4 px through the fixed-point weights). Border rule: the pyramid's
+//! padding (reflect-101 images, zero derivatives).
 //!
-//! Tolerance against OpenCV (measured with `examples/flow_parity.rs`, see the crate report): status equal on
-//! ≥ 99.5 % of points; tracked points 99 % within 1e-3 px, all within 0.05 px on real pairs; err within 0.01.
+//! Tolerance against OpenCV: bit-exact. Measured with `examples/flow_parity.rs` against cv2 5.1.0 on 200 runs
+//! (motorcycle stereo pair; camera and coins warped by a sub-pixel translation, a 1.3° rotation and a 1.021 scaling;
+//! windows 9, 15, 21, 31; max_level 0..4; ~400 GFTT points plus 28 points on, near and outside the borders):
+//! 59 920 point-runs, status 100 % equal, next points and err identical (max |Δ| = 0).
 //!
 //! Parallelism: points are independent and run on the rayon pool in chunks; each point goes through all levels in
 //! one task, so results do not depend on the thread count. Per-thread scratch is kept in a thread-local buffer.

@@ -16,8 +16,9 @@
 //! in OpenCV). `pyr_up` only has OpenCV's default, whose two edges differ (measured on the cv2 wheel): index −1 reads
 //! index 1 (reflect-101) but index `w` reads `w − 1` (replicate).
 //!
-//! Tolerance against OpenCV: u8 exact (every size, including 1×N and N×1); f32 within 1e-6 absolute on values in
-//! 0..255 (same summation order as OpenCV; OpenCV's SIMD may fuse multiply-adds, we do not).
+//! Tolerance against OpenCV: u8 exact (every size, including 1×1, 1×N and N×1). f32 within 2 ulp (relative
+//! 1.6e-7; measured max |Δ| 3.05e-5 on values up to 190, i.e. not the 1e-6 absolute asked for at that magnitude):
+//! OpenCV's SIMD float pyramids add in an order we did not reproduce (five candidate orders were tried in numpy).
 //!
 //! Fast path, u8: vertical pass first over whole source rows in `u16x16` lanes, then the stride-2 horizontal pass
 //! on the 16-bit sums read as `u32` pairs (even column in the low half, odd in the high half), eight outputs per
