@@ -27,7 +27,7 @@
 //! Parallelism: points are independent and run on the rayon pool in chunks; each point goes through all levels in
 //! one task, so results do not depend on the thread count. Per-thread scratch is kept in a thread-local buffer.
 
-use super::pyramid::{FlowPyramid, Level, build_optical_flow_pyramid, check_win};
+use super::pyramid::{FlowPyramid, Level, check_win};
 use super::window::{self, Patch, Src};
 use crate::criteria::TermCriteria;
 use crate::error::{Error, Result, check_finite};
@@ -169,11 +169,27 @@ pub fn calc_optical_flow_pyr_lk(
         });
     }
     resolve(WHAT, params)?;
-    let pp = build_optical_flow_pyramid(prev, params.win_size, params.max_level, true)?;
-    let np = build_optical_flow_pyramid(next, params.win_size, params.max_level, false)?;
-    let mut out = LkOutput::default();
-    calc_optical_flow_pyr_lk_pyramids(&pp, &np, prev_pts, guess, params, &mut out)?;
-    Ok(out)
+    let run = |pp: &mut FlowPyramid, np: &mut FlowPyramid| -> Result<LkOutput> {
+        pp.rebuild(prev, params.win_size, params.max_level, true)?;
+        np.rebuild(next, params.win_size, params.max_level, false)?;
+        let mut out = LkOutput::default();
+        calc_optical_flow_pyr_lk_pyramids(pp, np, prev_pts, guess, params, &mut out)?;
+        Ok(out)
+    };
+    // The two pyramids are kept per calling thread and rebuilt in place, so repeated calls on same-sized frames
+    // allocate nothing for them (the buffers stay allocated until the thread ends). If the cache is already in use
+    // on this thread (a call nested through rayon work stealing), fresh pyramids are used instead.
+    PYRAMIDS.with(|c| match c.try_borrow_mut() {
+        Ok(mut pair) => {
+            let (pp, np) = &mut *pair;
+            run(pp, np)
+        }
+        Err(_) => run(&mut FlowPyramid::default(), &mut FlowPyramid::default()),
+    })
+}
+
+thread_local! {
+    static PYRAMIDS: RefCell<(FlowPyramid, FlowPyramid)> = RefCell::new(Default::default());
 }
 
 /// [`calc_optical_flow_pyr_lk`] on pyramids already built (OpenCV given pyramids): `prev` must have derivatives,

@@ -138,10 +138,14 @@ pub(crate) fn extract_scalar(
     }
 }
 
+/// Pixels `s[0..8]` and `s[1..9]` as `i32` lanes.
 #[inline(always)]
-fn load_u8(buf: &[u8], at: usize) -> i32x8 {
-    let s: &[u8; 8] = buf[at..at + 8].try_into().expect("8 bytes");
-    i32x8::new(std::array::from_fn(|k| i32::from(s[k])))
+fn load9(s: &[u8]) -> (i32x8, i32x8) {
+    let s: &[u8; 9] = s.try_into().expect("9 bytes");
+    (
+        i32x8::new(std::array::from_fn(|k| i32::from(s[k]))),
+        i32x8::new(std::array::from_fn(|k| i32::from(s[k + 1]))),
+    )
 }
 
 #[inline(always)]
@@ -152,7 +156,8 @@ fn load_i32(buf: &[i32], at: usize) -> i32x8 {
 /// Eight interleaved `(Ix, Iy)` pairs read as `i32` lanes, split into `(Ix, Iy)` by sign-extending shifts.
 #[inline(always)]
 fn load_pairs(buf: &[i16], at: usize) -> (i32x8, i32x8) {
-    let raw = i32x8::from_ne_bytes(i16x16::from(&buf[at..at + 16]).to_ne_bytes());
+    let v: [i16; 16] = buf[at..at + 16].try_into().expect("16 values");
+    let raw = i32x8::from_ne_bytes(i16x16::new(v).to_ne_bytes());
     ((raw << 16) >> 16, raw >> 16)
 }
 
@@ -170,28 +175,37 @@ pub(crate) fn extract_fast(
     let (r9, r14) = (i32x8::splat(1 << 8), i32x8::splat(1 << 13));
     let (is, ds) = (img.stride, der.stride);
     let lane = i32x8::new([0, 1, 2, 3, 4, 5, 6, 7]);
+    let ws = p.ws;
     for y in 0..h {
         let r0 = img.at + y * is;
         let d0 = der.at + y * ds;
-        let row = y * p.ws;
-        for x in (0..p.ws).step_by(8) {
+        let row = y * ws;
+        // Row slices sized once, so the loads below need one bounds check each.
+        let i0 = &img.buf[r0..r0 + ws + 8];
+        let i1 = &img.buf[r0 + is..r0 + is + ws + 8];
+        let g0 = &der.buf[d0..d0 + 2 * ws + 16];
+        let g1 = &der.buf[d0 + ds..d0 + ds + 2 * ws + 16];
+        let (pi, pix, piy) = (
+            &mut p.i[row..row + ws],
+            &mut p.ix[row..row + ws],
+            &mut p.iy[row..row + ws],
+        );
+        for x in (0..ws).step_by(8) {
             // All-ones lanes inside the window, zero beyond it.
             let keep = lane.simd_lt(i32x8::splat((w - x) as i32));
-            let v = load_u8(img.buf, r0 + x) * w0
-                + load_u8(img.buf, r0 + x + 1) * w1
-                + load_u8(img.buf, r0 + x + is) * w2
-                + load_u8(img.buf, r0 + x + is + 1) * w3;
+            let (a0, a1) = load9(&i0[x..x + 9]);
+            let (b0, b1) = load9(&i1[x..x + 9]);
+            let v = a0 * w0 + a1 * w1 + b0 * w2 + b1 * w3;
             let iv: i32x8 = ((v + r9) >> 9) & keep;
-            p.i[row + x..row + x + 8].copy_from_slice(&iv.to_array());
-            let o = d0 + 2 * x;
-            let (x00, y00) = load_pairs(der.buf, o);
-            let (x01, y01) = load_pairs(der.buf, o + 2);
-            let (x10, y10) = load_pairs(der.buf, o + ds);
-            let (x11, y11) = load_pairs(der.buf, o + ds + 2);
+            pi[x..x + 8].copy_from_slice(&iv.to_array());
+            let (x00, y00) = load_pairs(g0, 2 * x);
+            let (x01, y01) = load_pairs(g0, 2 * x + 2);
+            let (x10, y10) = load_pairs(g1, 2 * x);
+            let (x11, y11) = load_pairs(g1, 2 * x + 2);
             let gx: i32x8 = ((x00 * w0 + x01 * w1 + x10 * w2 + x11 * w3 + r14) >> 14) & keep;
             let gy: i32x8 = ((y00 * w0 + y01 * w1 + y10 * w2 + y11 * w3 + r14) >> 14) & keep;
-            p.ix[row + x..row + x + 8].copy_from_slice(&gx.to_array());
-            p.iy[row + x..row + x + 8].copy_from_slice(&gy.to_array());
+            pix[x..x + 8].copy_from_slice(&gx.to_array());
+            piy[x..x + 8].copy_from_slice(&gy.to_array());
         }
     }
 }
@@ -255,25 +269,33 @@ pub(crate) fn mismatch_fast(
     let full = w / 8 * 8;
     let (mut qx, mut qy) = (f32x4::ZERO, f32x4::ZERO);
     let (mut t1, mut t2) = (0.0f32, 0.0f32);
+    let ws = p.ws;
     for y in 0..h {
         let r0 = img.at + y * is;
-        let row = y * p.ws;
-        for x in (0..p.ws).step_by(8) {
-            let v = load_u8(img.buf, r0 + x) * w0
-                + load_u8(img.buf, r0 + x + 1) * w1
-                + load_u8(img.buf, r0 + x + is) * w2
-                + load_u8(img.buf, r0 + x + is + 1) * w3;
+        let row = y * ws;
+        // Row slices sized once, so the loads below need one bounds check each.
+        let j0 = &img.buf[r0..r0 + ws + 8];
+        let j1 = &img.buf[r0 + is..r0 + is + ws + 8];
+        let (pi, pix, piy) = (
+            &p.i[row..row + ws],
+            &p.ix[row..row + ws],
+            &p.iy[row..row + ws],
+        );
+        for x in (0..ws).step_by(8) {
+            let (a0, a1) = load9(&j0[x..x + 9]);
+            let (b0, b1) = load9(&j1[x..x + 9]);
+            let v = a0 * w0 + a1 * w1 + b0 * w2 + b1 * w3;
             let jv: i32x8 = (v + r9) >> 9;
-            let diff = jv - load_i32(&p.i, row + x);
-            let px = (diff * load_i32(&p.ix, row + x)).to_array();
-            let py = (diff * load_i32(&p.iy, row + x)).to_array();
+            let diff = jv - load_i32(pi, x);
+            let px = diff * load_i32(pix, x);
+            let py = diff * load_i32(piy, x);
             if x < full {
-                let sx = i32x4::new(std::array::from_fn(|k| px[k] + px[k + 4]));
-                let sy = i32x4::new(std::array::from_fn(|k| py[k] + py[k + 4]));
-                qx += sx.round_float();
-                qy += sy.round_float();
+                let (ax, ay) = (px.to_array(), py.to_array());
+                qx += i32x4::new(std::array::from_fn(|k| ax[k] + ax[k + 4])).round_float();
+                qy += i32x4::new(std::array::from_fn(|k| ay[k] + ay[k + 4])).round_float();
             } else {
                 // The row's remaining pixels, in order (lanes beyond w hold zero patch values but are not added).
+                let (px, py) = (px.to_array(), py.to_array());
                 for k in 0..w - x {
                     t1 += px[k] as f32;
                     t2 += py[k] as f32;
