@@ -127,11 +127,14 @@ pub(crate) fn resolve(what: &'static str, p: &LkParams) -> Result<Resolved> {
 }
 
 fn check_points(what: &'static str, pts: &[Vec2], name: &str) -> Result<()> {
-    for (i, p) in pts.iter().enumerate() {
-        check_finite(what, &format!("{name}[{i}].x"), f64::from(p.x))?;
-        check_finite(what, &format!("{name}[{i}].y"), f64::from(p.y))?;
+    // Names are formatted only for the error, so that a valid call allocates nothing here.
+    match pts.iter().position(|p| !p.is_finite()) {
+        None => Ok(()),
+        Some(i) => {
+            check_finite(what, &format!("{name}[{i}].x"), f64::from(pts[i].x))?;
+            check_finite(what, &format!("{name}[{i}].y"), f64::from(pts[i].y))
+        }
     }
-    Ok(())
 }
 
 /// Tracks `prev_pts` from `prev` to `next` (OpenCV `calcOpticalFlowPyrLK` given two images: both pyramids are

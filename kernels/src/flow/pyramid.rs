@@ -46,6 +46,8 @@ pub struct FlowPyramid {
     pub(crate) levels: Vec<Level>,
     pub(crate) n: usize,
     pub(crate) with_derivatives: bool,
+    /// Index tables for the padding, kept between rebuilds.
+    scratch: Vec<usize>,
 }
 
 /// Validates a window size: both sides odd and at least 3.
@@ -176,7 +178,7 @@ impl FlowPyramid {
                 );
             }
             let lv = &mut self.levels[l];
-            pad_reflect101(&mut lv.img, w, h, stride, px, py);
+            pad_reflect101(&mut lv.img, w, h, stride, px, py, &mut self.scratch);
             if with_derivatives {
                 let Level { img: im, deriv, .. } = lv;
                 let src =
@@ -259,17 +261,24 @@ impl Level {
 }
 
 /// Fills the `px`/`py` padding of a level stored at (`px`, `py`) in `buf` by reflect-101 of its content.
-fn pad_reflect101(buf: &mut [u8], w: usize, h: usize, stride: usize, px: usize, py: usize) {
-    let xi: Vec<usize> = (0..px)
-        .map(|i| {
-            Border::Reflect101
-                .index(i as isize - px as isize, w)
-                .unwrap_or(0)
-        })
-        .collect();
-    let xr: Vec<usize> = (0..px)
-        .map(|i| Border::Reflect101.index((w + i) as isize, w).unwrap_or(0))
-        .collect();
+/// `idx` is scratch for the column tables (reused between calls).
+fn pad_reflect101(
+    buf: &mut [u8],
+    w: usize,
+    h: usize,
+    stride: usize,
+    px: usize,
+    py: usize,
+    idx: &mut Vec<usize>,
+) {
+    idx.clear();
+    idx.extend((0..px).map(|i| {
+        Border::Reflect101
+            .index(i as isize - px as isize, w)
+            .unwrap_or(0)
+    }));
+    idx.extend((0..px).map(|i| Border::Reflect101.index((w + i) as isize, w).unwrap_or(0)));
+    let (xi, xr) = idx.split_at(px);
     for y in py..py + h {
         let row = &mut buf[y * stride..(y + 1) * stride];
         for i in 0..px {
@@ -298,10 +307,45 @@ pub(crate) fn scharr_band(
     dstride: usize,
     x_off: usize,
 ) {
-    let (w, h) = src.size();
     // Vertical pass results with one element of reflect-101 padding on each side.
-    let mut t0 = vec![0i16; w + 2];
-    let mut t1 = vec![0i16; w + 2];
+    SCHARR_ROWS.with(|c| match c.try_borrow_mut() {
+        Ok(mut rows_buf) => {
+            let (t0, t1) = &mut *rows_buf;
+            scharr_rows(src, level, rows.clone(), band, dstride, x_off, t0, t1);
+        }
+        Err(_) => scharr_rows(
+            src,
+            level,
+            rows.clone(),
+            band,
+            dstride,
+            x_off,
+            &mut Vec::new(),
+            &mut Vec::new(),
+        ),
+    });
+}
+
+thread_local! {
+    /// The two vertical-pass rows of [`scharr_band`], kept per thread so that rebuilding allocates nothing.
+    static SCHARR_ROWS: std::cell::RefCell<(Vec<i16>, Vec<i16>)> = Default::default();
+}
+
+fn scharr_rows(
+    src: ImageView<'_, u8>,
+    level: SimdLevel,
+    rows: std::ops::Range<usize>,
+    band: &mut [i16],
+    dstride: usize,
+    x_off: usize,
+    t0: &mut Vec<i16>,
+    t1: &mut Vec<i16>,
+) {
+    let (w, h) = src.size();
+    t0.clear();
+    t0.resize(w + 2, 0);
+    t1.clear();
+    t1.resize(w + 2, 0);
     for (i, y) in rows.enumerate() {
         let yi = y as isize;
         let r0 = src.row(Border::Reflect101.index(yi - 1, h).unwrap_or(0));
@@ -311,13 +355,13 @@ pub(crate) fn scharr_band(
         match level {
             SimdLevel::Scalar => {
                 vertical_scalar(r0, r1, r2, &mut t0[1..=w], &mut t1[1..=w]);
-                edge(&mut t0, &mut t1, w);
-                horizontal_scalar(&t0, &t1, out);
+                edge(t0, t1, w);
+                horizontal_scalar(t0, t1, out);
             }
             SimdLevel::Wide => {
                 vertical_fast(r0, r1, r2, &mut t0[1..=w], &mut t1[1..=w]);
-                edge(&mut t0, &mut t1, w);
-                horizontal_fast(&t0, &t1, out);
+                edge(t0, t1, w);
+                horizontal_fast(t0, t1, out);
             }
         }
     }

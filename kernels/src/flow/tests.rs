@@ -360,3 +360,23 @@ fn tracker_equals_direct_calls_and_checks_round_trip() {
         .count();
     assert!(good > 35 && bad < good / 2, "good {good}, bad {bad}");
 }
+
+#[test]
+fn tiny_images_and_extreme_points_do_not_panic() {
+    // Padding wider than the image (reflect-101 applied repeatedly), 1×1 and 1×N images, far-away points.
+    for (w, h) in [(1, 1), (1, 9), (9, 1), (3, 2), (5, 5)] {
+        let img = Image::from_vec(w, h, noise(w * h, 4)).unwrap();
+        let p = build_optical_flow_pyramid(img.view(), (31, 21), 3, true).unwrap();
+        assert_eq!(p.max_level(), 0);
+        let pts = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1e30, -1e30),
+            Vec2::new(-3e9, 2.0),
+            Vec2::new(0.5, 0.5),
+        ];
+        let out =
+            calc_optical_flow_pyr_lk(img.view(), img.view(), &pts, None, &LkParams::default())
+                .unwrap();
+        assert!(!out.status[1] && !out.status[2]);
+    }
+}

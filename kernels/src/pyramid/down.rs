@@ -45,10 +45,39 @@ fn band_fast_u8(
     stride: usize,
     x_off: usize,
 ) {
+    // vp[i] = vertical sum of source column i − 2; 32 spare entries keep whole-vector loads in bounds.
+    VP.with(|c| match c.try_borrow_mut() {
+        Ok(mut vp) => band_rows_u8(src, border, rows.clone(), band, stride, x_off, &mut vp),
+        Err(_) => band_rows_u8(
+            src,
+            border,
+            rows.clone(),
+            band,
+            stride,
+            x_off,
+            &mut Vec::new(),
+        ),
+    });
+}
+
+thread_local! {
+    /// The vertical sums of one source row, kept per thread so that repeated calls allocate nothing.
+    static VP: std::cell::RefCell<Vec<u16>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+fn band_rows_u8(
+    src: ImageView<'_, u8>,
+    border: Border,
+    rows: Range<usize>,
+    band: &mut [u8],
+    stride: usize,
+    x_off: usize,
+    vp: &mut Vec<u16>,
+) {
     let (w, h) = src.size();
     let dw = w.div_ceil(2);
-    // vp[i] = vertical sum of source column i − 2; 32 spare entries keep whole-vector loads in bounds.
-    let mut vp = vec![0u16; w + 4 + 32];
+    vp.clear();
+    vp.resize(w + 4 + 32, 0);
     let (six, four) = (u16x16::splat(6), u16x16::splat(4));
     let (lo16, rnd, four32, six32) = (
         u32x8::splat(0xFFFF),
