@@ -77,9 +77,7 @@ impl Border {
     /// Builds the index table for a padded line: entry `i` is the source index of padded position `i - pad_lo`,
     /// or `None` where a constant border applies.
     pub fn table(self, len: usize, pad_lo: usize, pad_hi: usize) -> Vec<Option<usize>> {
-        (0..len + pad_lo + pad_hi)
-            .map(|i| self.index(i as isize - pad_lo as isize, len))
-            .collect()
+        (0..len + pad_lo + pad_hi).map(|i| self.index(i as isize - pad_lo as isize, len)).collect()
     }
 }
 
@@ -90,16 +88,9 @@ mod tests {
     #[test]
     fn matches_opencv_border_interpolate() {
         // Values from cv2.borderInterpolate(p, 5, mode) for p in -7..12.
-        let r101: Vec<_> = (-7..12)
-            .map(|p| Border::Reflect101.index(p, 5).unwrap())
-            .collect();
-        assert_eq!(
-            r101,
-            [1, 2, 3, 4, 3, 2, 1, 0, 1, 2, 3, 4, 3, 2, 1, 0, 1, 2, 3]
-        );
-        let r: Vec<_> = (-7..12)
-            .map(|p| Border::Reflect.index(p, 5).unwrap())
-            .collect();
+        let r101: Vec<_> = (-7..12).map(|p| Border::Reflect101.index(p, 5).unwrap()).collect();
+        assert_eq!(r101, [1, 2, 3, 4, 3, 2, 1, 0, 1, 2, 3, 4, 3, 2, 1, 0, 1, 2, 3]);
+        let r: Vec<_> = (-7..12).map(|p| Border::Reflect.index(p, 5).unwrap()).collect();
         assert_eq!(r, [3, 4, 4, 3, 2, 1, 0, 0, 1, 2, 3, 4, 4, 3, 2, 1, 0, 0, 1]);
         assert_eq!(Border::Reflect101.index(-3, 1), Some(0));
         assert_eq!(Border::Replicate.index(-3, 4), Some(0));

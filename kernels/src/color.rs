@@ -60,40 +60,19 @@ impl ChannelOrder {
 /// let g = rgb_to_gray(&px, 3, 1, 9, ChannelOrder::Rgb).unwrap();
 /// assert_eq!(g.as_slice(), &[76, 150, 29]);
 /// ```
-pub fn rgb_to_gray(
-    data: &[u8],
-    width: usize,
-    height: usize,
-    stride: usize,
-    order: ChannelOrder,
-) -> Result<Image<u8>> {
+pub fn rgb_to_gray(data: &[u8], width: usize, height: usize, stride: usize, order: ChannelOrder) -> Result<Image<u8>> {
     const WHAT: &str = "rgb_to_gray";
     let cn = order.channels();
-    let row_len = width
-        .checked_mul(cn)
-        .ok_or(Error::invalid(WHAT, "width", width, "overflows"))?;
+    let row_len = width.checked_mul(cn).ok_or(Error::invalid(WHAT, "width", width, "overflows"))?;
     if width == 0 || height == 0 {
-        return Err(Error::EmptyImage {
-            what: WHAT,
-            width,
-            height,
-        });
+        return Err(Error::EmptyImage { what: WHAT, width, height });
     }
     if stride < row_len {
-        return Err(Error::StrideTooSmall {
-            stride,
-            width: row_len,
-        });
+        return Err(Error::StrideTooSmall { stride, width: row_len });
     }
     let needed = stride * (height - 1) + row_len;
     if data.len() < needed {
-        return Err(Error::BufferTooSmall {
-            len: data.len(),
-            width: row_len,
-            height,
-            stride,
-            needed,
-        });
+        return Err(Error::BufferTooSmall { len: data.len(), width: row_len, height, stride, needed });
     }
     let mut out = Image::<u8>::new(width, height);
     let simd = crate::simd::level() == crate::simd::SimdLevel::Wide;
@@ -127,16 +106,8 @@ fn row_simd(src: &[u8], dst: &mut [u8], order: ChannelOrder) {
     let cn = order.channels();
     let (ro, go, bo) = order.rgb_offsets();
     let n = dst.len() / 8 * 8;
-    let (cr, cg, cb, rnd) = (
-        u32x8::splat(CR),
-        u32x8::splat(CG),
-        u32x8::splat(CB),
-        u32x8::splat(ROUND),
-    );
-    for (d, p) in dst[..n]
-        .chunks_exact_mut(8)
-        .zip(src[..n * cn].chunks_exact(8 * cn))
-    {
+    let (cr, cg, cb, rnd) = (u32x8::splat(CR), u32x8::splat(CG), u32x8::splat(CB), u32x8::splat(ROUND));
+    for (d, p) in dst[..n].chunks_exact_mut(8).zip(src[..n * cn].chunks_exact(8 * cn)) {
         let lane = |o: usize| u32x8::new(std::array::from_fn(|k| u32::from(p[k * cn + o])));
         let v: u32x8 = (lane(ro) * cr + lane(go) * cg + lane(bo) * cb + rnd) >> 15;
         for (o, x) in d.iter_mut().zip(v.to_array()) {
@@ -147,19 +118,10 @@ fn row_simd(src: &[u8], dst: &mut [u8], order: ChannelOrder) {
 }
 
 /// Converts interleaved 16-bit colour to grey with the same 15-bit formula (see the module doc).
-pub fn rgb16_to_gray(
-    data: &[u16],
-    width: usize,
-    height: usize,
-    order: ChannelOrder,
-) -> Result<Image<u16>> {
+pub fn rgb16_to_gray(data: &[u16], width: usize, height: usize, order: ChannelOrder) -> Result<Image<u16>> {
     let cn = order.channels();
     if width == 0 || height == 0 {
-        return Err(Error::EmptyImage {
-            what: "rgb16_to_gray",
-            width,
-            height,
-        });
+        return Err(Error::EmptyImage { what: "rgb16_to_gray", width, height });
     }
     if data.len() < width * height * cn {
         return Err(Error::BufferTooSmall {
@@ -174,9 +136,7 @@ pub fn rgb16_to_gray(
     let px = data.chunks_exact(cn).take(width * height);
     let v = px
         .map(|p| {
-            let s = u64::from(p[ro]) * u64::from(CR)
-                + u64::from(p[go]) * u64::from(CG)
-                + u64::from(p[bo]) * u64::from(CB);
+            let s = u64::from(p[ro]) * u64::from(CR) + u64::from(p[go]) * u64::from(CG) + u64::from(p[bo]) * u64::from(CB);
             ((s + u64::from(ROUND)) >> 15) as u16
         })
         .collect();
@@ -184,19 +144,10 @@ pub fn rgb16_to_gray(
 }
 
 /// Converts interleaved float colour to grey with 0.299/0.587/0.114.
-pub fn rgbf_to_gray(
-    data: &[f32],
-    width: usize,
-    height: usize,
-    order: ChannelOrder,
-) -> Result<Image<f32>> {
+pub fn rgbf_to_gray(data: &[f32], width: usize, height: usize, order: ChannelOrder) -> Result<Image<f32>> {
     let cn = order.channels();
     if width == 0 || height == 0 {
-        return Err(Error::EmptyImage {
-            what: "rgbf_to_gray",
-            width,
-            height,
-        });
+        return Err(Error::EmptyImage { what: "rgbf_to_gray", width, height });
     }
     if data.len() < width * height * cn {
         return Err(Error::BufferTooSmall {
@@ -208,11 +159,7 @@ pub fn rgbf_to_gray(
         });
     }
     let (ro, go, bo) = order.rgb_offsets();
-    let v = data
-        .chunks_exact(cn)
-        .take(width * height)
-        .map(|p| p[ro] * 0.299 + p[go] * 0.587 + p[bo] * 0.114)
-        .collect();
+    let v = data.chunks_exact(cn).take(width * height).map(|p| p[ro] * 0.299 + p[go] * 0.587 + p[bo] * 0.114).collect();
     Image::from_vec(width, height, v)
 }
 
@@ -221,21 +168,14 @@ mod tests {
     use super::*;
 
     fn lcg(seed: &mut u64) -> u8 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (*seed >> 56) as u8
     }
 
     #[test]
     fn simd_equals_scalar_all_widths_and_orders() {
         let mut seed = 7;
-        for order in [
-            ChannelOrder::Rgb,
-            ChannelOrder::Bgr,
-            ChannelOrder::Rgba,
-            ChannelOrder::Bgra,
-        ] {
+        for order in [ChannelOrder::Rgb, ChannelOrder::Bgr, ChannelOrder::Rgba, ChannelOrder::Bgra] {
             let cn = order.channels();
             for w in 0..=3 * 8 + 3 {
                 // Prefix offsets 0..3 put the row at every alignment.
@@ -253,12 +193,7 @@ mod tests {
     #[test]
     fn extremes_and_errors() {
         let white = [255u8; 12];
-        assert_eq!(
-            rgb_to_gray(&white, 4, 1, 12, ChannelOrder::Bgr)
-                .unwrap()
-                .as_slice(),
-            &[255; 4]
-        );
+        assert_eq!(rgb_to_gray(&white, 4, 1, 12, ChannelOrder::Bgr).unwrap().as_slice(), &[255; 4]);
         assert!(rgb_to_gray(&white, 0, 1, 12, ChannelOrder::Bgr).is_err());
         assert!(rgb_to_gray(&white, 4, 2, 12, ChannelOrder::Bgr).is_err());
         assert!(rgb_to_gray(&white, 4, 1, 8, ChannelOrder::Bgr).is_err());
@@ -269,12 +204,8 @@ mod tests {
         let mut seed = 3;
         let (w, h) = (333, 211);
         let src: Vec<u8> = (0..w * h * 3).map(|_| lcg(&mut seed)).collect();
-        let a = par::with_threads(1, || {
-            rgb_to_gray(&src, w, h, w * 3, ChannelOrder::Rgb).unwrap()
-        });
-        let b = par::with_threads(3, || {
-            rgb_to_gray(&src, w, h, w * 3, ChannelOrder::Rgb).unwrap()
-        });
+        let a = par::with_threads(1, || rgb_to_gray(&src, w, h, w * 3, ChannelOrder::Rgb).unwrap());
+        let b = par::with_threads(3, || rgb_to_gray(&src, w, h, w * 3, ChannelOrder::Rgb).unwrap());
         assert_eq!(a, b);
     }
 }

@@ -13,9 +13,6 @@ pub struct TermCriteria {
 impl TermCriteria {
     /// Both criteria, as `(COUNT | EPS, max_count, epsilon)`.
     pub fn new(max_count: u32, epsilon: f64) -> Self {
-        TermCriteria {
-            max_count: Some(max_count),
-            epsilon: Some(epsilon),
-        }
+        TermCriteria { max_count: Some(max_count), epsilon: Some(epsilon) }
     }
 }

@@ -31,9 +31,7 @@ pub enum Error {
         width: usize,
     },
     /// A buffer too short for the declared geometry.
-    #[error(
-        "buffer holds {len} elements but a {width}×{height} image with stride {stride} needs {needed}"
-    )]
+    #[error("buffer holds {len} elements but a {width}×{height} image with stride {stride} needs {needed}")]
     BufferTooSmall {
         /// Elements in the buffer.
         len: usize,
@@ -144,12 +142,7 @@ impl Error {
         value: impl std::fmt::Display,
         reason: &'static str,
     ) -> Self {
-        Error::InvalidParameter {
-            what,
-            name,
-            value: value.to_string(),
-            reason,
-        }
+        Error::InvalidParameter { what, name, value: value.to_string(), reason }
     }
 }
 
@@ -158,10 +151,6 @@ pub fn check_finite(what: &'static str, name: &str, value: f64) -> Result<()> {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(Error::NonFinite {
-            what,
-            name: name.to_string(),
-            value,
-        })
+        Err(Error::NonFinite { what, name: name.to_string(), value })
     }
 }

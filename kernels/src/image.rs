@@ -30,9 +30,7 @@ pub enum Depth {
 }
 
 /// A single-channel pixel type the kernels understand: `u8`, `u16`, `i16`, `f32`, `f64`.
-pub trait Pixel:
-    sealed::Sealed + Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static
-{
+pub trait Pixel: sealed::Sealed + Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static {
     /// The depth tag.
     const DEPTH: Depth;
     /// The value as `f64` (exact for every supported type).
@@ -73,22 +71,10 @@ fn check_geometry(len: usize, width: usize, height: usize, stride: usize) -> Res
         stride
             .checked_mul(height - 1)
             .and_then(|n| n.checked_add(width))
-            .ok_or(Error::BufferTooSmall {
-                len,
-                width,
-                height,
-                stride,
-                needed: usize::MAX,
-            })?
+            .ok_or(Error::BufferTooSmall { len, width, height, stride, needed: usize::MAX })?
     };
     if len < needed {
-        return Err(Error::BufferTooSmall {
-            len,
-            width,
-            height,
-            stride,
-            needed,
-        });
+        return Err(Error::BufferTooSmall { len, width, height, stride, needed });
     }
     Ok(())
 }
@@ -111,13 +97,7 @@ pub struct Image<T> {
 
 impl<T: std::fmt::Debug> std::fmt::Debug for Image<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "Image<{}>({}×{})",
-            std::any::type_name::<T>(),
-            self.width,
-            self.height
-        )
+        write!(f, "Image<{}>({}×{})", std::any::type_name::<T>(), self.width, self.height)
     }
 }
 
@@ -131,11 +111,7 @@ impl<T: Pixel> Image<T> {
     /// An image with every pixel set to `value`.
     #[must_use]
     pub fn filled(width: usize, height: usize, value: T) -> Self {
-        Image {
-            width,
-            height,
-            data: vec![value; width * height],
-        }
+        Image { width, height, data: vec![value; width * height] }
     }
 
     /// Wraps a packed buffer of exactly `width * height` elements.
@@ -149,11 +125,7 @@ impl<T: Pixel> Image<T> {
                 needed: width * height,
             });
         }
-        Ok(Image {
-            width,
-            height,
-            data,
-        })
+        Ok(Image { width, height, data })
     }
 
     /// An image whose pixel `(x, y)` is `f(x, y)`.
@@ -165,11 +137,7 @@ impl<T: Pixel> Image<T> {
                 data.push(f(x, y));
             }
         }
-        Image {
-            width,
-            height,
-            data,
-        }
+        Image { width, height, data }
     }
 
     /// Width in pixels.
@@ -215,30 +183,16 @@ impl<T: Pixel> Image<T> {
     }
     /// A borrowed view of the whole image.
     pub fn view(&self) -> ImageView<'_, T> {
-        ImageView {
-            data: &self.data,
-            width: self.width,
-            height: self.height,
-            stride: self.width,
-        }
+        ImageView { data: &self.data, width: self.width, height: self.height, stride: self.width }
     }
     /// A mutable view of the whole image.
     pub fn view_mut(&mut self) -> ImageViewMut<'_, T> {
-        ImageViewMut {
-            data: &mut self.data,
-            width: self.width,
-            height: self.height,
-            stride: self.width,
-        }
+        ImageViewMut { data: &mut self.data, width: self.width, height: self.height, stride: self.width }
     }
     /// Applies `f` to every pixel, giving a new image.
     #[must_use]
     pub fn map<U: Pixel>(&self, f: impl Fn(T) -> U) -> Image<U> {
-        Image {
-            width: self.width,
-            height: self.height,
-            data: self.data.iter().map(|&v| f(v)).collect(),
-        }
+        Image { width: self.width, height: self.height, data: self.data.iter().map(|&v| f(v)).collect() }
     }
 }
 
@@ -253,11 +207,7 @@ pub struct ImageView<'a, T> {
 
 impl<T> std::fmt::Debug for ImageView<'_, T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "ImageView({}×{}, stride {})",
-            self.width, self.height, self.stride
-        )
+        write!(f, "ImageView({}×{}, stride {})", self.width, self.height, self.stride)
     }
 }
 
@@ -273,12 +223,7 @@ impl<'a, T: Pixel> ImageView<'a, T> {
     /// ```
     pub fn new(data: &'a [T], width: usize, height: usize, stride: usize) -> Result<Self> {
         check_geometry(data.len(), width, height, stride)?;
-        Ok(ImageView {
-            data,
-            width,
-            height,
-            stride,
-        })
+        Ok(ImageView { data, width, height, stride })
     }
 
     /// A packed view (stride = width).
@@ -322,9 +267,7 @@ impl<'a, T: Pixel> ImageView<'a, T> {
     }
     /// The rectangle `[x, x + width) × [y, y + height)` of this view.
     pub fn crop(&self, x: usize, y: usize, width: usize, height: usize) -> Result<Self> {
-        if x.checked_add(width).is_none_or(|e| e > self.width)
-            || y.checked_add(height).is_none_or(|e| e > self.height)
-        {
+        if x.checked_add(width).is_none_or(|e| e > self.width) || y.checked_add(height).is_none_or(|e| e > self.height) {
             return Err(Error::SizeMismatch {
                 what: "crop rectangle exceeds the view",
                 expected: (self.width, self.height),
@@ -332,20 +275,10 @@ impl<'a, T: Pixel> ImageView<'a, T> {
             });
         }
         if width == 0 || height == 0 {
-            return Ok(ImageView {
-                data: &[],
-                width,
-                height,
-                stride: width,
-            });
+            return Ok(ImageView { data: &[], width, height, stride: width });
         }
         let start = y * self.stride + x;
-        Ok(ImageView {
-            data: &self.data[start..],
-            width,
-            height,
-            stride: self.stride,
-        })
+        Ok(ImageView { data: &self.data[start..], width, height, stride: self.stride })
     }
     /// Copies into a packed owned image.
     #[must_use]
@@ -354,20 +287,12 @@ impl<'a, T: Pixel> ImageView<'a, T> {
         for r in self.rows() {
             data.extend_from_slice(r);
         }
-        Image {
-            width: self.width,
-            height: self.height,
-            data,
-        }
+        Image { width: self.width, height: self.height, data }
     }
     /// Errors with [`Error::EmptyImage`] if the view has no pixels.
     pub fn require_non_empty(&self, what: &'static str) -> Result<()> {
         if self.is_empty() {
-            Err(Error::EmptyImage {
-                what,
-                width: self.width,
-                height: self.height,
-            })
+            Err(Error::EmptyImage { what, width: self.width, height: self.height })
         } else {
             Ok(())
         }
@@ -384,11 +309,7 @@ pub struct ImageViewMut<'a, T> {
 
 impl<T> std::fmt::Debug for ImageViewMut<'_, T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "ImageViewMut({}×{}, stride {})",
-            self.width, self.height, self.stride
-        )
+        write!(f, "ImageViewMut({}×{}, stride {})", self.width, self.height, self.stride)
     }
 }
 
@@ -396,12 +317,7 @@ impl<'a, T: Pixel> ImageViewMut<'a, T> {
     /// A mutable view of `data`; `stride` is in elements.
     pub fn new(data: &'a mut [T], width: usize, height: usize, stride: usize) -> Result<Self> {
         check_geometry(data.len(), width, height, stride)?;
-        Ok(ImageViewMut {
-            data,
-            width,
-            height,
-            stride,
-        })
+        Ok(ImageViewMut { data, width, height, stride })
     }
     /// Width in pixels.
     pub fn width(&self) -> usize {
@@ -431,21 +347,12 @@ impl<'a, T: Pixel> ImageViewMut<'a, T> {
     }
     /// A read-only view of the same pixels.
     pub fn as_view(&self) -> ImageView<'_, T> {
-        ImageView {
-            data: self.data,
-            width: self.width,
-            height: self.height,
-            stride: self.stride,
-        }
+        ImageView { data: self.data, width: self.width, height: self.height, stride: self.stride }
     }
     /// Copies `src` into this view; the sizes must agree.
     pub fn copy_from(&mut self, src: ImageView<'_, T>) -> Result<()> {
         if src.size() != self.size() {
-            return Err(Error::SizeMismatch {
-                what: "copy_from",
-                expected: self.size(),
-                got: src.size(),
-            });
+            return Err(Error::SizeMismatch { what: "copy_from", expected: self.size(), got: src.size() });
         }
         for y in 0..self.height {
             self.row_mut(y).copy_from_slice(src.row(y));

@@ -74,10 +74,7 @@ impl AnyImage {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| Error::Io { path: path.to_path_buf(), source }
 }
 
 /// Loads an image file (by its content) or a `.npy` array (by its extension) as a single-channel image.
@@ -88,23 +85,14 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
 /// * `.npy`: 2-D arrays (or H×W×1) of u8, u16, i16, f32, f64.
 pub fn load(path: impl AsRef<Path>) -> Result<AnyImage> {
     let path = path.as_ref();
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
-    {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("npy")) {
         return read_npy(path);
     }
     let reader = image::ImageReader::open(path).map_err(io_err(path))?;
     let reader = reader.with_guessed_format().map_err(io_err(path))?;
-    let img = reader.decode().map_err(|e| Error::Decode {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    let img = reader.decode().map_err(|e| Error::Decode { path: path.to_path_buf(), reason: e.to_string() })?;
     from_dynamic(&img).map_err(|e| match e {
-        Error::EmptyImage { .. } => Error::Decode {
-            path: path.to_path_buf(),
-            reason: "image has no pixels".into(),
-        },
+        Error::EmptyImage { .. } => Error::Decode { path: path.to_path_buf(), reason: "image has no pixels".into() },
         e => e,
     })
 }
@@ -120,52 +108,18 @@ pub fn from_dynamic(img: &image::DynamicImage) -> Result<AnyImage> {
     let (w, h) = (img.width() as usize, img.height() as usize);
     Ok(match img {
         D::ImageLuma8(b) => AnyImage::U8(Image::from_vec(w, h, b.as_raw().clone())?),
-        D::ImageLumaA8(b) => AnyImage::U8(Image::from_vec(
-            w,
-            h,
-            b.as_raw().chunks_exact(2).map(|p| p[0]).collect(),
-        )?),
-        D::ImageRgb8(b) => AnyImage::U8(color::rgb_to_gray(
-            b.as_raw(),
-            w,
-            h,
-            w * 3,
-            ChannelOrder::Rgb,
-        )?),
-        D::ImageRgba8(b) => AnyImage::U8(color::rgb_to_gray(
-            b.as_raw(),
-            w,
-            h,
-            w * 4,
-            ChannelOrder::Rgba,
-        )?),
+        D::ImageLumaA8(b) => AnyImage::U8(Image::from_vec(w, h, b.as_raw().chunks_exact(2).map(|p| p[0]).collect())?),
+        D::ImageRgb8(b) => AnyImage::U8(color::rgb_to_gray(b.as_raw(), w, h, w * 3, ChannelOrder::Rgb)?),
+        D::ImageRgba8(b) => AnyImage::U8(color::rgb_to_gray(b.as_raw(), w, h, w * 4, ChannelOrder::Rgba)?),
         D::ImageLuma16(b) => AnyImage::U16(Image::from_vec(w, h, b.as_raw().clone())?),
-        D::ImageLumaA16(b) => AnyImage::U16(Image::from_vec(
-            w,
-            h,
-            b.as_raw().chunks_exact(2).map(|p| p[0]).collect(),
-        )?),
-        D::ImageRgb16(b) => {
-            AnyImage::U16(color::rgb16_to_gray(b.as_raw(), w, h, ChannelOrder::Rgb)?)
-        }
-        D::ImageRgba16(b) => {
-            AnyImage::U16(color::rgb16_to_gray(b.as_raw(), w, h, ChannelOrder::Rgba)?)
-        }
-        D::ImageRgb32F(b) => {
-            AnyImage::F32(color::rgbf_to_gray(b.as_raw(), w, h, ChannelOrder::Rgb)?)
-        }
-        D::ImageRgba32F(b) => {
-            AnyImage::F32(color::rgbf_to_gray(b.as_raw(), w, h, ChannelOrder::Rgba)?)
-        }
+        D::ImageLumaA16(b) => AnyImage::U16(Image::from_vec(w, h, b.as_raw().chunks_exact(2).map(|p| p[0]).collect())?),
+        D::ImageRgb16(b) => AnyImage::U16(color::rgb16_to_gray(b.as_raw(), w, h, ChannelOrder::Rgb)?),
+        D::ImageRgba16(b) => AnyImage::U16(color::rgb16_to_gray(b.as_raw(), w, h, ChannelOrder::Rgba)?),
+        D::ImageRgb32F(b) => AnyImage::F32(color::rgbf_to_gray(b.as_raw(), w, h, ChannelOrder::Rgb)?),
+        D::ImageRgba32F(b) => AnyImage::F32(color::rgbf_to_gray(b.as_raw(), w, h, ChannelOrder::Rgba)?),
         other => {
             let rgb = other.to_rgb8();
-            AnyImage::U8(color::rgb_to_gray(
-                rgb.as_raw(),
-                w,
-                h,
-                w * 3,
-                ChannelOrder::Rgb,
-            )?)
+            AnyImage::U8(color::rgb_to_gray(rgb.as_raw(), w, h, w * 3, ChannelOrder::Rgb)?)
         }
     })
 }
@@ -179,12 +133,8 @@ pub fn from_gray_image(img: &image::GrayImage) -> Image<u8> {
 /// Converts an [`Image<u8>`] to an `image::GrayImage`.
 pub fn to_gray_image(img: &Image<u8>) -> image::GrayImage {
     // from_raw only fails on a length mismatch, which an Image cannot have.
-    image::GrayImage::from_raw(
-        img.width() as u32,
-        img.height() as u32,
-        img.as_slice().to_vec(),
-    )
-    .unwrap_or_else(|| image::GrayImage::new(img.width() as u32, img.height() as u32))
+    image::GrayImage::from_raw(img.width() as u32, img.height() as u32, img.as_slice().to_vec())
+        .unwrap_or_else(|| image::GrayImage::new(img.width() as u32, img.height() as u32))
 }
 
 /// Converts an `image` 16-bit grey buffer to an [`Image<u16>`].
@@ -195,12 +145,8 @@ pub fn from_gray16_image(img: &image::ImageBuffer<image::Luma<u16>, Vec<u16>>) -
 
 /// Converts an [`Image<u16>`] to an `image` 16-bit grey buffer.
 pub fn to_gray16_image(img: &Image<u16>) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>> {
-    image::ImageBuffer::from_raw(
-        img.width() as u32,
-        img.height() as u32,
-        img.as_slice().to_vec(),
-    )
-    .unwrap_or_else(|| image::ImageBuffer::new(img.width() as u32, img.height() as u32))
+    image::ImageBuffer::from_raw(img.width() as u32, img.height() as u32, img.as_slice().to_vec())
+        .unwrap_or_else(|| image::ImageBuffer::new(img.width() as u32, img.height() as u32))
 }
 
 /// Writes an 8-bit grey PNG.
@@ -208,10 +154,7 @@ pub fn save_png(path: impl AsRef<Path>, img: &Image<u8>) -> Result<()> {
     let path = path.as_ref();
     to_gray_image(img)
         .save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| Error::Decode {
-            path: path.to_path_buf(),
-            reason: format!("cannot write PNG: {e}"),
-        })
+        .map_err(|e| Error::Decode { path: path.to_path_buf(), reason: format!("cannot write PNG: {e}") })
 }
 
 /// A raw `.npy` array: its shape and its elements converted to `f64`, plus the element depth.
@@ -226,10 +169,7 @@ pub struct NpyArray {
 }
 
 fn npy_decode(path: &Path, reason: impl std::fmt::Display) -> Error {
-    Error::Decode {
-        path: path.to_path_buf(),
-        reason: format!("not a usable .npy file: {reason}"),
-    }
+    Error::Decode { path: path.to_path_buf(), reason: format!("not a usable .npy file: {reason}") }
 }
 
 fn open_npy(path: &Path) -> Result<npyz::NpyFile<BufReader<std::fs::File>>> {
@@ -242,24 +182,14 @@ fn open_npy(path: &Path) -> Result<npyz::NpyFile<BufReader<std::fs::File>>> {
 }
 
 fn depth_of(path: &Path, descr: &str) -> Result<Depth> {
-    Ok(
-        match descr
-            .trim_matches(['\'', '"'])
-            .trim_start_matches(['<', '|', '='])
-        {
-            "u1" => Depth::U8,
-            "u2" => Depth::U16,
-            "i2" => Depth::I16,
-            "f4" => Depth::F32,
-            "f8" => Depth::F64,
-            other => {
-                return Err(npy_decode(
-                    path,
-                    format!("dtype {other} is not one of u1, u2, i2, f4, f8"),
-                ));
-            }
-        },
-    )
+    Ok(match descr.trim_matches(['\'', '"']).trim_start_matches(['<', '|', '=']) {
+        "u1" => Depth::U8,
+        "u2" => Depth::U16,
+        "i2" => Depth::I16,
+        "f4" => Depth::F32,
+        "f8" => Depth::F64,
+        other => return Err(npy_decode(path, format!("dtype {other} is not one of u1, u2, i2, f4, f8"))),
+    })
 }
 
 /// Reads any numeric `.npy` array (u1, u2, i2, i4, f4, f8) as `f64`, for point lists and parameters.
@@ -268,35 +198,16 @@ pub fn read_npy_array(path: impl AsRef<Path>) -> Result<NpyArray> {
     let npy = open_npy(path)?;
     let shape: Vec<usize> = npy.shape().iter().map(|&s| s as usize).collect();
     let descr = npy.dtype().descr();
-    let (depth, data) = match descr
-        .trim_matches(['\'', '"'])
-        .trim_start_matches(['<', '|', '='])
-    {
-        "i4" => (
-            Depth::F64,
-            npy.into_vec::<i32>()
-                .map(|v| v.into_iter().map(f64::from).collect()),
-        ),
-        "i8" => (
-            Depth::F64,
-            npy.into_vec::<i64>()
-                .map(|v| v.into_iter().map(|x| x as f64).collect()),
-        ),
+    let (depth, data) = match descr.trim_matches(['\'', '"']).trim_start_matches(['<', '|', '=']) {
+        "i4" => (Depth::F64, npy.into_vec::<i32>().map(|v| v.into_iter().map(f64::from).collect())),
+        "i8" => (Depth::F64, npy.into_vec::<i64>().map(|v| v.into_iter().map(|x| x as f64).collect())),
         _ => {
             let depth = depth_of(path, &descr)?;
             let v = match depth {
-                Depth::U8 => npy
-                    .into_vec::<u8>()
-                    .map(|v| v.into_iter().map(f64::from).collect()),
-                Depth::U16 => npy
-                    .into_vec::<u16>()
-                    .map(|v| v.into_iter().map(f64::from).collect()),
-                Depth::I16 => npy
-                    .into_vec::<i16>()
-                    .map(|v| v.into_iter().map(f64::from).collect()),
-                Depth::F32 => npy
-                    .into_vec::<f32>()
-                    .map(|v| v.into_iter().map(f64::from).collect()),
+                Depth::U8 => npy.into_vec::<u8>().map(|v| v.into_iter().map(f64::from).collect()),
+                Depth::U16 => npy.into_vec::<u16>().map(|v| v.into_iter().map(f64::from).collect()),
+                Depth::I16 => npy.into_vec::<i16>().map(|v| v.into_iter().map(f64::from).collect()),
+                Depth::F32 => npy.into_vec::<f32>().map(|v| v.into_iter().map(f64::from).collect()),
                 Depth::F64 => npy.into_vec::<f64>(),
             };
             (depth, v)
@@ -309,10 +220,7 @@ pub fn read_npy_array(path: impl AsRef<Path>) -> Result<NpyArray> {
 fn image_shape(path: &Path, shape: &[u64]) -> Result<(usize, usize)> {
     match shape {
         [h, w] | [h, w, 1] => Ok((*w as usize, *h as usize)),
-        _ => Err(npy_decode(
-            path,
-            format!("shape {shape:?} is not H×W (or H×W×1)"),
-        )),
+        _ => Err(npy_decode(path, format!("shape {shape:?} is not H×W (or H×W×1)"))),
     }
 }
 
@@ -342,19 +250,11 @@ impl NpyElement for f64 {}
 
 /// Writes an image as an H×W `.npy` array of its own dtype.
 pub fn write_npy<T: NpyElement>(path: impl AsRef<Path>, img: &Image<T>) -> Result<()> {
-    write_npy_array(
-        path,
-        &[img.height() as u64, img.width() as u64],
-        img.as_slice(),
-    )
+    write_npy_array(path, &[img.height() as u64, img.width() as u64], img.as_slice())
 }
 
 /// Writes a C-ordered array of any shape.
-pub fn write_npy_array<T: npyz::AutoSerialize + Copy>(
-    path: impl AsRef<Path>,
-    shape: &[u64],
-    data: &[T],
-) -> Result<()> {
+pub fn write_npy_array<T: npyz::AutoSerialize + Copy>(path: impl AsRef<Path>, shape: &[u64], data: &[T]) -> Result<()> {
     use npyz::WriterBuilder;
     let path = path.as_ref();
     let f = std::fs::File::create(path).map_err(io_err(path))?;
@@ -393,10 +293,7 @@ mod tests {
         assert_eq!(arr.data[5], 1001.0);
         std::fs::write(&p, b"not numpy").unwrap();
         assert!(matches!(load(&p), Err(Error::Decode { .. })));
-        assert!(matches!(
-            load(dir.join("missing.png")),
-            Err(Error::Io { .. })
-        ));
+        assert!(matches!(load(dir.join("missing.png")), Err(Error::Io { .. })));
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -35,21 +35,16 @@ where
     }
     // A few bands per thread for load balance; at least 8 rows per band so per-band set-up stays small.
     let rows_per_band = height.div_ceil(n * 4).max(8).min(height);
-    out.par_chunks_mut(rows_per_band * width)
-        .enumerate()
-        .for_each(|(i, band)| {
-            let y0 = i * rows_per_band;
-            let y1 = y0 + band.len() / width;
-            f(y0..y1, band);
-        });
+    out.par_chunks_mut(rows_per_band * width).enumerate().for_each(|(i, band)| {
+        let y0 = i * rows_per_band;
+        let y1 = y0 + band.len() / width;
+        f(y0..y1, band);
+    });
 }
 
 /// Runs `f` inside a rayon pool of `threads` threads (used by tests and the bench harness).
 pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
-    match rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-    {
+    match rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build() {
         Ok(pool) => pool.install(f),
         // Building a pool only fails when the OS refuses threads; run on the caller then.
         Err(_) => f(),

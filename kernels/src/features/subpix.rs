@@ -16,11 +16,7 @@ pub struct SubPixParams {
 
 impl Default for SubPixParams {
     fn default() -> Self {
-        SubPixParams {
-            win_size: (5, 5),
-            zero_zone: (-1, -1),
-            criteria: TermCriteria::new(30, 0.01),
-        }
+        SubPixParams { win_size: (5, 5), zero_zone: (-1, -1), criteria: TermCriteria::new(30, 0.01) }
     }
 }
 

@@ -26,14 +26,7 @@ pub struct SobelParams {
 
 impl Default for SobelParams {
     fn default() -> Self {
-        SobelParams {
-            dx: 1,
-            dy: 0,
-            ksize: 3,
-            scale: 1.0,
-            delta: 0.0,
-            border: Border::Reflect101,
-        }
+        SobelParams { dx: 1, dy: 0, ksize: 3, scale: 1.0, delta: 0.0, border: Border::Reflect101 }
     }
 }
 
@@ -54,23 +47,12 @@ pub struct ScharrParams {
 
 impl Default for ScharrParams {
     fn default() -> Self {
-        ScharrParams {
-            dx: 1,
-            dy: 0,
-            scale: 1.0,
-            delta: 0.0,
-            border: Border::Reflect101,
-        }
+        ScharrParams { dx: 1, dy: 0, scale: 1.0, delta: 0.0, border: Border::Reflect101 }
     }
 }
 
 /// OpenCV `getDerivKernels(dx, dy, ksize, normalize)`: the (x, y) kernels.
-pub fn deriv_kernels(
-    dx: u32,
-    dy: u32,
-    ksize: i32,
-    normalize: bool,
-) -> Result<(Vec<f32>, Vec<f32>)> {
+pub fn deriv_kernels(dx: u32, dy: u32, ksize: i32, normalize: bool) -> Result<(Vec<f32>, Vec<f32>)> {
     let _ = (dx, dy, ksize, normalize);
     unimplemented!("deriv_kernels")
 }
@@ -94,10 +76,7 @@ pub fn scharr_i16(src: ImageView<'_, u8>, params: &ScharrParams) -> Result<Image
 }
 
 /// OpenCV `Scharr(src, CV_32F, …)` on 8-bit or f32 input.
-pub fn scharr_f32<T: DerivInput>(
-    src: ImageView<'_, T>,
-    params: &ScharrParams,
-) -> Result<Image<f32>> {
+pub fn scharr_f32<T: DerivInput>(src: ImageView<'_, T>, params: &ScharrParams) -> Result<Image<f32>> {
     let _ = (src, params);
     unimplemented!("scharr_f32")
 }

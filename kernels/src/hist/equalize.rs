@@ -130,9 +130,7 @@ mod tests {
         let mut s = seed;
         (0..stride * h.max(1))
             .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 // A skewed distribution so that runs of equal values occur.
                 ((s >> 56) as u8) / 3 + ((w % 7) as u8)
             })
@@ -174,10 +172,7 @@ mod tests {
     fn rounds_half_to_even_in_f32() {
         // 0 once, then 1 twice: lut[1] = 2·255/2 = 255; with values 0,1,2,2: scale 255/3, lut[1] = 85, lut[2] = 255.
         let img = Image::from_vec(4, 1, vec![0u8, 1, 2, 2]).unwrap();
-        assert_eq!(
-            equalize_hist(img.view()).unwrap().as_slice(),
-            &[0, 85, 255, 255]
-        );
+        assert_eq!(equalize_hist(img.view()).unwrap().as_slice(), &[0, 85, 255, 255]);
     }
 
     #[test]
