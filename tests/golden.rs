@@ -29,12 +29,19 @@ fn golden_cases_match_opencv() {
     let mut summary = common::Summary::new();
     let mut failures = Vec::new();
     let mut notes = Vec::new();
+    let mut known = Vec::new();
     for case in &cases {
         let t = Instant::now();
         let v = common::run_case(&fixtures, case);
         let ms = t.elapsed().as_secs_f64() * 1e3;
         summary.add(case, &v);
-        if !v.pass {
+        if let Some(why) = &case.known_failure {
+            if v.pass {
+                failures.push(format!("FAIL {}: marked as a known failure but passes; remove the mark", case.name));
+            } else {
+                known.push(format!("known failure {} ({why}): {}", case.name, v.detail));
+            }
+        } else if !v.pass {
             failures.push(format!("FAIL {} ({ms:.0} ms): {}", case.name, v.detail));
         } else if !v.detail.is_empty() {
             notes.push(format!("note {}: {}", case.name, v.detail));
@@ -45,21 +52,28 @@ fn golden_cases_match_opencv() {
     for n in &notes {
         println!("{n}");
     }
+    for k in &known {
+        println!("{k}");
+    }
     for f in &failures {
         println!("{f}");
     }
     let table = summary.markdown();
     println!(
-        "\nGolden parity vs OpenCV 5.1.0 ({} cases, {} failing, {:.1} s):\n{table}",
+        "\nGolden parity vs OpenCV 5.1.0 ({} cases, {} failing, {} known failures, {:.1} s):\n{table}",
         cases.len(),
         failures.len(),
+        known.len(),
         start.elapsed().as_secs_f64()
     );
     if let Ok(path) = std::env::var("PEREGRINE_PARITY_REPORT") {
         let text = format!(
-            "Golden parity against OpenCV 5.1.0 (`cargo test --test golden`): {} cases, {} passing.\n\n{table}",
+            "Golden parity against OpenCV 5.1.0 (`cargo test --test golden`): {} cases, {} passing, {} known \
+             failures (listed below the table).\n\n{table}\n{}\n",
             cases.len(),
-            cases.len() - failures.len()
+            cases.len() - failures.len() - known.len(),
+            known.len(),
+            known.iter().map(|k| format!("- {k}")).collect::<Vec<_>>().join("\n")
         );
         std::fs::write(&path, text).unwrap_or_else(|e| panic!("cannot write {path}: {e}"));
     }

@@ -29,6 +29,10 @@ pub struct Case {
     pub tolerance: Tolerance,
     #[serde(default)]
     pub output_quality: Option<String>,
+    /// Set on a case that is known not to meet its tolerance yet: the measured figure and why. The case still runs;
+    /// the test reports it and fails if it starts passing (so the mark cannot go stale).
+    #[serde(default)]
+    pub known_failure: Option<String>,
 }
 
 /// `fixtures/` of this repository.
