@@ -1,0 +1,356 @@
+//! Steps 4–5 on a frame: identification against the map, one pose per identification, Chebyshev, median.
+//!
+//! ```text
+//! corners  = detect_corners(frame)                      (fewer than 2 usable: NotLocalized, not an error)
+//! rels     = relations(corners, variant), sorted level 1 first, then longest N first
+//! for r in rels while identifications < max_identifications:
+//!     cands = stored relations of r's level in the grid cells around r with identifies(r, s)
+//!     best  = cand with the smallest Σ_k |r_k − s_k| / τ_k;  other = best cand naming another landmark pair
+//!     skip r if other exists and d(best) ≥ ratio · d(other)        (ambiguous)
+//!     estimate = pose_from_pair(robot(a), robot(b), map(best.a), map(best.b))   (endpoints: first with first)
+//! pose = median(chebyshev_filter(estimates, k))
+//! ```
+//! Longest pairs first: the heading error of an estimate falls as 1 / baseline. Candidate resolution: several
+//! stored relations naming the *same* landmarks are repeated views of one pair and agree; candidates naming
+//! different landmarks are a real ambiguity (two identical tables), resolved only when one is clearly closer.
+
+use super::corners::{FrameStats, ObservedCorner, detect_corners};
+use super::map::TofMap;
+use super::params::{TofParams, Variant};
+use super::pose::{chebyshev_filter, median_pose, pose_from_pair};
+use super::relations::{RelationIndex, identifies, relations, tolerances};
+use crate::error::{Error, Result};
+use crate::sim::{Pose2, TofFrame};
+use glam::{DVec2, DVec3};
+
+/// One identification: an observed relation matched to a stored one, and the pose it implies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Identification {
+    /// Level of the relation.
+    pub level: u8,
+    /// Observed endpoints (indices into [`FrameResult::corners`]), canonical order.
+    pub observed: (usize, usize),
+    /// Map landmarks they were put in correspondence with, same order.
+    pub landmarks: (u32, u32),
+    /// Pose estimate of this identification.
+    pub estimate: Pose2,
+    /// Survived the Chebyshev filter.
+    pub kept: bool,
+}
+
+/// Why a frame was not localized.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NotLocalized {
+    /// Fewer than two usable corners.
+    FewCorners {
+        /// Usable corners.
+        usable: usize,
+    },
+    /// Fewer identifications than `min_identifications`.
+    FewIdentifications {
+        /// Identifications found.
+        found: usize,
+    },
+}
+
+/// The outcome of localizing one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameResult {
+    /// The pose, when localized.
+    pub pose: Result<Pose2, NotLocalized>,
+    /// Corners used (both levels).
+    pub corners: Vec<ObservedCorner>,
+    /// Identifications, in the order found.
+    pub identifications: Vec<Identification>,
+    /// Pixel and corner counts.
+    pub stats: FrameStats,
+    /// Relations dropped for a near-zero slope denominator (faithful variant).
+    pub degenerate_relations: usize,
+}
+
+/// A map with its relation index, ready to localize frames: the library side of `peregrine tof locate`.
+#[derive(Debug, Clone)]
+pub struct Localizer {
+    /// The map.
+    pub map: TofMap,
+    /// Parameters (the variant among them).
+    pub params: TofParams,
+    index: RelationIndex,
+}
+
+impl Localizer {
+    /// Indexes the relations of `params.variant` in `map`; an error when the map holds none.
+    pub fn new(map: TofMap, params: TofParams) -> Result<Localizer> {
+        params.validate()?;
+        let mut index = RelationIndex::new(tolerances(&params));
+        for (i, r) in map.relations.iter().enumerate() {
+            if r.variant == params.variant {
+                index.insert(i as u32, r.level, &r.desc);
+            }
+        }
+        if index.cells() == 0 || map.landmarks.is_empty() {
+            return Err(Error::EmptyMap);
+        }
+        Ok(Localizer { map, params, index })
+    }
+
+    /// Localizes one frame (module doc). Errors only for unusable input (wrong shape, all-invalid depth); a frame
+    /// that cannot be localized is an `Ok` with `pose: Err(NotLocalized)`.
+    pub fn locate(&self, frame: &TofFrame) -> Result<FrameResult> {
+        let (corners, stats) = detect_corners(frame, &self.params)?;
+        Ok(self.locate_corners(corners, stats))
+    }
+
+    /// Steps 3–5 on corners found elsewhere (or synthesised by a test): relations, identification, pose.
+    #[must_use]
+    pub fn locate_corners(&self, corners: Vec<ObservedCorner>, stats: FrameStats) -> FrameResult {
+        let p = &self.params;
+        let mut res = FrameResult {
+            pose: Err(NotLocalized::FewCorners {
+                usable: corners.len(),
+            }),
+            corners,
+            identifications: Vec::new(),
+            stats,
+            degenerate_relations: 0,
+        };
+        if res.corners.len() < 2 {
+            return res;
+        }
+        let (mut rels, degenerate) = relations(&res.corners, p.variant, p);
+        res.degenerate_relations = degenerate;
+        rels.sort_by(|a, b| a.level.cmp(&b.level).then(b.desc[0].total_cmp(&a.desc[0])));
+        let tol = tolerances(p);
+        for r in &rels {
+            if res.identifications.len() >= p.max_identifications {
+                break;
+            }
+            let mut best: Option<(f64, u32)> = None;
+            let mut cands: Vec<(f64, u32)> = Vec::new();
+            self.index.candidates(r.level, &r.desc, |id| {
+                let s = &self.map.relations[id as usize];
+                if identifies(&r.desc, &s.desc, &tol) {
+                    let d: f64 = (0..3).map(|k| (r.desc[k] - s.desc[k]).abs() / tol[k]).sum();
+                    cands.push((d, id));
+                    if best.is_none_or(|(bd, _)| d < bd) {
+                        best = Some((d, id));
+                    }
+                }
+            });
+            let Some((bd, bid)) = best else { continue };
+            let bs = self.map.relations[bid as usize];
+            let other = cands
+                .iter()
+                .filter(|&&(_, id)| {
+                    let s = &self.map.relations[id as usize];
+                    (s.a, s.b) != (bs.a, bs.b)
+                })
+                .map(|&(d, _)| d)
+                .fold(f64::INFINITY, f64::min);
+            if other.is_finite() && bd >= p.ratio * other {
+                continue;
+            }
+            let xy = |v: DVec3| DVec2::new(v.x, v.y);
+            let (ca, cb) = (&res.corners[r.a], &res.corners[r.b]);
+            let (la, lb) = (
+                self.map.landmarks[bs.a as usize].pos,
+                self.map.landmarks[bs.b as usize].pos,
+            );
+            let Some(estimate) =
+                pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline)
+            else {
+                continue;
+            };
+            res.identifications.push(Identification {
+                level: r.level,
+                observed: (r.a, r.b),
+                landmarks: (bs.a, bs.b),
+                estimate,
+                kept: false,
+            });
+        }
+        let est: Vec<Pose2> = res.identifications.iter().map(|i| i.estimate).collect();
+        if est.len() < p.min_identifications {
+            res.pose = Err(NotLocalized::FewIdentifications { found: est.len() });
+            return res;
+        }
+        let keep = chebyshev_filter(&est, p.chebyshev_k);
+        for &i in &keep {
+            res.identifications[i].kept = true;
+        }
+        let surv: Vec<Pose2> = keep.iter().map(|&i| est[i]).collect();
+        res.pose = median_pose(&surv).ok_or(NotLocalized::FewIdentifications { found: 0 });
+        res
+    }
+
+    /// Optional map update: adds a localized frame's corners and relations to the map at its estimated pose, and
+    /// indexes the new relations of the active variant. Returns the number of relations added (0 when the frame
+    /// was not localized).
+    pub fn update_map(&mut self, res: &FrameResult) -> usize {
+        let Ok(pose) = res.pose else { return 0 };
+        let added = self.map.add_frame(&res.corners, pose, &self.params);
+        for &id in &added {
+            let r = self.map.relations[id as usize];
+            if r.variant == self.params.variant {
+                self.index.insert(id, r.level, &r.desc);
+            }
+        }
+        added.len()
+    }
+
+    /// The active variant.
+    pub fn variant(&self) -> Variant {
+        self.params.variant
+    }
+}
+
+/// Builds a map from frames with their true robot poses: the library side of `peregrine tof map`.
+/// Frames that cannot be used (all-invalid depth) are skipped and counted in the second value.
+pub fn build_map(
+    frames: impl IntoIterator<Item = Result<(TofFrame, Pose2)>>,
+    p: &TofParams,
+) -> Result<(TofMap, usize)> {
+    p.validate()?;
+    let mut map = TofMap::new();
+    let mut skipped = 0;
+    for item in frames {
+        let (frame, pose) = item?;
+        match detect_corners(&frame, p) {
+            Ok((corners, _)) => {
+                map.add_frame(&corners, pose, p);
+            }
+            Err(Error::AllInvalidDepth { .. }) => skipped += 1,
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((map, skipped))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Mounting, Rng};
+
+    /// Corners of world points `pts` seen from robot pose `pose` (all levels 1), as the detector would give them
+    /// without noise.
+    fn observe(pts: &[DVec3], pose: Pose2, m: &Mounting) -> Vec<ObservedCorner> {
+        let (s, c) = pose.theta.sin_cos();
+        pts.iter()
+            .map(|w| {
+                let d = DVec2::new(w.x - pose.x, w.y - pose.y);
+                let robot = DVec3::new(c * d.x + s * d.y, -s * d.x + c * d.y, w.z);
+                ObservedCorner {
+                    level: 1,
+                    u: 0.0,
+                    v: 0.0,
+                    cam: m.robot_to_cam(robot),
+                    robot,
+                }
+            })
+            .collect()
+    }
+
+    fn world_points(n: usize, seed: u64) -> Vec<DVec3> {
+        let mut r = Rng::new(seed);
+        (0..n)
+            .map(|_| {
+                DVec3::new(
+                    3.0 + 2.0 * r.uniform(),
+                    -1.5 + 3.0 * r.uniform(),
+                    0.1 + 1.5 * r.uniform(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn both_variants_recover_the_pose_of_synthetic_corners() {
+        let p = TofParams::default();
+        let pts = world_points(14, 9);
+        let map_pose = Pose2::new(0.2, 0.1, 0.05);
+        let mut map = TofMap::new();
+        map.add_frame(&observe(&pts, map_pose, &p.mounting), map_pose, &p);
+        // Faithful: slopes depend on the heading only, so a translated robot with the same heading is found.
+        // Invariant: any pose that sees the points.
+        for (variant, truth) in [
+            (Variant::Faithful, Pose2::new(0.5, -0.2, 0.05)),
+            (Variant::Invariant, Pose2::new(0.6, -0.3, -0.2)),
+        ] {
+            let loc = Localizer::new(map.clone(), TofParams { variant, ..p }).unwrap();
+            let res = loc.locate_corners(observe(&pts, truth, &p.mounting), FrameStats::default());
+            let got = res.pose.unwrap_or_else(|e| panic!("{variant:?}: {e:?}"));
+            // Tolerance: noise-free corners, so only rounding: 1e-9 m and 1e-9 rad.
+            assert!(
+                (got.x - truth.x).abs() < 1e-9 && (got.y - truth.y).abs() < 1e-9,
+                "{variant:?} {got:?}"
+            );
+            assert!(crate::sim::wrap_angle(got.theta - truth.theta).abs() < 1e-9);
+            assert!(
+                res.identifications.len() <= p.max_identifications
+                    && !res.identifications.is_empty()
+            );
+        }
+        // Faithful at a heading 5 degrees off: the slopes move by more than τ_sl and nothing is identified.
+        let loc = Localizer::new(map.clone(), p).unwrap();
+        let res = loc.locate_corners(
+            observe(&pts, Pose2::new(0.5, -0.2, 0.05 + 0.087), &p.mounting),
+            FrameStats::default(),
+        );
+        assert!(res.pose.is_err());
+    }
+
+    #[test]
+    fn few_corners_and_empty_maps() {
+        let p = TofParams::default();
+        assert!(matches!(
+            Localizer::new(TofMap::new(), p),
+            Err(Error::EmptyMap)
+        ));
+        let pts = world_points(6, 2);
+        let mut map = TofMap::new();
+        map.add_frame(
+            &observe(&pts, Pose2::default(), &p.mounting),
+            Pose2::default(),
+            &p,
+        );
+        let loc = Localizer::new(map, p).unwrap();
+        let one = observe(&pts[..1], Pose2::default(), &p.mounting);
+        assert_eq!(
+            loc.locate_corners(one, FrameStats::default()).pose,
+            Err(NotLocalized::FewCorners { usable: 1 })
+        );
+        // Corners of an unrelated scene: no identification, reported, not a crash.
+        let other = observe(&world_points(6, 77), Pose2::default(), &p.mounting);
+        assert!(matches!(
+            loc.locate_corners(other, FrameStats::default()).pose,
+            Err(NotLocalized::FewIdentifications { .. })
+        ));
+    }
+
+    #[test]
+    fn map_update_adds_and_indexes() {
+        let p = TofParams {
+            variant: Variant::Invariant,
+            ..TofParams::default()
+        };
+        let pts = world_points(10, 4);
+        let mut map = TofMap::new();
+        map.add_frame(
+            &observe(&pts[..6], Pose2::default(), &p.mounting),
+            Pose2::default(),
+            &p,
+        );
+        let mut loc = Localizer::new(map, p).unwrap();
+        let before = loc.map.relations.len();
+        let truth = Pose2::new(0.1, 0.0, 0.1);
+        let res = loc.locate_corners(observe(&pts, truth, &p.mounting), FrameStats::default());
+        assert!(res.pose.is_ok());
+        assert!(loc.update_map(&res) > 0 && loc.map.relations.len() > before);
+        // The new points (6..10) are now known: a frame of them alone localizes.
+        let res = loc.locate_corners(
+            observe(&pts[5..], truth, &p.mounting),
+            FrameStats::default(),
+        );
+        assert!(res.pose.is_ok(), "{:?}", res.pose);
+    }
+}

@@ -1,0 +1,218 @@
+//! Parameters of the ToF localizer, with their defaults and validation.
+
+use crate::error::{Error, Result};
+use crate::sim::Mounting;
+use serde::{Deserialize, Serialize};
+
+/// Which relation descriptor identifies corners.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Variant {
+    /// The paper's relations: (N, Sy, Sz) from camera coordinates, tolerances τ_si, τ_sl.
+    #[default]
+    Faithful,
+    /// Pose-invariant relations: (N, Δh, h̄), distance, height difference and mean height of the endpoints above the
+    /// floor; tolerances τ_si, τ_h.
+    Invariant,
+}
+
+impl std::str::FromStr for Variant {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Variant> {
+        match s {
+            "faithful" => Ok(Variant::Faithful),
+            "invariant" => Ok(Variant::Invariant),
+            _ => Err(Error::param("variant", s, "must be faithful or invariant")),
+        }
+    }
+}
+
+/// Parameters of corner detection, relations, identification and pose (defaults in brackets).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TofParams {
+    /// Depth mapped to grey 0 (0.3 m).
+    pub z_near: f64,
+    /// Depth mapped to grey 255 (5.0 m).
+    pub z_far: f64,
+    /// Gaussian σ of level 2 (1.0 px); the kernel size is OpenCV's for an 8-bit image, `round(6σ + 1) | 1`.
+    pub sigma: f64,
+    /// Harris free parameter (0.04).
+    pub harris_k: f64,
+    /// Harris block size (3).
+    pub block_size: usize,
+    /// Sobel aperture (3).
+    pub gradient_size: i32,
+    /// Maximum level-1 corners (20).
+    pub max_corners_l1: usize,
+    /// Maximum level-2 corners (30).
+    pub max_corners_l2: usize,
+    /// good-features quality level (0.01).
+    pub quality_level: f64,
+    /// Minimum distance between corners of one level, px (4).
+    pub min_distance: f64,
+    /// Depth spread that separates foreground from background in a corner's 3 × 3 window (0.05 m).
+    pub foreground_jump: f64,
+    /// Kept corners have a height above the floor in `[height_min, height_max]` (0.05 m, 2.0 m).
+    pub height_min: f64,
+    /// See `height_min`.
+    pub height_max: f64,
+    /// Relations with a slope denominator |Δy| or |Δz| below this are not used by the faithful variant (0.01 m).
+    pub min_denominator: f64,
+    /// Pairs whose endpoints differ in height by less than this are ordered by camera x (0.03 m), see the module doc.
+    pub order_eps: f64,
+    /// τ_si, distance tolerance (0.005 m).
+    pub tau_si: f64,
+    /// τ_sl, slope tolerance of the faithful variant (0.005).
+    pub tau_sl: f64,
+    /// τ_h, height tolerance of the invariant variant (0.01 m).
+    pub tau_h: f64,
+    /// A relation whose best candidate is not clearly better than the best candidate naming other corners
+    /// (distance ratio ≥ this) is ambiguous and skipped (0.7).
+    pub ratio: f64,
+    /// At most this many identifications a frame (10).
+    pub max_identifications: usize,
+    /// Identifications whose endpoints are closer than this horizontally give no pose (0.15 m).
+    pub min_baseline: f64,
+    /// Chebyshev k (1.6).
+    pub chebyshev_k: f64,
+    /// Fewer surviving identifications than this: not localized (1).
+    pub min_identifications: usize,
+    /// Relation descriptor.
+    pub variant: Variant,
+    /// The camera's mounting on the robot.
+    pub mounting: Mounting,
+}
+
+impl Default for TofParams {
+    fn default() -> Self {
+        TofParams {
+            z_near: 0.3,
+            z_far: 5.0,
+            sigma: 1.0,
+            harris_k: 0.04,
+            block_size: 3,
+            gradient_size: 3,
+            max_corners_l1: 20,
+            max_corners_l2: 30,
+            quality_level: 0.01,
+            min_distance: 4.0,
+            foreground_jump: 0.05,
+            height_min: 0.05,
+            height_max: 2.0,
+            min_denominator: 0.01,
+            order_eps: 0.03,
+            tau_si: 0.005,
+            tau_sl: 0.005,
+            tau_h: 0.01,
+            ratio: 0.7,
+            max_identifications: 10,
+            min_baseline: 0.15,
+            chebyshev_k: 1.6,
+            min_identifications: 1,
+            variant: Variant::Faithful,
+            mounting: Mounting::default(),
+        }
+    }
+}
+
+impl TofParams {
+    /// Checks every parameter; the error names the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::param(name, v, "must be finite and > 0"))
+            }
+        };
+        pos("z_near", self.z_near)?;
+        pos("z_far", self.z_far)?;
+        if self.z_far <= self.z_near {
+            return Err(Error::param("z_far", self.z_far, "must exceed z_near"));
+        }
+        pos("sigma", self.sigma)?;
+        pos("foreground_jump", self.foreground_jump)?;
+        pos("min_denominator", self.min_denominator)?;
+        pos("tau_si", self.tau_si)?;
+        pos("tau_sl", self.tau_sl)?;
+        pos("tau_h", self.tau_h)?;
+        pos("order_eps", self.order_eps)?;
+        if !self.harris_k.is_finite() || !self.min_baseline.is_finite() || self.min_baseline < 0.0 {
+            return Err(Error::param(
+                "harris_k/min_baseline",
+                self.harris_k,
+                "must be finite (min_baseline >= 0)",
+            ));
+        }
+        if !(self.quality_level > 0.0 && self.quality_level < 1.0) {
+            return Err(Error::param(
+                "quality_level",
+                self.quality_level,
+                "must be in (0, 1)",
+            ));
+        }
+        if !(self.min_distance.is_finite() && self.min_distance >= 0.0) {
+            return Err(Error::param(
+                "min_distance",
+                self.min_distance,
+                "must be finite and >= 0",
+            ));
+        }
+        if !(self.height_min.is_finite()
+            && self.height_max.is_finite()
+            && self.height_max > self.height_min)
+        {
+            return Err(Error::param(
+                "height_max",
+                self.height_max,
+                "height interval must be finite and non-empty",
+            ));
+        }
+        if !(self.ratio > 0.0 && self.ratio <= 1.0) {
+            return Err(Error::param("ratio", self.ratio, "must be in (0, 1]"));
+        }
+        if !(self.chebyshev_k.is_finite() && self.chebyshev_k > 1.0) {
+            return Err(Error::param(
+                "chebyshev_k",
+                self.chebyshev_k,
+                "must be finite and > 1",
+            ));
+        }
+        if self.block_size == 0 || self.block_size.is_multiple_of(2) {
+            return Err(Error::param(
+                "block_size",
+                self.block_size,
+                "must be odd and > 0",
+            ));
+        }
+        if self.max_corners_l1 + self.max_corners_l2 == 0
+            || self.max_corners_l1.max(self.max_corners_l2) > 500
+        {
+            return Err(Error::param(
+                "max_corners",
+                self.max_corners_l1,
+                "levels need 1..=500 corners in all",
+            ));
+        }
+        if self.max_identifications == 0 || self.min_identifications == 0 {
+            return Err(Error::param(
+                "max/min_identifications",
+                self.max_identifications,
+                "must be > 0",
+            ));
+        }
+        let m = &self.mounting;
+        if !(m.height.is_finite()
+            && m.forward.is_finite()
+            && m.tilt_deg.is_finite()
+            && m.tilt_deg.abs() < 89.0)
+        {
+            return Err(Error::param(
+                "mounting",
+                format!("{m:?}"),
+                "must be finite with |tilt| < 89°",
+            ));
+        }
+        Ok(())
+    }
+}
