@@ -3,7 +3,9 @@
 //! ```text
 //! valid(p)  = z(p) > 0 and x, y, z finite                         (non-finite pixels are counted, then invalid)
 //! I_d(p)    = clamp(round(255 · (z − z_near) / (z_far − z_near)), 0, 255)   near = dark, far = light
-//! invalid p = mean of its valid 8-neighbours' grey, else 255         (so holes make no corners of their own)
+//! flying p  = z strictly between both neighbours of a row or column, > flying_jump from both and from their
+//!             mean (a mixed foreground/background return): made invalid
+//! invalid p = darkest (nearest) valid 8-neighbour's grey, else 255   (holes make no corners of their own)
 //! level 1   = goodFeaturesToTrack(I_d, harris)                       (max_corners_l1)
 //! level 2   = goodFeaturesToTrack(GaussianBlur(equalizeHist(I_d), σ), harris)   (max_corners_l2)
 //! corner 3D = mean XYZ of the valid 3×3 pixels with z ≤ z_min(3×3) + foreground_jump   (none valid: dropped)
@@ -19,10 +21,40 @@ use super::params::TofParams;
 use crate::error::{Error, Result};
 use crate::sim::TofFrame;
 use glam::DVec3;
-use peregrine_kernels::features::{GfttParams, good_features_to_track};
+use peregrine_kernels::features::{Corner, GfttParams, good_features_to_track};
 use peregrine_kernels::filter::{gaussian_blur, gaussian_ksize_for_sigma};
 use peregrine_kernels::hist::equalize_hist;
-use peregrine_kernels::{Border, Depth, Image};
+use peregrine_kernels::{Border, Depth, Image, ImageView};
+
+/// A corner detector for one level: `(I_d, level, params) → corners`. The default is [`harris_corners`]; tests
+/// and experiments may plug in another.
+pub type CornerDetector = fn(ImageView<'_, u8>, u8, &TofParams) -> Result<Vec<Corner>>;
+
+/// The method's detector: level 1 = good-features-to-track with the Harris response on `I_d`; level 2 = the same on
+/// `GaussianBlur_σ(equalizeHist(I_d))` (REFLECT_101 border, OpenCV's 8-bit kernel size for σ).
+pub fn harris_corners(grey: ImageView<'_, u8>, level: u8, p: &TofParams) -> Result<Vec<Corner>> {
+    let max = if level == 1 {
+        p.max_corners_l1
+    } else {
+        p.max_corners_l2
+    };
+    let gftt = GfttParams {
+        max_corners: max as i32,
+        quality_level: p.quality_level,
+        min_distance: p.min_distance,
+        block_size: p.block_size,
+        gradient_size: p.gradient_size,
+        use_harris: true,
+        k: p.harris_k,
+    };
+    if level == 1 {
+        return Ok(good_features_to_track(grey, None, &gftt)?);
+    }
+    let eq = equalize_hist(grey)?;
+    let k = gaussian_ksize_for_sigma(p.sigma, Depth::U8);
+    let f = gaussian_blur(eq.view(), (k, k), p.sigma, p.sigma, Border::Reflect101)?;
+    Ok(good_features_to_track(f.view(), None, &gftt)?)
+}
 
 /// A corner with its 3D position.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +80,8 @@ pub struct FrameStats {
     pub nonfinite_pixels: usize,
     /// Corners found by the detector, per level.
     pub detected: [usize; 2],
+    /// Pixels taken for flying pixels and made invalid.
+    pub flying_pixels: usize,
     /// Corners dropped for lack of valid depth around them.
     pub dropped_invalid: usize,
     /// Corners dropped by the height interval.
@@ -85,22 +119,53 @@ pub fn depth_to_grey(
             pixels: w * h,
         });
     }
+    // Flying pixels: strictly between both neighbours of a row or column pair, far from both, and off the line
+    // through them (so a steep but smooth surface is kept).
+    let z = |i: usize| frame.xyz[i * 3 + 2];
+    let j = p.flying_jump as f32;
+    let mut flying = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if !valid[i] {
+                continue;
+            }
+            let between = |a: usize, b: usize| {
+                valid[a] && valid[b] && {
+                    let (za, zb, zc) = (z(a), z(b), z(i));
+                    (zc - za) * (zc - zb) < 0.0
+                        && (zc - za).abs() > j
+                        && (zc - zb).abs() > j
+                        && (za + zb - 2.0 * zc).abs() > j
+                }
+            };
+            if (x > 0 && x + 1 < w && between(i - 1, i + 1))
+                || (y > 0 && y + 1 < h && between(i - w, i + w))
+            {
+                flying.push(i);
+            }
+        }
+    }
+    stats.flying_pixels = flying.len();
+    for i in flying {
+        valid[i] = false;
+    }
+    // Holes take the nearest (darkest) valid neighbour, so an object's silhouette keeps its shape.
     let src = grey.clone();
     for y in 0..h {
         for x in 0..w {
             if valid[y * w + x] {
                 continue;
             }
-            let (mut sum, mut n) = (0u32, 0u32);
+            let mut g = 255u8;
             for yy in y.saturating_sub(1)..(y + 2).min(h) {
                 for xx in x.saturating_sub(1)..(x + 2).min(w) {
                     if valid[yy * w + xx] {
-                        sum += u32::from(src[yy * w + xx]);
-                        n += 1;
+                        g = g.min(src[yy * w + xx]);
                     }
                 }
             }
-            grey[y * w + x] = (sum + n / 2).checked_div(n).map_or(255, |g| g as u8);
+            grey[y * w + x] = g;
         }
     }
     Ok((Image::from_vec(w, h, grey)?, valid))
@@ -166,34 +231,24 @@ pub fn detect_corners(
     frame: &TofFrame,
     p: &TofParams,
 ) -> Result<(Vec<ObservedCorner>, FrameStats)> {
+    detect_corners_with(frame, p, harris_corners)
+}
+
+/// [`detect_corners`] with another per-level detector.
+pub fn detect_corners_with(
+    frame: &TofFrame,
+    p: &TofParams,
+    detector: CornerDetector,
+) -> Result<(Vec<ObservedCorner>, FrameStats)> {
     p.validate()?;
     let mut stats = FrameStats::default();
     let (grey, valid) = depth_to_grey(frame, p, &mut stats)?;
     let mut out = Vec::new();
-    let gftt = |max: usize| GfttParams {
-        max_corners: max as i32,
-        quality_level: p.quality_level,
-        min_distance: p.min_distance,
-        block_size: p.block_size,
-        gradient_size: p.gradient_size,
-        use_harris: true,
-        k: p.harris_k,
-    };
     let mut levels = Vec::with_capacity(2);
-    if p.max_corners_l1 > 0 {
-        levels.push((
-            1u8,
-            good_features_to_track(grey.view(), None, &gftt(p.max_corners_l1))?,
-        ));
-    }
-    if p.max_corners_l2 > 0 {
-        let eq = equalize_hist(grey.view())?;
-        let k = gaussian_ksize_for_sigma(p.sigma, Depth::U8);
-        let f = gaussian_blur(eq.view(), (k, k), p.sigma, p.sigma, Border::Reflect101)?;
-        levels.push((
-            2u8,
-            good_features_to_track(f.view(), None, &gftt(p.max_corners_l2))?,
-        ));
+    for (level, max) in [(1u8, p.max_corners_l1), (2u8, p.max_corners_l2)] {
+        if max > 0 {
+            levels.push((level, detector(grey.view(), level, p)?));
+        }
     }
     for (level, corners) in levels {
         stats.detected[usize::from(level - 1)] = corners.len();
@@ -260,10 +315,26 @@ mod tests {
         // 0.3 + 0.47 x maps to 255 · 0.47 x / 4.7 = 25.5 x (rounded).
         assert_eq!(g.get(0, 0), Some(0));
         assert_eq!(g.get(2, 0), Some(51));
-        assert_eq!(
-            g.get(3, 0),
-            Some(((51u32 + 102 + 51 + 102 + 51 + 102 + 3) / 6) as u8)
-        );
+        // The hole takes its darkest valid neighbour; the ramp is steep (0.47 m a pixel) but straight: not flying.
+        assert_eq!(g.get(3, 0), Some(51));
+        assert_eq!(st.flying_pixels, 0);
+        // A pixel half-way between a near and a far plane is flying.
+        let fly = frame(10, 8, |x, _| {
+            [
+                0.0,
+                0.0,
+                if x < 5 {
+                    1.0
+                } else if x == 5 {
+                    1.8
+                } else {
+                    3.0
+                },
+            ]
+        });
+        let (_, valid) = depth_to_grey(&fly, &p, &mut st).unwrap();
+        assert_eq!(st.flying_pixels, 8);
+        assert!(!valid[5] && valid[4] && valid[6]);
         let dead = frame(10, 8, |_, _| [0.0, 0.0, 0.0]);
         assert!(matches!(
             depth_to_grey(&dead, &p, &mut st),

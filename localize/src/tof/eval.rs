@@ -12,7 +12,8 @@
 //!             map's own relations (same marginals, no joint structure) between random landmarks
 //! ```
 
-use super::locate::{FrameResult, Localizer, build_map};
+use super::corners::{CornerDetector, harris_corners};
+use super::locate::{FrameResult, Localizer, build_map_with};
 use super::map::{StoredRelation, TofMap};
 use super::params::{TofParams, Variant};
 use crate::error::Result;
@@ -158,6 +159,8 @@ pub struct EvalConfig {
     pub tests: Vec<(String, Trajectory)>,
     /// Noise seeds of the test runs.
     pub test_seeds: Vec<u64>,
+    /// Corner detector (default [`harris_corners`]).
+    pub detector: CornerDetector,
 }
 
 impl EvalConfig {
@@ -194,6 +197,7 @@ impl EvalConfig {
             map_seed: 1000,
             tests,
             test_seeds: vec![1, 2],
+            detector: harris_corners,
         })
     }
 }
@@ -229,12 +233,13 @@ fn sim(
 /// Builds the map of `cfg`'s mapping run.
 pub fn eval_map(cfg: &EvalConfig) -> Result<TofMap> {
     let frames = sim(cfg, &cfg.mapping, cfg.map_seed, cfg.params.mounting)?;
-    Ok(build_map(
+    Ok(build_map_with(
         frames
             .into_iter()
             .zip(cfg.mapping.poses.iter().copied())
             .map(Ok),
         &cfg.params,
+        cfg.detector,
     )?
     .0)
 }
@@ -246,13 +251,14 @@ pub fn evaluate(cfg: &EvalConfig, map: &TofMap, variants: &[Variant]) -> Result<
         for &seed in &cfg.test_seeds {
             let frames = sim(cfg, traj, seed, cfg.params.mounting)?;
             for &variant in variants {
-                let loc = Localizer::new(
+                let mut loc = Localizer::new(
                     map.clone(),
                     TofParams {
                         variant,
                         ..cfg.params
                     },
                 )?;
+                loc.detector = cfg.detector;
                 let (results, ms) = peregrine_kernels::par::with_threads(1, || -> Result<_> {
                     let mut results = Vec::with_capacity(frames.len());
                     let mut ms = Vec::with_capacity(frames.len());
@@ -359,4 +365,111 @@ pub fn top_view(scene: &Scene, truth: &[Pose2], results: &[FrameResult], map: &T
             .map(|&i| map.landmarks[i as usize].pos.to_array())
             .collect(),
     }
+}
+
+/// Mean of the metrics of several rows (weighted by frames for shares and times).
+#[must_use]
+pub fn pooled(rows: &[&EvalRow]) -> RunMetrics {
+    let n = rows.len().max(1) as f64;
+    let frames: usize = rows.iter().map(|r| r.metrics.frames).sum();
+    let localized: usize = rows.iter().map(|r| r.metrics.localized).sum();
+    let ids: usize = rows.iter().map(|r| r.metrics.identifications).sum();
+    let avg = |f: fn(&RunMetrics) -> f64| {
+        rows.iter()
+            .map(|r| f(&r.metrics))
+            .filter(|v| v.is_finite())
+            .sum::<f64>()
+            / n
+    };
+    RunMetrics {
+        frames,
+        localized,
+        localized_share: localized as f64 / frames.max(1) as f64,
+        pos_median: avg(|m| m.pos_median),
+        pos_p95: avg(|m| m.pos_p95),
+        yaw_median_deg: avg(|m| m.yaw_median_deg),
+        yaw_p95_deg: avg(|m| m.yaw_p95_deg),
+        identifications: ids,
+        precision: rows
+            .iter()
+            .map(|r| r.metrics.precision * r.metrics.identifications as f64)
+            .sum::<f64>()
+            / ids.max(1) as f64,
+        ms_mean: avg(|m| m.ms_mean),
+        ms_p95: avg(|m| m.ms_p95),
+    }
+}
+
+/// A Markdown table row of metrics.
+#[must_use]
+pub fn table_row(label: &str, m: &RunMetrics) -> String {
+    format!(
+        "| {label} | {:.1} % | {:.1} | {:.1} | {:.2} | {:.2} | {:.1} % ({}) | {:.2} | {:.2} |",
+        100.0 * m.localized_share,
+        100.0 * m.pos_median,
+        100.0 * m.pos_p95,
+        m.yaw_median_deg,
+        m.yaw_p95_deg,
+        100.0 * m.precision,
+        m.identifications,
+        m.ms_mean,
+        m.ms_p95
+    )
+}
+
+/// Header of [`table_row`].
+pub const TABLE_HEADER: &str = "| run | localized | pos. median (cm) | pos. p95 (cm) | yaw median (°) | yaw p95 (°) | id. precision (n) | ms/frame | ms p95 |\n|---|---|---|---|---|---|---|---|---|";
+
+/// The evaluation report printed by `examples/tof_eval.rs`: both variants at each noise level, then the time per
+/// frame as the map grows 10× and 100× (at σ = 1 cm). `progress` receives each finished line.
+pub fn report(
+    noises: &[f64],
+    detector: CornerDetector,
+    mut progress: impl FnMut(&str),
+) -> Result<String> {
+    let mut out = String::new();
+    let mut emit = |s: String, out: &mut String| {
+        progress(&s);
+        out.push_str(&s);
+        out.push('\n');
+    };
+    emit(TABLE_HEADER.to_string(), &mut out);
+    let mut map_1cm = None;
+    for &sigma in noises {
+        let mut cfg = EvalConfig::lab(sigma)?;
+        cfg.detector = detector;
+        let map = eval_map(&cfg)?;
+        let rows = evaluate(&cfg, &map, &[Variant::Faithful, Variant::Invariant])?;
+        for v in [Variant::Faithful, Variant::Invariant] {
+            let sel: Vec<&EvalRow> = rows.iter().filter(|r| r.variant == v).collect();
+            let label = format!(
+                "{v:?} σ={:.1} cm (map: {} rel., {} landmarks)",
+                sigma * 100.0,
+                map.count(v),
+                map.landmarks.len()
+            );
+            emit(table_row(&label, &pooled(&sel)), &mut out);
+        }
+        if (sigma - 0.01).abs() < 1e-9 {
+            map_1cm = Some((cfg, map));
+        }
+    }
+    if let Some((mut cfg, map)) = map_1cm {
+        cfg.tests.truncate(1);
+        cfg.test_seeds.truncate(1);
+        emit(String::new(), &mut out);
+        emit(
+            TABLE_HEADER.replace("| run |", "| map growth (σ = 1 cm, first path) |"),
+            &mut out,
+        );
+        for factor in [1usize, 10, 100] {
+            let big = grow_map(&map, factor, 77);
+            let rows = evaluate(&cfg, &big, &[Variant::Faithful, Variant::Invariant])?;
+            for r in &rows {
+                let label = format!("{:?} ×{factor} ({} rel.)", r.variant, big.count(r.variant));
+                emit(table_row(&label, &r.metrics), &mut out);
+            }
+        }
+    }
+    Ok(out)
 }

@@ -14,7 +14,9 @@
 //! stored relations naming the *same* landmarks are repeated views of one pair and agree; candidates naming
 //! different landmarks are a real ambiguity (two identical tables), resolved only when one is clearly closer.
 
-use super::corners::{FrameStats, ObservedCorner, detect_corners};
+use super::corners::{
+    CornerDetector, FrameStats, ObservedCorner, detect_corners_with, harris_corners,
+};
 use super::map::TofMap;
 use super::params::{TofParams, Variant};
 use super::pose::{chebyshev_filter, median_pose, pose_from_pair};
@@ -75,6 +77,8 @@ pub struct Localizer {
     pub map: TofMap,
     /// Parameters (the variant among them).
     pub params: TofParams,
+    /// Corner detector ([`harris_corners`] unless replaced).
+    pub detector: CornerDetector,
     index: RelationIndex,
 }
 
@@ -91,13 +95,18 @@ impl Localizer {
         if index.cells() == 0 || map.landmarks.is_empty() {
             return Err(Error::EmptyMap);
         }
-        Ok(Localizer { map, params, index })
+        Ok(Localizer {
+            map,
+            params,
+            detector: harris_corners,
+            index,
+        })
     }
 
     /// Localizes one frame (module doc). Errors only for unusable input (wrong shape, all-invalid depth); a frame
     /// that cannot be localized is an `Ok` with `pose: Err(NotLocalized)`.
     pub fn locate(&self, frame: &TofFrame) -> Result<FrameResult> {
-        let (corners, stats) = detect_corners(frame, &self.params)?;
+        let (corners, stats) = detect_corners_with(frame, &self.params, self.detector)?;
         Ok(self.locate_corners(corners, stats))
     }
 
@@ -210,12 +219,21 @@ pub fn build_map(
     frames: impl IntoIterator<Item = Result<(TofFrame, Pose2)>>,
     p: &TofParams,
 ) -> Result<(TofMap, usize)> {
+    build_map_with(frames, p, harris_corners)
+}
+
+/// [`build_map`] with another corner detector.
+pub fn build_map_with(
+    frames: impl IntoIterator<Item = Result<(TofFrame, Pose2)>>,
+    p: &TofParams,
+    detector: CornerDetector,
+) -> Result<(TofMap, usize)> {
     p.validate()?;
     let mut map = TofMap::new();
     let mut skipped = 0;
     for item in frames {
         let (frame, pose) = item?;
-        match detect_corners(&frame, p) {
+        match detect_corners_with(&frame, p, detector) {
             Ok((corners, _)) => {
                 map.add_frame(&corners, pose, p);
             }

@@ -36,8 +36,10 @@ pub mod params;
 pub mod pose;
 pub mod relations;
 
-pub use corners::{FrameStats, ObservedCorner, detect_corners};
-pub use locate::{FrameResult, Identification, Localizer, NotLocalized, build_map};
+pub use corners::{
+    CornerDetector, FrameStats, ObservedCorner, detect_corners, detect_corners_with, harris_corners,
+};
+pub use locate::{FrameResult, Identification, Localizer, NotLocalized, build_map, build_map_with};
 pub use map::{Landmark, StoredRelation, TofMap};
 pub use params::{TofParams, Variant};
 

@@ -50,6 +50,8 @@ pub struct TofParams {
     pub quality_level: f64,
     /// Minimum distance between corners of one level, px (4).
     pub min_distance: f64,
+    /// A pixel between both neighbours of a row or column, farther than this from each, is a flying pixel (0.10 m).
+    pub flying_jump: f64,
     /// Depth spread that separates foreground from background in a corner's 3 × 3 window (0.05 m).
     pub foreground_jump: f64,
     /// Kept corners have a height above the floor in `[height_min, height_max]` (0.05 m, 2.0 m).
@@ -96,6 +98,7 @@ impl Default for TofParams {
             max_corners_l2: 30,
             quality_level: 0.01,
             min_distance: 4.0,
+            flying_jump: 0.10,
             foreground_jump: 0.05,
             height_min: 0.05,
             height_max: 2.0,
@@ -132,6 +135,7 @@ impl TofParams {
         }
         pos("sigma", self.sigma)?;
         pos("foreground_jump", self.foreground_jump)?;
+        pos("flying_jump", self.flying_jump)?;
         pos("min_denominator", self.min_denominator)?;
         pos("tau_si", self.tau_si)?;
         pos("tau_sl", self.tau_sl)?;
