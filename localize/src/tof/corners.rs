@@ -9,7 +9,7 @@
 //! level 1   = goodFeaturesToTrack(I_d, harris)                       (max_corners_l1)
 //! level 2   = goodFeaturesToTrack(GaussianBlur(equalizeHist(I_d), σ), harris)   (max_corners_l2)
 //! corner 3D = mean XYZ of the valid 3×3 pixels with z ≤ z_min(3×3) + foreground_jump   (none valid: dropped)
-//! keep when height_min ≤ height(robot frame) ≤ height_max
+//! keep when height_min ≤ height(robot frame) ≤ height_max and the corner is ≥ border_margin px from the border
 //! ```
 //! Why the foreground mean rather than the bilinear value at the corner: a depth corner sits on a depth edge, where
 //! an interpolated value mixes the object with the wall behind it (a flying point in neither). The front-most
@@ -84,6 +84,8 @@ pub struct FrameStats {
     pub flying_pixels: usize,
     /// Corners dropped for lack of valid depth around them.
     pub dropped_invalid: usize,
+    /// Corners dropped within `border_margin` of the image border.
+    pub dropped_border: usize,
     /// Corners dropped by the height interval.
     pub dropped_height: usize,
 }
@@ -254,6 +256,11 @@ pub fn detect_corners_with(
         stats.detected[usize::from(level - 1)] = corners.len();
         for c in corners {
             let (u, v) = (c.x.round().max(0.0) as usize, c.y.round().max(0.0) as usize);
+            let m = p.border_margin;
+            if u < m || v < m || u + m >= frame.width || v + m >= frame.height {
+                stats.dropped_border += 1;
+                continue;
+            }
             if u >= frame.width || v >= frame.height {
                 stats.dropped_invalid += 1;
                 continue;

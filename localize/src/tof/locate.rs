@@ -88,7 +88,11 @@ impl Localizer {
         params.validate()?;
         let mut index = RelationIndex::new(tolerances(&params));
         for (i, r) in map.relations.iter().enumerate() {
-            if r.variant == params.variant {
+            let views = |l: u32| map.landmarks[l as usize].count;
+            if r.variant == params.variant
+                && views(r.a) >= params.min_landmark_views
+                && views(r.b) >= params.min_landmark_views
+            {
                 index.insert(i as u32, r.level, &r.desc);
             }
         }
@@ -129,8 +133,31 @@ impl Localizer {
         let (mut rels, degenerate) = relations(&res.corners, p.variant, p);
         res.degenerate_relations = degenerate;
         rels.sort_by(|a, b| a.level.cmp(&b.level).then(b.desc[0].total_cmp(&a.desc[0])));
+        if p.consensus {
+            self.identify_by_consensus(&rels, &mut res);
+        } else {
+            self.identify_first(&rels, &mut res);
+        }
+        let est: Vec<Pose2> = res.identifications.iter().map(|i| i.estimate).collect();
+        if est.len() < p.min_identifications {
+            res.pose = Err(NotLocalized::FewIdentifications { found: est.len() });
+            return res;
+        }
+        let keep = chebyshev_filter(&est, p.chebyshev_k);
+        for &i in &keep {
+            res.identifications[i].kept = true;
+        }
+        let surv: Vec<Pose2> = keep.iter().map(|&i| est[i]).collect();
+        res.pose = median_pose(&surv).ok_or(NotLocalized::FewIdentifications { found: 0 });
+        res
+    }
+
+    /// The paper's identification: relations in order, each resolved on its own (module doc), first
+    /// `max_identifications` kept.
+    fn identify_first(&self, rels: &[super::relations::Relation], res: &mut FrameResult) {
+        let p = &self.params;
         let tol = tolerances(p);
-        for r in &rels {
+        for r in rels {
             if res.identifications.len() >= p.max_identifications {
                 break;
             }
@@ -178,18 +205,102 @@ impl Localizer {
                 kept: false,
             });
         }
-        let est: Vec<Pose2> = res.identifications.iter().map(|i| i.estimate).collect();
-        if est.len() < p.min_identifications {
-            res.pose = Err(NotLocalized::FewIdentifications { found: est.len() });
-            return res;
+    }
+
+    /// Consensus identification: every candidate of every relation (up to `max_hypotheses`) votes for its pose in
+    /// a (10 cm, 10 cm, 3°) grid; the identifications are then the candidates, one per relation and in relation
+    /// order, whose pose lies within (20 cm, 20 cm, 6°) of the best-supported cell, at most `max_identifications`.
+    fn identify_by_consensus(&self, rels: &[super::relations::Relation], res: &mut FrameResult) {
+        let p = &self.params;
+        let tol = tolerances(p);
+        let xy = |v: DVec3| DVec2::new(v.x, v.y);
+        // (relation index, landmarks, pose)
+        let mut hyp: Vec<(usize, (u32, u32), Pose2)> = Vec::new();
+        for (ri, r) in rels.iter().enumerate() {
+            if hyp.len() >= p.max_hypotheses {
+                break;
+            }
+            let (ca, cb) = (&res.corners[r.a], &res.corners[r.b]);
+            let mut seen: Vec<(u32, u32)> = Vec::new();
+            self.index.candidates(r.level, &r.desc, |id| {
+                let s = &self.map.relations[id as usize];
+                if !identifies(&r.desc, &s.desc, &tol) || seen.contains(&(s.a, s.b)) {
+                    return;
+                }
+                seen.push((s.a, s.b));
+                let (la, lb) = (
+                    self.map.landmarks[s.a as usize].pos,
+                    self.map.landmarks[s.b as usize].pos,
+                );
+                if let Some(est) =
+                    pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline)
+                {
+                    hyp.push((ri, (s.a, s.b), est));
+                }
+            });
         }
-        let keep = chebyshev_filter(&est, p.chebyshev_k);
-        for &i in &keep {
-            res.identifications[i].kept = true;
+        if hyp.is_empty() {
+            return;
         }
-        let surv: Vec<Pose2> = keep.iter().map(|&i| est[i]).collect();
-        res.pose = median_pose(&surv).ok_or(NotLocalized::FewIdentifications { found: 0 });
-        res
+        let (cxy, cth) = (0.10, 3f64.to_radians());
+        let bin = |q: &Pose2| {
+            (
+                (q.x / cxy).floor() as i64,
+                (q.y / cxy).floor() as i64,
+                (crate::sim::wrap_angle(q.theta) / cth).floor() as i64,
+            )
+        };
+        let mut votes: std::collections::HashMap<(i64, i64, i64), u32> =
+            std::collections::HashMap::new();
+        for (_, _, q) in &hyp {
+            *votes.entry(bin(q)).or_default() += 1;
+        }
+        let nth = (std::f64::consts::TAU / cth).ceil() as i64;
+        let support = |c: &(i64, i64, i64)| -> u32 {
+            let mut n = 0;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dt in -1..=1 {
+                        let t = (c.2 + dt + nth / 2).rem_euclid(nth) - nth / 2;
+                        n += votes.get(&(c.0 + dx, c.1 + dy, t)).copied().unwrap_or(0);
+                    }
+                }
+            }
+            n
+        };
+        // Best cell; ties broken by the cell key so the result does not depend on hash order.
+        let best = votes
+            .keys()
+            .map(|c| (support(c), std::cmp::Reverse(*c)))
+            .max()
+            .map(|(_, c)| c.0);
+        let Some(best) = best else { return };
+        let centre = Pose2::new(
+            (best.0 as f64 + 0.5) * cxy,
+            (best.1 as f64 + 0.5) * cxy,
+            (best.2 as f64 + 0.5) * cth,
+        );
+        let mut used = vec![false; rels.len()];
+        for (ri, lm, q) in hyp {
+            if res.identifications.len() >= p.max_identifications {
+                break;
+            }
+            let close = (q.x - centre.x).abs() < 2.0 * cxy
+                && (q.y - centre.y).abs() < 2.0 * cxy
+                && crate::sim::wrap_angle(q.theta - centre.theta).abs() < 2.0 * cth;
+            if !close || used[ri] {
+                continue;
+            }
+            used[ri] = true;
+            let r = &rels[ri];
+            res.identifications.push(Identification {
+                level: r.level,
+                observed: (r.a, r.b),
+                landmarks: lm,
+                estimate: q,
+                kept: false,
+            });
+        }
     }
 
     /// Optional map update: adds a localized frame's corners and relations to the map at its estimated pose, and
@@ -283,18 +394,31 @@ mod tests {
 
     #[test]
     fn both_variants_recover_the_pose_of_synthetic_corners() {
-        let p = TofParams::default();
+        let p = TofParams {
+            min_landmark_views: 1,
+            ..TofParams::default()
+        };
         let pts = world_points(14, 9);
         let map_pose = Pose2::new(0.2, 0.1, 0.05);
         let mut map = TofMap::new();
         map.add_frame(&observe(&pts, map_pose, &p.mounting), map_pose, &p);
         // Faithful: slopes depend on the heading only, so a translated robot with the same heading is found.
         // Invariant: any pose that sees the points.
-        for (variant, truth) in [
-            (Variant::Faithful, Pose2::new(0.5, -0.2, 0.05)),
-            (Variant::Invariant, Pose2::new(0.6, -0.3, -0.2)),
+        for (variant, truth, consensus) in [
+            (Variant::Faithful, Pose2::new(0.5, -0.2, 0.05), false),
+            (Variant::Invariant, Pose2::new(0.6, -0.3, -0.2), false),
+            (Variant::Faithful, Pose2::new(0.5, -0.2, 0.05), true),
+            (Variant::Invariant, Pose2::new(0.6, -0.3, -0.2), true),
         ] {
-            let loc = Localizer::new(map.clone(), TofParams { variant, ..p }).unwrap();
+            let loc = Localizer::new(
+                map.clone(),
+                TofParams {
+                    variant,
+                    consensus,
+                    ..p
+                },
+            )
+            .unwrap();
             let res = loc.locate_corners(observe(&pts, truth, &p.mounting), FrameStats::default());
             let got = res.pose.unwrap_or_else(|e| panic!("{variant:?}: {e:?}"));
             // Tolerance: noise-free corners, so only rounding: 1e-9 m and 1e-9 rad.
@@ -319,7 +443,10 @@ mod tests {
 
     #[test]
     fn few_corners_and_empty_maps() {
-        let p = TofParams::default();
+        let p = TofParams {
+            min_landmark_views: 1,
+            ..TofParams::default()
+        };
         assert!(matches!(
             Localizer::new(TofMap::new(), p),
             Err(Error::EmptyMap)
@@ -349,7 +476,10 @@ mod tests {
     fn map_update_adds_and_indexes() {
         let p = TofParams {
             variant: Variant::Invariant,
-            ..TofParams::default()
+            ..TofParams {
+                min_landmark_views: 1,
+                ..TofParams::default()
+            }
         };
         let pts = world_points(10, 4);
         let mut map = TofMap::new();

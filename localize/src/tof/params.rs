@@ -52,6 +52,12 @@ pub struct TofParams {
     pub min_distance: f64,
     /// A pixel between both neighbours of a row or column, farther than this from each, is a flying pixel (0.10 m).
     pub flying_jump: f64,
+    /// Corners closer than this to the image border are dropped: an edge leaving the image makes a corner that
+    /// moves with the camera (5 px).
+    pub border_margin: usize,
+    /// Stored relations are used only when both landmarks were observed at least this often while mapping: a
+    /// physical corner is seen from many poses, a viewpoint-dependent one (occlusion junction) about once (3).
+    pub min_landmark_views: u32,
     /// Depth spread that separates foreground from background in a corner's 3 × 3 window (0.05 m).
     pub foreground_jump: f64,
     /// Kept corners have a height above the floor in `[height_min, height_max]` (0.05 m, 2.0 m).
@@ -71,6 +77,11 @@ pub struct TofParams {
     /// A relation whose best candidate is not clearly better than the best candidate naming other corners
     /// (distance ratio ≥ this) is ambiguous and skipped (0.7).
     pub ratio: f64,
+    /// Resolve candidates by pose consensus (true, our addition; see `locate`) instead of one relation at a time
+    /// as the paper (false).
+    pub consensus: bool,
+    /// Pose hypotheses gathered at most for the consensus (400).
+    pub max_hypotheses: usize,
     /// At most this many identifications a frame (10).
     pub max_identifications: usize,
     /// Identifications whose endpoints are closer than this horizontally give no pose (0.15 m).
@@ -99,6 +110,8 @@ impl Default for TofParams {
             quality_level: 0.01,
             min_distance: 4.0,
             flying_jump: 0.10,
+            border_margin: 5,
+            min_landmark_views: 3,
             foreground_jump: 0.05,
             height_min: 0.05,
             height_max: 2.0,
@@ -108,6 +121,8 @@ impl Default for TofParams {
             tau_sl: 0.005,
             tau_h: 0.01,
             ratio: 0.7,
+            consensus: true,
+            max_hypotheses: 400,
             max_identifications: 10,
             min_baseline: 0.15,
             chebyshev_k: 1.6,
