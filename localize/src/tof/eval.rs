@@ -139,7 +139,7 @@ pub fn grow_map(map: &TofMap, factor: usize, seed: u64) -> TofMap {
             desc,
         });
     }
-    TofMap::from_parts(map.landmarks.clone(), rels)
+    TofMap::for_lookup(map.landmarks.clone(), rels)
 }
 
 /// One evaluation set-up on the simulator.
@@ -462,14 +462,127 @@ pub fn report(
             TABLE_HEADER.replace("| run |", "| map growth (σ = 1 cm, first path) |"),
             &mut out,
         );
-        for factor in [1usize, 10, 100] {
-            let big = grow_map(&map, factor, 77);
-            let rows = evaluate(&cfg, &big, &[Variant::Faithful, Variant::Invariant])?;
-            for r in &rows {
-                let label = format!("{:?} ×{factor} ({} rel.)", r.variant, big.count(r.variant));
-                emit(table_row(&label, &r.metrics), &mut out);
+        for variant in [Variant::Faithful, Variant::Invariant] {
+            let base = TofMap::for_lookup(
+                map.landmarks.clone(),
+                map.relations
+                    .iter()
+                    .filter(|r| r.variant == variant)
+                    .copied()
+                    .collect(),
+            );
+            for factor in [1usize, 10, 100] {
+                let big = grow_map(&base, factor, 77);
+                let rows = evaluate(&cfg, &big, &[variant])?;
+                for r in &rows {
+                    let label = format!("{variant:?} ×{factor} ({} rel.)", big.relations.len());
+                    emit(table_row(&label, &r.metrics), &mut out);
+                }
             }
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Sequence, write_sequence};
+    use crate::tof::{locate_sequence, map_sequence, mapfile};
+
+    /// The whole chain through files: simulate → map → save → load → locate, on a short run of the laboratory.
+    #[test]
+    fn end_to_end_through_files_localizes_the_invariant_variant() {
+        let dir = std::env::temp_dir().join(format!("pg-tof-e2e-{}", std::process::id()));
+        let map_traj = Trajectory::concat(&[
+            Trajectory::ellipse([4.0, 3.0], [2.0, 1.2], 90, true, 0.0).unwrap(),
+            Trajectory::ellipse([4.0, 3.0], [2.0, 1.2], 90, false, 0.0).unwrap(),
+        ]);
+        let test_traj = Trajectory::ellipse([4.0, 3.0], [1.9, 1.1], 20, true, 0.37).unwrap();
+        let base = SimConfig {
+            scene: Scene::laboratory(),
+            camera: TofCamera::default(),
+            mounting: Mounting::default(),
+            trajectory: map_traj,
+            seed: 5,
+        };
+        write_sequence(dir.join("map"), &base, |_| {}).unwrap();
+        write_sequence(
+            dir.join("test"),
+            &SimConfig {
+                trajectory: test_traj,
+                seed: 6,
+                ..base.clone()
+            },
+            |_| {},
+        )
+        .unwrap();
+        let p = TofParams {
+            variant: Variant::Invariant,
+            ..TofParams::default()
+        };
+        let map = map_sequence(&Sequence::open(dir.join("map")).unwrap(), &p).unwrap();
+        mapfile::save(dir.join("lab.map"), &map, &p).unwrap();
+        let (map, q) = mapfile::load(dir.join("lab.map")).unwrap();
+        assert_eq!(q, p);
+        let seq = Sequence::open(dir.join("test")).unwrap();
+        let loc = Localizer::new(
+            map,
+            TofParams {
+                mounting: seq.info.mounting,
+                ..p
+            },
+        )
+        .unwrap();
+        let (results, traj) = locate_sequence(&loc, &seq, |_| {}).unwrap();
+        let gt = seq.ground_truth.clone().unwrap();
+        let m = metrics(&results, &gt.poses, &loc.map, &vec![0.0; results.len()]);
+        // Tolerances: a smaller map (180 frames) than the evaluation's 480, so looser than the goals
+        // (2 cm / 0.5° / 95 %): at least 80 % localized, median error under 10 cm and 3°.
+        assert!(m.localized_share >= 0.8, "{m:?}");
+        assert!(m.pos_median < 0.10 && m.yaw_median_deg < 3.0, "{m:?}");
+        assert_eq!(traj.poses.len(), m.localized);
+        let view = top_view(&seq_scene(&dir), &gt.poses, &results, &loc.map);
+        assert_eq!((view.truth.len(), view.estimate.len()), (20, m.localized));
+        assert!(!view.identified.is_empty() && view.footprints.len() > 50);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    fn seq_scene(dir: &std::path::Path) -> Scene {
+        Scene::load(dir.join("test/scene.json")).unwrap()
+    }
+
+    #[test]
+    fn grown_maps_keep_the_original_relations() {
+        let lm = vec![
+            super::super::Landmark {
+                pos: DVec3::new(0.0, 0.0, 0.5),
+                count: 3,
+            },
+            super::super::Landmark {
+                pos: DVec3::new(1.0, 0.0, 0.5),
+                count: 3,
+            },
+            super::super::Landmark {
+                pos: DVec3::new(0.0, 1.0, 0.9),
+                count: 3,
+            },
+        ];
+        let rel = vec![StoredRelation {
+            variant: Variant::Invariant,
+            level: 1,
+            a: 0,
+            b: 1,
+            desc: [1.0, 0.0, 0.5],
+        }];
+        let m = TofMap::for_lookup(lm, rel.clone());
+        let g = grow_map(&m, 10, 1);
+        assert_eq!(g.relations.len(), 10);
+        assert_eq!(g.relations[0], rel[0]);
+        assert!(
+            g.relations
+                .iter()
+                .all(|r| r.a != r.b && (r.a as usize) < 3 && (r.b as usize) < 3)
+        );
+    }
 }

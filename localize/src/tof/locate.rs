@@ -3,16 +3,35 @@
 //! ```text
 //! corners  = detect_corners(frame)                      (fewer than 2 usable: NotLocalized, not an error)
 //! rels     = relations(corners, variant), sorted level 1 first, then longest N first
-//! for r in rels while identifications < max_identifications:
-//!     cands = stored relations of r's level in the grid cells around r with identifies(r, s)
-//!     best  = cand with the smallest Σ_k |r_k − s_k| / τ_k;  other = best cand naming another landmark pair
-//!     skip r if other exists and d(best) ≥ ratio · d(other)        (ambiguous)
-//!     estimate = pose_from_pair(robot(a), robot(b), map(best.a), map(best.b))   (endpoints: first with first)
-//! pose = median(chebyshev_filter(estimates, k))
+//! index    = stored relations of the variant whose two landmarks were each seen ≥ min_landmark_views times
+//! consensus (default):
+//!     for r in rels while hypotheses < max_hypotheses:
+//!         for every stored s near r with identifies(r, s), once per landmark pair:
+//!             hypothesis (r, s, pose_from_pair(robot(r.a), robot(r.b), map(s.a), map(s.b)))
+//!     vote the hypotheses' poses into (10 cm, 10 cm, 3°) cells; best cell = most votes in its 3×3×3 block
+//!     identifications = hypotheses within (20 cm, 20 cm, 6°) of the best cell, one per relation, in relation
+//!                       order (level 1 first), at most max_identifications
+//! paper order (consensus = false):
+//!     for r in rels while identifications < max_identifications:
+//!         best = candidate with the smallest Σ_k |r_k − s_k| / τ_k;  other = best candidate naming other landmarks
+//!         skip r if other exists and d(best) ≥ ratio · d(other)        (ambiguous)
+//!         identification (r, best)
+//! pose = median(chebyshev_filter(identification poses, k))
 //! ```
-//! Longest pairs first: the heading error of an estimate falls as 1 / baseline. Candidate resolution: several
-//! stored relations naming the *same* landmarks are repeated views of one pair and agree; candidates naming
-//! different landmarks are a real ambiguity (two identical tables), resolved only when one is clearly closer.
+//! Longest pairs first: the heading error of an estimate falls as 1 / baseline. Endpoints are put in
+//! correspondence by their canonical order ([`super::relations`]): first with first.
+//!
+//! **Why the consensus.** The laboratory, like the paper's room, has identical chairs and tables: a relation
+//! between two corners of one chair matches the same relation on the other chair within every tolerance, and
+//! with 1 cm of noise the wrong one is as often the nearer. Resolving relations one at a time then gives
+//! identification precisions of 10–20 % and medians far from the truth (measured: 49–150 cm for the invariant
+//! variant). Each candidate implies a pose, and only the right ones agree: voting on the poses and keeping the
+//! candidates of the winning cell resolves the ambiguity with a few hundred hash updates. The paper's resolution is
+//! kept (`consensus: false`) for comparison. Landmarks seen fewer than 3 times while mapping are
+//! viewpoint-dependent (occlusion junctions, edges leaving the image) and are not indexed.
+//!
+//! `consensus` is our addition, not the paper's; the rest of steps 4–5 is as the paper: the
+//! identification test, ≤ 10 identifications (level 1 first), one pose each, Chebyshev k = 1.6, median.
 
 use super::corners::{
     CornerDetector, FrameStats, ObservedCorner, detect_corners_with, harris_corners,

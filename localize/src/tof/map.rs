@@ -93,6 +93,17 @@ impl TofMap {
         m
     }
 
+    /// A map for localization only: no look-up tables for [`TofMap::add_frame`] (which then merges nothing and
+    /// may store duplicates), so very large maps cost only their relations.
+    #[must_use]
+    pub fn for_lookup(landmarks: Vec<Landmark>, relations: Vec<StoredRelation>) -> Self {
+        TofMap {
+            landmarks,
+            relations,
+            ..TofMap::new()
+        }
+    }
+
     /// Relations of one variant.
     pub fn count(&self, v: Variant) -> usize {
         self.relations.iter().filter(|r| r.variant == v).count()

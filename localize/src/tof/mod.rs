@@ -18,8 +18,10 @@
 //! * near-zero slope denominators: the faithful relation is dropped ([`relations`]);
 //! * endpoint correspondence: canonical endpoint order (left-to-right, or higher-first for the invariant
 //!   variant) ([`relations`]);
-//! * several candidates: the closest in tolerance units, unless another landmark pair is nearly as close
-//!   ([`locate`]);
+//! * several candidates: pose consensus over all candidates (default), or the paper-order closest-candidate rule
+//!   with a ratio test ([`locate`]);
+//! * landmarks seen fewer than 3 times while mapping, and corners within 5 px of the border, are not used;
+//! * flying pixels (between both neighbours, far from both) are made invalid before the grey image ([`corners`]);
 //! * non-finite coordinates are counted and treated as invalid pixels, so they never reach a pose ([`corners`]).
 //!
 //! The library calls behind the command line: `peregrine sim tof` → [`crate::sim::write_sequence`];
@@ -60,7 +62,8 @@ pub fn map_sequence(seq: &Sequence, p: &TofParams) -> Result<TofMap> {
     Ok(build_map(frames, &p)?.0)
 }
 
-/// Localizes every frame of a sequence folder (`peregrine tof locate`); `progress(i)` after each frame. Returns the
+/// Localizes every frame of a sequence folder (`peregrine tof locate`); `progress(i)` after each frame. Set
+/// `loc.params.mounting` to `seq.info.mounting` first (the camera's mounting is in the sequence's camera.json). Returns the
 /// per-frame results and the estimated trajectory (localized frames only, with the sequence's timestamps).
 pub fn locate_sequence(
     loc: &Localizer,
@@ -70,7 +73,17 @@ pub fn locate_sequence(
     let mut out = Vec::with_capacity(seq.len());
     let mut traj = Trajectory::default();
     for i in 0..seq.len() {
-        let r = loc.locate(&seq.frame(i)?)?;
+        // A frame without any valid depth is "not localized", not the end of the run.
+        let r = match loc.locate(&seq.frame(i)?) {
+            Err(Error::AllInvalidDepth { .. }) => FrameResult {
+                pose: Err(NotLocalized::FewCorners { usable: 0 }),
+                corners: Vec::new(),
+                identifications: Vec::new(),
+                stats: FrameStats::default(),
+                degenerate_relations: 0,
+            },
+            other => other?,
+        };
         if let Ok(p) = r.pose {
             traj.times.push(
                 seq.ground_truth
