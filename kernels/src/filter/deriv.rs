@@ -6,9 +6,9 @@
 //!           Scharr: o = 0 → [3,10,3] (normalize: /32),  o = 1 → [−1,0,1]
 //! filter:   kx = kernel(dx), ky = kernel(dy);  scale multiplies kx if dx = 0, else ky   (in f32, as OpenCV)
 //!           dst = sepFilter2D(src, kx, ky) + delta,  border per params (default reflect-101)
-//! i16 out:  ksize ∈ {−1, 1, 3, 5}: exact integer V, then (scale, delta ≠ 1, 0) round_half_even(f32(V)·s + d)
-//!           ksize ≥ 7, integer scaled kernels: exact integer V + round_half_even(delta), saturated
-//!           ksize ≥ 7, otherwise: the f32 pipeline, then round half to even and saturate
+//! i16 out:  ksize ∈ {−1, 1, 3, 5}, border not Reflect: exact integer V, then (scale, delta ≠ 1, 0) round_half_even(f32(V)·s + d)
+//!           otherwise, integer scaled kernels: exact integer V + round_half_even(delta), saturated
+//!           otherwise: the f32 pipeline, then round half to even and saturate
 //! ```
 //!
 //! The i16 rules were measured on OpenCV 5.1.0 (its IPP HAL takes ksize ≤ 5 and Scharr; the generic filter engine
@@ -230,7 +230,7 @@ fn deriv_i16(
     check_common(what, &src, scale, delta, border)?;
     let level = simd::level();
     let to_int = |k: &[f32]| -> Vec<i64> { k.iter().map(|&v| v as i64).collect() };
-    if matches!(ksize, -1 | 1 | 3 | 5) {
+    if matches!(ksize, -1 | 1 | 3 | 5) && border != Border::Reflect {
         // OpenCV 5.1 (IPP HAL): exact integer derivative, then f32 scale and delta, rounded half to even.
         let (kx, ky) = deriv_kernels(dx, dy, ksize, false)?;
         let post = (scale != 1.0 || delta != 0.0).then_some((scale as f32, delta as f32));
@@ -288,14 +288,13 @@ fn deriv_f32<T: DerivInput>(
 ) -> Result<Image<f32>> {
     check_common(what, &src, scale, delta, border)?;
     let (kx, ky) = scaled_kernels(dx, dy, ksize, scale)?;
-    Ok(separable::filter(
+    Ok(separable::filter_f32(
         simd::level(),
         src,
         &kx,
         &ky,
         delta as f32,
         border,
-        separable::store_f32,
     ))
 }
 
@@ -464,5 +463,117 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    fn noise(n: usize, seed: u32) -> Vec<u8> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+                (s >> 24) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn integer_path_wide_equals_scalar_and_direct_model() {
+        // Tolerance: exact. Whole images through the band driver: widths 0..=3·16+3, heights 1..=5, offset strided
+        // views, every border; compared with a direct 2-D integer sum through Border::index.
+        for (dx, dy, k) in [(1, 0, 3), (0, 1, -1), (1, 1, 1), (2, 0, 5)] {
+            let (kx, ky) = deriv_kernels(dx, dy, k, false).unwrap();
+            let ix: Vec<i64> = kx.iter().map(|&v| v as i64).collect();
+            let iy: Vec<i64> = ky.iter().map(|&v| v as i64).collect();
+            for border in [
+                Border::Reflect101,
+                Border::Reflect,
+                Border::Replicate,
+                Border::Constant(9.0),
+            ] {
+                for w in 0..=3 * 16 + 3 {
+                    for h in 1..=5 {
+                        let stride = w + 2;
+                        let buf = noise(stride * h + 1, (w * 5 + h) as u32);
+                        let v = ImageView::new(&buf[1..], w, h, stride).unwrap();
+                        let a = deriv_int::filter_u8_i16(
+                            simd::SimdLevel::Scalar,
+                            v,
+                            &ix,
+                            &iy,
+                            0,
+                            None,
+                            border,
+                        );
+                        let b = deriv_int::filter_u8_i16(
+                            simd::SimdLevel::Wide,
+                            v,
+                            &ix,
+                            &iy,
+                            0,
+                            None,
+                            border,
+                        );
+                        assert_eq!(a, b, "{dx}{dy} k{k} {w}×{h} {border:?}");
+                        for y in 0..h {
+                            for x in 0..w {
+                                let mut s = 0i64;
+                                for (j, &b) in iy.iter().enumerate() {
+                                    for (i, &a) in ix.iter().enumerate() {
+                                        let px = (x + i) as isize - (ix.len() / 2) as isize;
+                                        let py = (y + j) as isize - (iy.len() / 2) as isize;
+                                        s += a
+                                            * b
+                                            * match (border.index(px, w), border.index(py, h)) {
+                                                (Some(xx), Some(yy)) => i64::from(v.row(yy)[xx]),
+                                                _ => 9,
+                                            };
+                                    }
+                                }
+                                assert_eq!(
+                                    i64::from(a.row(y)[x]),
+                                    s,
+                                    "{dx}{dy} k{k} {w}×{h} {border:?} ({x},{y})"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn parallel_equals_sequential() {
+        let (w, h) = (300, 200);
+        let buf = noise(w * h, 11);
+        let v = ImageView::from_slice(&buf, w, h).unwrap();
+        let vf: Vec<f32> = buf.iter().map(|&x| f32::from(x)).collect();
+        let vf = ImageView::from_slice(&vf, w, h).unwrap();
+        let p7 = SobelParams {
+            dx: 1,
+            dy: 1,
+            ksize: 7,
+            scale: 0.3,
+            delta: 1.5,
+            ..Default::default()
+        };
+        let run = |t: usize| {
+            crate::par::with_threads(t, || {
+                (
+                    sobel_i16(v, &SobelParams::default()).unwrap(),
+                    sobel_i16(v, &p7).unwrap(),
+                    scharr_i16(
+                        v,
+                        &ScharrParams {
+                            scale: 0.5,
+                            delta: 0.5,
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap(),
+                    sobel_f32(vf, &p7).unwrap(),
+                )
+            })
+        };
+        assert_eq!(run(1), run(3));
     }
 }
