@@ -5,8 +5,6 @@
 
 fn main() -> Result<(), peregrine_localize::Error> {
     use peregrine_localize::tof::{eval, harris_corners};
-    eval::report(&[0.005, 0.01, 0.02], harris_corners, |line| {
-        println!("{line}")
-    })?;
+    eval::report(&[0.005, 0.01, 0.02], harris_corners, |line| println!("{line}"))?;
     Ok(())
 }

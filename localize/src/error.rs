@@ -135,10 +135,6 @@ impl Error {
 
     /// An [`Error::InvalidParameter`].
     pub fn param(name: &'static str, value: impl std::fmt::Display, reason: &'static str) -> Error {
-        Error::InvalidParameter {
-            name,
-            value: value.to_string(),
-            reason,
-        }
+        Error::InvalidParameter { name, value: value.to_string(), reason }
     }
 }

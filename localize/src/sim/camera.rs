@@ -35,11 +35,7 @@ pub struct NoiseModel {
 
 impl Default for NoiseModel {
     fn default() -> Self {
-        NoiseModel {
-            sigma: 0.01,
-            depth_dependent: false,
-            ref_range: 2.5,
-        }
+        NoiseModel { sigma: 0.01, depth_dependent: false, ref_range: 2.5 }
     }
 }
 
@@ -101,11 +97,7 @@ pub struct Mounting {
 
 impl Default for Mounting {
     fn default() -> Self {
-        Mounting {
-            height: 0.9,
-            forward: 0.1,
-            tilt_deg: 10.0,
-        }
+        Mounting { height: 0.9, forward: 0.1, tilt_deg: 10.0 }
     }
 }
 
@@ -150,68 +142,36 @@ impl TofCamera {
     pub fn intrinsics(&self) -> (f64, f64, f64, f64) {
         let fx = self.width as f64 / 2.0 / (self.hfov_deg.to_radians() / 2.0).tan();
         let fy = self.height as f64 / 2.0 / (self.vfov_deg.to_radians() / 2.0).tan();
-        (
-            fx,
-            fy,
-            (self.width as f64 - 1.0) / 2.0,
-            (self.height as f64 - 1.0) / 2.0,
-        )
+        (fx, fy, (self.width as f64 - 1.0) / 2.0, (self.height as f64 - 1.0) / 2.0)
     }
 
     /// Checks the parameters.
     pub fn validate(&self) -> crate::Result<()> {
         use crate::Error;
         if self.width < 8 || self.height < 8 || self.width > 4096 || self.height > 4096 {
-            return Err(Error::param(
-                "camera size",
-                format!("{}x{}", self.width, self.height),
-                "must be 8..=4096",
-            ));
+            return Err(Error::param("camera size", format!("{}x{}", self.width, self.height), "must be 8..=4096"));
         }
         for (n, v) in [("hfov_deg", self.hfov_deg), ("vfov_deg", self.vfov_deg)] {
             if !(v > 1.0 && v < 170.0) {
-                return Err(Error::param(
-                    n,
-                    v,
-                    "field of view must be in (1, 170) degrees",
-                ));
+                return Err(Error::param(n, v, "field of view must be in (1, 170) degrees"));
             }
         }
         if !(self.max_range.is_finite() && self.max_range > 0.0) {
-            return Err(Error::param(
-                "max_range",
-                self.max_range,
-                "must be finite and > 0",
-            ));
+            return Err(Error::param("max_range", self.max_range, "must be finite and > 0"));
         }
         if !(self.noise.sigma.is_finite() && self.noise.sigma >= 0.0) {
-            return Err(Error::param(
-                "noise.sigma",
-                self.noise.sigma,
-                "must be finite and >= 0",
-            ));
+            return Err(Error::param("noise.sigma", self.noise.sigma, "must be finite and >= 0"));
         }
         if !(self.noise.ref_range.is_finite() && self.noise.ref_range > 0.0) {
-            return Err(Error::param(
-                "noise.ref_range",
-                self.noise.ref_range,
-                "must be finite and > 0",
-            ));
+            return Err(Error::param("noise.ref_range", self.noise.ref_range, "must be finite and > 0"));
         }
-        for (n, v) in [
-            ("flying_prob", self.flying_prob),
-            ("dropout_prob", self.dropout_prob),
-        ] {
+        for (n, v) in [("flying_prob", self.flying_prob), ("dropout_prob", self.dropout_prob)] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(Error::param(n, v, "probability must be in [0, 1]"));
             }
         }
         if !(self.edge_jump.is_finite() && self.edge_jump > 0.0 && self.min_amplitude.is_finite()) {
-            return Err(Error::param(
-                "edge_jump",
-                self.edge_jump,
-                "must be finite and > 0",
-            ));
+            return Err(Error::param("edge_jump", self.edge_jump, "must be finite and > 0"));
         }
         Ok(())
     }
@@ -249,72 +209,57 @@ impl TofCamera {
         let mut xyz = vec![0f32; w * h * 3];
         let mut amp = vec![0f32; w * h];
         let clean_ref = &clean;
-        xyz.par_chunks_mut(w * 3)
-            .zip(amp.par_chunks_mut(w))
-            .enumerate()
-            .for_each(|(v, (xrow, arow))| {
-                let mut rng = Rng::stream(seed, frame.wrapping_mul(1 << 20).wrapping_add(v as u64));
-                for u in 0..w {
-                    let (r, refl) = clean_ref[v * w + u];
-                    // Draw every random number for every pixel so the stream does not depend on the scene.
-                    let (n, fly, a, drop) =
-                        (rng.normal(), rng.uniform(), rng.uniform(), rng.uniform());
-                    if !r.is_finite() {
-                        continue;
-                    }
-                    let mut range = r;
-                    if fly < self.flying_prob {
-                        let mut far: Option<f64> = None;
-                        for (du, dv) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                            let (nu, nv) = (u as i64 + du, v as i64 + dv);
-                            if nu < 0 || nv < 0 || nu >= w as i64 || nv >= h as i64 {
-                                continue;
-                            }
-                            let rn = clean_ref[nv as usize * w + nu as usize].0;
-                            let rn = if rn.is_finite() {
-                                rn
-                            } else {
-                                self.max_range * 2.0
-                            };
-                            if (rn - r).abs() > self.edge_jump
-                                && far.is_none_or(|f| (rn - r).abs() > (f - r).abs())
-                            {
-                                far = Some(rn);
-                            }
-                        }
-                        if let Some(rn) = far {
-                            range = a * r + (1.0 - a) * rn;
-                        }
-                    }
-                    let sigma = if self.noise.depth_dependent {
-                        self.noise.sigma * (range / self.noise.ref_range).powi(2)
-                    } else {
-                        self.noise.sigma
-                    };
-                    range += sigma * n;
-                    let amplitude = 2000.0 * refl / (r * r);
-                    if range > self.max_range {
-                        if !self.range_wrap {
+        xyz.par_chunks_mut(w * 3).zip(amp.par_chunks_mut(w)).enumerate().for_each(|(v, (xrow, arow))| {
+            let mut rng = Rng::stream(seed, frame.wrapping_mul(1 << 20).wrapping_add(v as u64));
+            for u in 0..w {
+                let (r, refl) = clean_ref[v * w + u];
+                // Draw every random number for every pixel so the stream does not depend on the scene.
+                let (n, fly, a, drop) = (rng.normal(), rng.uniform(), rng.uniform(), rng.uniform());
+                if !r.is_finite() {
+                    continue;
+                }
+                let mut range = r;
+                if fly < self.flying_prob {
+                    let mut far: Option<f64> = None;
+                    for (du, dv) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                        let (nu, nv) = (u as i64 + du, v as i64 + dv);
+                        if nu < 0 || nv < 0 || nu >= w as i64 || nv >= h as i64 {
                             continue;
                         }
-                        range -= self.max_range * (range / self.max_range).floor();
+                        let rn = clean_ref[nv as usize * w + nu as usize].0;
+                        let rn = if rn.is_finite() { rn } else { self.max_range * 2.0 };
+                        if (rn - r).abs() > self.edge_jump && far.is_none_or(|f| (rn - r).abs() > (f - r).abs()) {
+                            far = Some(rn);
+                        }
                     }
-                    if range <= 0.0 || amplitude < self.min_amplitude || drop < self.dropout_prob {
+                    if let Some(rn) = far {
+                        range = a * r + (1.0 - a) * rn;
+                    }
+                }
+                let sigma = if self.noise.depth_dependent {
+                    self.noise.sigma * (range / self.noise.ref_range).powi(2)
+                } else {
+                    self.noise.sigma
+                };
+                range += sigma * n;
+                let amplitude = 2000.0 * refl / (r * r);
+                if range > self.max_range {
+                    if !self.range_wrap {
                         continue;
                     }
-                    let ray = DVec3::new((u as f64 - cx) / fx, -(v as f64 - cy) / fy, 1.0);
-                    let p = ray * (range / ray.length());
-                    xrow[u * 3] = p.x as f32;
-                    xrow[u * 3 + 1] = p.y as f32;
-                    xrow[u * 3 + 2] = p.z as f32;
-                    arow[u] = amplitude as f32;
+                    range -= self.max_range * (range / self.max_range).floor();
                 }
-            });
-        Ok(TofFrame {
-            width: w,
-            height: h,
-            xyz,
-            amplitude: amp,
-        })
+                if range <= 0.0 || amplitude < self.min_amplitude || drop < self.dropout_prob {
+                    continue;
+                }
+                let ray = DVec3::new((u as f64 - cx) / fx, -(v as f64 - cy) / fy, 1.0);
+                let p = ray * (range / ray.length());
+                xrow[u * 3] = p.x as f32;
+                xrow[u * 3 + 1] = p.y as f32;
+                xrow[u * 3 + 2] = p.z as f32;
+                arow[u] = amplitude as f32;
+            }
+        });
+        Ok(TofFrame { width: w, height: h, xyz, amplitude: amp })
     }
 }

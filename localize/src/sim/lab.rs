@@ -27,27 +27,14 @@ fn chair(out: &mut Vec<Object>, x: f64, y: f64, back: f64) {
     out.push(bx([x - s, y - s, 0.42], [x + s, y + s, 0.46], 0.4));
     for (dx, dy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
         let (lx, ly) = (x + dx * (s - 0.02), y + dy * (s - 0.02));
-        out.push(bx(
-            [lx - 0.02, ly - 0.02, 0.0],
-            [lx + 0.02, ly + 0.02, 0.42],
-            0.5,
-        ));
+        out.push(bx([lx - 0.02, ly - 0.02, 0.0], [lx + 0.02, ly + 0.02, 0.42], 0.5));
     }
     let by = y + back * (s - 0.02);
     out.push(bx([x - s, by - 0.02, 0.46], [x + s, by + 0.02, 0.90], 0.4));
 }
 
 /// A shelf unit `[x0, x1] × [y0, y1]`, `h` tall: two sides, a back on side `back_y`, `boards` boards.
-fn shelf(
-    out: &mut Vec<Object>,
-    x0: f64,
-    y0: f64,
-    x1: f64,
-    y1: f64,
-    h: f64,
-    boards: usize,
-    along_x: bool,
-) {
+fn shelf(out: &mut Vec<Object>, x0: f64, y0: f64, x1: f64, y1: f64, h: f64, boards: usize, along_x: bool) {
     let t = 0.03;
     if along_x {
         out.push(bx([x0, y0, 0.0], [x0 + t, y1, h], 0.6));
@@ -75,11 +62,7 @@ impl Scene {
         let mut o = Vec::new();
         let (w, d, h) = (8.0, 6.0, 2.5);
         // Floor and walls (10 cm thick, inner faces at x = 0, x = 8, y = 0, y = 6).
-        o.push(Object::Plane {
-            point: [0.0, 0.0, 0.0],
-            normal: [0.0, 0.0, 1.0],
-            albedo: 0.3,
-        });
+        o.push(Object::Plane { point: [0.0, 0.0, 0.0], normal: [0.0, 0.0, 1.0], albedo: 0.3 });
         o.push(bx([-0.1, -0.1, 0.0], [0.0, d + 0.1, h], 0.8));
         o.push(bx([w, -0.1, 0.0], [w + 0.1, d + 0.1, h], 0.8));
         o.push(bx([0.0, -0.1, 0.0], [w, 0.0, h], 0.8));
@@ -88,11 +71,7 @@ impl Scene {
         for (i, x0) in [1.0, 3.4, 5.8].into_iter().enumerate() {
             table(&mut o, x0, 0.2, x0 + 1.2, 0.9, 0.75);
             let bw = 0.3 + 0.1 * i as f64;
-            o.push(bx(
-                [x0 + 0.3, 0.3, 0.0],
-                [x0 + 0.3 + bw, 0.65, 0.25 + 0.05 * i as f64],
-                0.5,
-            ));
+            o.push(bx([x0 + 0.3, 0.3, 0.0], [x0 + 0.3 + bw, 0.65, 0.25 + 0.05 * i as f64], 0.5));
         }
         chair(&mut o, 1.6, 1.25, -1.0);
         chair(&mut o, 4.0, 1.25, -1.0);
@@ -119,27 +98,8 @@ impl Scene {
         // Middle: a small table with a box on it; a pillar and a waste bin.
         table(&mut o, 3.7, 2.75, 4.3, 3.25, 0.7);
         o.push(bx([3.85, 2.85, 0.7], [4.1, 3.1, 0.9], 0.5));
-        o.push(Object::Cylinder {
-            center: [6.9, 4.7],
-            z_min: 0.0,
-            z_max: h,
-            radius: 0.15,
-            albedo: 0.7,
-        });
-        o.push(Object::Cylinder {
-            center: [1.2, 1.5],
-            z_min: 0.0,
-            z_max: 0.5,
-            radius: 0.18,
-            albedo: 0.5,
-        });
-        Scene {
-            name: "laboratory".into(),
-            room: Some(Room {
-                min: [0.0, 0.0],
-                max: [w, d],
-            }),
-            objects: o,
-        }
+        o.push(Object::Cylinder { center: [6.9, 4.7], z_min: 0.0, z_max: h, radius: 0.15, albedo: 0.7 });
+        o.push(Object::Cylinder { center: [1.2, 1.5], z_min: 0.0, z_max: 0.5, radius: 0.18, albedo: 0.5 });
+        Scene { name: "laboratory".into(), room: Some(Room { min: [0.0, 0.0], max: [w, d] }), objects: o }
     }
 }

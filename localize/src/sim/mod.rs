@@ -21,9 +21,7 @@ pub mod trajectory;
 pub use camera::{Mounting, NoiseModel, TofCamera, TofFrame};
 pub use rng::Rng;
 pub use scene::{Hit, Object, Room, Scene};
-pub use sequence::{
-    CameraFile, Sequence, SimConfig, read_xyz_npy, simulate_frames, write_sequence,
-};
+pub use sequence::{CameraFile, Sequence, SimConfig, read_xyz_npy, simulate_frames, write_sequence};
 pub use trajectory::{Pose2, Trajectory, wrap_angle};
 
 #[cfg(test)]

@@ -140,12 +140,7 @@ impl Object {
         let albedo = self.albedo();
         let (t, normal) = match *self {
             Object::Box { min, max, .. } => slab(o, d.recip(), DVec3::from(min), DVec3::from(max))?,
-            Object::OrientedBox {
-                center,
-                half_size,
-                yaw_deg,
-                ..
-            } => {
+            Object::OrientedBox { center, half_size, yaw_deg, .. } => {
                 let (s, c) = yaw_deg.to_radians().sin_cos();
                 let rel = o - DVec3::from(center);
                 // Into the box frame: rotate by -yaw.
@@ -153,18 +148,9 @@ impl Object {
                 let dl = DVec3::new(c * d.x + s * d.y, -s * d.x + c * d.y, d.z);
                 let h = DVec3::from(half_size);
                 let (t, nl) = slab(ol, dl.recip(), -h, h)?;
-                (
-                    t,
-                    DVec3::new(c * nl.x - s * nl.y, s * nl.x + c * nl.y, nl.z),
-                )
+                (t, DVec3::new(c * nl.x - s * nl.y, s * nl.x + c * nl.y, nl.z))
             }
-            Object::Cylinder {
-                center,
-                z_min,
-                z_max,
-                radius,
-                ..
-            } => {
+            Object::Cylinder { center, z_min, z_max, radius, .. } => {
                 let c = DVec2::from(center);
                 let oc = DVec2::new(o.x, o.y) - c;
                 let dd = DVec2::new(d.x, d.y);
@@ -217,63 +203,30 @@ impl Object {
         let fin = |v: &[f64]| v.iter().all(|x| x.is_finite());
         let ok = match self {
             Object::Box { min, max, albedo } => {
-                fin(min)
-                    && fin(max)
-                    && (0..3).all(|k| max[k] > min[k])
-                    && (0.0..=1.0).contains(albedo)
+                fin(min) && fin(max) && (0..3).all(|k| max[k] > min[k]) && (0.0..=1.0).contains(albedo)
             }
-            Object::OrientedBox {
-                center,
-                half_size,
-                yaw_deg,
-                albedo,
-            } => {
+            Object::OrientedBox { center, half_size, yaw_deg, albedo } => {
                 fin(center)
                     && half_size.iter().all(|&h| h.is_finite() && h > 0.0)
                     && yaw_deg.is_finite()
                     && (0.0..=1.0).contains(albedo)
             }
-            Object::Cylinder {
-                center,
-                z_min,
-                z_max,
-                radius,
-                albedo,
-            } => {
-                fin(center)
-                    && fin(&[*z_min, *z_max])
-                    && z_max > z_min
-                    && *radius > 0.0
-                    && (0.0..=1.0).contains(albedo)
+            Object::Cylinder { center, z_min, z_max, radius, albedo } => {
+                fin(center) && fin(&[*z_min, *z_max]) && z_max > z_min && *radius > 0.0 && (0.0..=1.0).contains(albedo)
             }
-            Object::Plane {
-                point,
-                normal,
-                albedo,
-            } => {
-                fin(point)
-                    && fin(normal)
-                    && DVec3::from(*normal).length() > 1e-12
-                    && (0.0..=1.0).contains(albedo)
+            Object::Plane { point, normal, albedo } => {
+                fin(point) && fin(normal) && DVec3::from(*normal).length() > 1e-12 && (0.0..=1.0).contains(albedo)
             }
         };
-        if ok {
-            Ok(())
-        } else {
-            Err(format!(
-                "object {i} ({self:?}) has empty, inverted or non-finite geometry"
-            ))
-        }
+        if ok { Ok(()) } else { Err(format!("object {i} ({self:?}) has empty, inverted or non-finite geometry")) }
     }
 }
 
 impl Scene {
     /// Parses a scene from JSON text; `path` only names it in errors.
     pub fn from_json(text: &str, path: &Path) -> Result<Scene> {
-        let scene: Scene = serde_json::from_str(text).map_err(|e| Error::Scene {
-            path: path.to_path_buf(),
-            reason: format!("does not parse: {e}"),
-        })?;
+        let scene: Scene = serde_json::from_str(text)
+            .map_err(|e| Error::Scene { path: path.to_path_buf(), reason: format!("does not parse: {e}") })?;
         scene.validate(path)?;
         Ok(scene)
     }
@@ -288,16 +241,10 @@ impl Scene {
     /// Checks that the scene describes something and that every object is well formed.
     pub fn validate(&self, path: &Path) -> Result<()> {
         if self.objects.is_empty() {
-            return Err(Error::Scene {
-                path: path.to_path_buf(),
-                reason: "describes nothing (0 objects)".into(),
-            });
+            return Err(Error::Scene { path: path.to_path_buf(), reason: "describes nothing (0 objects)".into() });
         }
         for (i, o) in self.objects.iter().enumerate() {
-            o.validate(i).map_err(|reason| Error::Scene {
-                path: path.to_path_buf(),
-                reason,
-            })?;
+            o.validate(i).map_err(|reason| Error::Scene { path: path.to_path_buf(), reason })?;
         }
         Ok(())
     }
@@ -328,21 +275,12 @@ impl Scene {
         let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
         for o in &self.objects {
             let (a, b) = match *o {
-                Object::Box { min, max, .. } => {
-                    (DVec2::new(min[0], min[1]), DVec2::new(max[0], max[1]))
-                }
-                Object::OrientedBox {
-                    center, half_size, ..
-                } => {
+                Object::Box { min, max, .. } => (DVec2::new(min[0], min[1]), DVec2::new(max[0], max[1])),
+                Object::OrientedBox { center, half_size, .. } => {
                     let r = DVec2::new(half_size[0], half_size[1]).length();
-                    (
-                        DVec2::new(center[0], center[1]) - r,
-                        DVec2::new(center[0], center[1]) + r,
-                    )
+                    (DVec2::new(center[0], center[1]) - r, DVec2::new(center[0], center[1]) + r)
                 }
-                Object::Cylinder { center, radius, .. } => {
-                    (DVec2::from(center) - radius, DVec2::from(center) + radius)
-                }
+                Object::Cylinder { center, radius, .. } => (DVec2::from(center) - radius, DVec2::from(center) + radius),
                 Object::Plane { .. } => continue,
             };
             lo = lo.min(a);
@@ -351,9 +289,6 @@ impl Scene {
         if !lo.is_finite() {
             (lo, hi) = (DVec2::ZERO, DVec2::ZERO);
         }
-        Room {
-            min: lo.to_array(),
-            max: hi.to_array(),
-        }
+        Room { min: lo.to_array(), max: hi.to_array() }
     }
 }

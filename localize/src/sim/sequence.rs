@@ -51,19 +51,13 @@ pub fn simulate_frames(cfg: &SimConfig) -> Result<Vec<TofFrame>> {
         .poses
         .iter()
         .enumerate()
-        .map(|(i, &p)| {
-            cfg.camera
-                .render(&cfg.scene, &cfg.mounting, p, cfg.seed, i as u64)
-        })
+        .map(|(i, &p)| cfg.camera.render(&cfg.scene, &cfg.mounting, p, cfg.seed, i as u64))
         .collect()
 }
 
 fn frame_paths(dir: &Path, i: usize) -> (PathBuf, PathBuf) {
     let f = dir.join("frames");
-    (
-        f.join(format!("{i:06}_xyz.npy")),
-        f.join(format!("{i:06}_amp.npy")),
-    )
+    (f.join(format!("{i:06}_xyz.npy")), f.join(format!("{i:06}_amp.npy")))
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
@@ -72,30 +66,20 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
 
 /// Simulates `cfg` into the folder `dir` (created if missing): the library side of `peregrine sim tof`.
 /// `progress(i)` is called after each frame.
-pub fn write_sequence(
-    dir: impl AsRef<Path>,
-    cfg: &SimConfig,
-    mut progress: impl FnMut(usize),
-) -> Result<CameraFile> {
+pub fn write_sequence(dir: impl AsRef<Path>, cfg: &SimConfig, mut progress: impl FnMut(usize)) -> Result<CameraFile> {
     let dir = dir.as_ref();
     cfg.scene.validate(Path::new("<scene>"))?;
     cfg.camera.validate()?;
     std::fs::create_dir_all(dir.join("frames")).map_err(Error::io(dir))?;
-    let info = CameraFile {
-        camera: cfg.camera,
-        mounting: cfg.mounting,
-        seed: cfg.seed,
-        frames: cfg.trajectory.poses.len(),
-    };
+    let info =
+        CameraFile { camera: cfg.camera, mounting: cfg.mounting, seed: cfg.seed, frames: cfg.trajectory.poses.len() };
     let json = serde_json::to_string_pretty(&info).unwrap_or_default();
     write_text(&dir.join("camera.json"), &json)?;
     write_text(&dir.join("scene.json"), &cfg.scene.to_json())?;
     write_text(&dir.join("groundtruth.txt"), &cfg.trajectory.to_tum())?;
     let (w, h) = (cfg.camera.width as u64, cfg.camera.height as u64);
     for (i, &p) in cfg.trajectory.poses.iter().enumerate() {
-        let f = cfg
-            .camera
-            .render(&cfg.scene, &cfg.mounting, p, cfg.seed, i as u64)?;
+        let f = cfg.camera.render(&cfg.scene, &cfg.mounting, p, cfg.seed, i as u64)?;
         let (xp, ap) = frame_paths(dir, i);
         write_npy_array(&xp, &[h, w, 3], &f.xyz)?;
         write_npy_array(&ap, &[h, w], &f.amplitude)?;
@@ -121,17 +105,11 @@ impl Sequence {
         let dir = dir.as_ref().to_path_buf();
         let cp = dir.join("camera.json");
         let text = std::fs::read_to_string(&cp).map_err(Error::io(&cp))?;
-        let info: CameraFile = serde_json::from_str(&text).map_err(|e| Error::Sequence {
-            path: cp.clone(),
-            reason: format!("does not parse: {e}"),
-        })?;
+        let info: CameraFile = serde_json::from_str(&text)
+            .map_err(|e| Error::Sequence { path: cp.clone(), reason: format!("does not parse: {e}") })?;
         info.camera.validate()?;
         let gp = dir.join("groundtruth.txt");
-        let ground_truth = if gp.exists() {
-            Some(Trajectory::load_tum(&gp)?)
-        } else {
-            None
-        };
+        let ground_truth = if gp.exists() { Some(Trajectory::load_tum(&gp)?) } else { None };
         if let Some(gt) = &ground_truth
             && gt.poses.len() != info.frames
         {
@@ -140,11 +118,7 @@ impl Sequence {
                 reason: format!("{} poses for {} frames", gt.poses.len(), info.frames),
             });
         }
-        Ok(Sequence {
-            dir,
-            info,
-            ground_truth,
-        })
+        Ok(Sequence { dir, info, ground_truth })
     }
 
     /// Number of frames.

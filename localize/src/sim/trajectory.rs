@@ -61,22 +61,9 @@ const DT: f64 = 0.1;
 impl Trajectory {
     /// An ellipse loop around `center` with semi-axes `radii`, `n` poses, counter-clockwise when `ccw`, starting at
     /// angle `phase` (radians); the heading follows the tangent.
-    pub fn ellipse(
-        center: [f64; 2],
-        radii: [f64; 2],
-        n: usize,
-        ccw: bool,
-        phase: f64,
-    ) -> Result<Trajectory> {
-        if n == 0
-            || !(radii[0] > 0.0 && radii[1] > 0.0)
-            || !center.iter().chain(&radii).all(|v| v.is_finite())
-        {
-            return Err(Error::param(
-                "loop",
-                format!("{n} poses, radii {radii:?}"),
-                "needs n > 0, finite radii > 0",
-            ));
+    pub fn ellipse(center: [f64; 2], radii: [f64; 2], n: usize, ccw: bool, phase: f64) -> Result<Trajectory> {
+        if n == 0 || !(radii[0] > 0.0 && radii[1] > 0.0) || !center.iter().chain(&radii).all(|v| v.is_finite()) {
+            return Err(Error::param("loop", format!("{n} poses, radii {radii:?}"), "needs n > 0, finite radii > 0"));
         }
         let sgn = if ccw { 1.0 } else { -1.0 };
         let mut t = Trajectory::default();
@@ -85,11 +72,7 @@ impl Trajectory {
             let (s, c) = phi.sin_cos();
             let (dx, dy) = (-radii[0] * s * sgn, radii[1] * c * sgn);
             t.times.push(i as f64 * DT);
-            t.poses.push(Pose2::new(
-                center[0] + radii[0] * c,
-                center[1] + radii[1] * s,
-                dy.atan2(dx),
-            ));
+            t.poses.push(Pose2::new(center[0] + radii[0] * c, center[1] + radii[1] * s, dy.atan2(dx)));
         }
         Ok(t)
     }
@@ -108,26 +91,14 @@ impl Trajectory {
     pub fn line(a: [f64; 2], b: [f64; 2], n: usize) -> Result<Trajectory> {
         let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
         if n == 0 || !len.is_finite() || len <= 0.0 {
-            return Err(Error::param(
-                "line",
-                format!("{a:?} -> {b:?}, {n} poses"),
-                "needs n > 0 and a != b",
-            ));
+            return Err(Error::param("line", format!("{a:?} -> {b:?}, {n} poses"), "needs n > 0 and a != b"));
         }
         let th = (b[1] - a[1]).atan2(b[0] - a[0]);
         let mut t = Trajectory::default();
         for i in 0..n {
-            let f = if n == 1 {
-                0.0
-            } else {
-                i as f64 / (n - 1) as f64
-            };
+            let f = if n == 1 { 0.0 } else { i as f64 / (n - 1) as f64 };
             t.times.push(i as f64 * DT);
-            t.poses.push(Pose2::new(
-                a[0] + (b[0] - a[0]) * f,
-                a[1] + (b[1] - a[1]) * f,
-                th,
-            ));
+            t.poses.push(Pose2::new(a[0] + (b[0] - a[0]) * f, a[1] + (b[1] - a[1]) * f, th));
         }
         Ok(t)
     }
@@ -140,11 +111,7 @@ impl Trajectory {
             if line.is_empty() || line.starts_with('#') {
                 continue;
             }
-            let err = |reason: String| Error::Trajectory {
-                path: path.to_path_buf(),
-                line: i + 1,
-                reason,
-            };
+            let err = |reason: String| Error::Trajectory { path: path.to_path_buf(), line: i + 1, reason };
             let v: Vec<f64> = line
                 .split_whitespace()
                 .map(|s| s.parse::<f64>().map_err(|e| err(format!("{s:?}: {e}"))))
@@ -161,11 +128,7 @@ impl Trajectory {
             t.poses.push(Pose2::new(v[1], v[2], yaw));
         }
         if t.poses.is_empty() {
-            return Err(Error::Trajectory {
-                path: path.to_path_buf(),
-                line: 0,
-                reason: "no poses".into(),
-            });
+            return Err(Error::Trajectory { path: path.to_path_buf(), line: 0, reason: "no poses".into() });
         }
         Ok(t)
     }
@@ -183,10 +146,7 @@ impl Trajectory {
         let mut s = String::from("# timestamp tx ty tz qx qy qz qw\n");
         for (t, p) in self.times.iter().zip(&self.poses) {
             let (qz, qw) = (p.theta / 2.0).sin_cos();
-            s.push_str(&format!(
-                "{t:.6} {:.6} {:.6} 0.000000 0 0 {qz:.9} {qw:.9}\n",
-                p.x, p.y
-            ));
+            s.push_str(&format!("{t:.6} {:.6} {:.6} 0.000000 0 0 {qz:.9} {qw:.9}\n", p.x, p.y));
         }
         s
     }
@@ -197,11 +157,7 @@ impl Trajectory {
         let mut t = Trajectory::default();
         for p in parts {
             let off = t.times.last().map_or(0.0, |l| l + DT);
-            t.times.extend(
-                p.times
-                    .iter()
-                    .map(|x| x - p.times.first().copied().unwrap_or(0.0) + off),
-            );
+            t.times.extend(p.times.iter().map(|x| x - p.times.first().copied().unwrap_or(0.0) + off));
             t.poses.extend_from_slice(&p.poses);
         }
         t
@@ -221,10 +177,7 @@ mod tests {
             assert!((a.x - b.x).abs() < 1e-6 && (a.y - b.y).abs() < 1e-6);
             assert!(wrap_angle(a.theta - b.theta).abs() < 1e-7);
         }
-        assert!(matches!(
-            Trajectory::from_tum("0 1 2\n", Path::new("x")),
-            Err(Error::Trajectory { line: 1, .. })
-        ));
+        assert!(matches!(Trajectory::from_tum("0 1 2\n", Path::new("x")), Err(Error::Trajectory { line: 1, .. })));
         assert!(Trajectory::from_tum("# only\n", Path::new("x")).is_err());
         assert!(Trajectory::line([0.0, 0.0], [0.0, 0.0], 3).is_err());
     }

@@ -33,11 +33,7 @@ pub type CornerDetector = fn(ImageView<'_, u8>, u8, &TofParams) -> Result<Vec<Co
 /// The method's detector: level 1 = good-features-to-track with the Harris response on `I_d`; level 2 = the same on
 /// `GaussianBlur_σ(equalizeHist(I_d))` (REFLECT_101 border, OpenCV's 8-bit kernel size for σ).
 pub fn harris_corners(grey: ImageView<'_, u8>, level: u8, p: &TofParams) -> Result<Vec<Corner>> {
-    let max = if level == 1 {
-        p.max_corners_l1
-    } else {
-        p.max_corners_l2
-    };
+    let max = if level == 1 { p.max_corners_l1 } else { p.max_corners_l2 };
     let gftt = GfttParams {
         max_corners: max as i32,
         quality_level: p.quality_level,
@@ -91,11 +87,7 @@ pub struct FrameStats {
 }
 
 /// The grey image `I_d` of a frame (module doc) and its validity mask, counting invalid and non-finite pixels.
-pub fn depth_to_grey(
-    frame: &TofFrame,
-    p: &TofParams,
-    stats: &mut FrameStats,
-) -> Result<(Image<u8>, Vec<bool>)> {
+pub fn depth_to_grey(frame: &TofFrame, p: &TofParams, stats: &mut FrameStats) -> Result<(Image<u8>, Vec<bool>)> {
     check_frame(frame)?;
     let (w, h) = (frame.width, frame.height);
     // z of every valid pixel, 0 where invalid (one pass over the XYZ buffer).
@@ -103,12 +95,7 @@ pub fn depth_to_grey(
     let mut grey = vec![0u8; w * h];
     let (zn, scale) = (p.z_near as f32, (255.0 / (p.z_far - p.z_near)) as f32);
     let mut nonfinite = 0;
-    for ((q, z), g) in frame
-        .xyz
-        .chunks_exact(3)
-        .zip(zs.iter_mut())
-        .zip(grey.iter_mut())
-    {
+    for ((q, z), g) in frame.xyz.chunks_exact(3).zip(zs.iter_mut()).zip(grey.iter_mut()) {
         if !(q[0].is_finite() && q[1].is_finite() && q[2].is_finite()) {
             nonfinite += 1;
         } else if q[2] > 0.0 {
@@ -120,10 +107,7 @@ pub fn depth_to_grey(
     let mut valid: Vec<bool> = zs.iter().map(|&z| z > 0.0).collect();
     stats.invalid_pixels = valid.iter().filter(|&&v| !v).count();
     if stats.invalid_pixels == w * h {
-        return Err(Error::AllInvalidDepth {
-            what: "frame".into(),
-            pixels: w * h,
-        });
+        return Err(Error::AllInvalidDepth { what: "frame".into(), pixels: w * h });
     }
     // Flying pixels: strictly between both neighbours of a row or column pair, far from both, and off the line
     // through them (so a steep but smooth surface is kept). Invalid neighbours have z = 0 and never qualify.
@@ -138,11 +122,7 @@ pub fn depth_to_grey(
     };
     let mut flying = Vec::new();
     for y in 1..h - 1 {
-        let (up, row, down) = (
-            &zs[(y - 1) * w..y * w],
-            &zs[y * w..(y + 1) * w],
-            &zs[(y + 1) * w..(y + 2) * w],
-        );
+        let (up, row, down) = (&zs[(y - 1) * w..y * w], &zs[y * w..(y + 1) * w], &zs[(y + 1) * w..(y + 2) * w]);
         for x in 1..w - 1 {
             let zc = row[x];
             if zc > 0.0 && (between(row[x - 1], zc, row[x + 1]) || between(up[x], zc, down[x])) {
@@ -189,24 +169,13 @@ pub fn check_frame(frame: &TofFrame) -> Result<()> {
 }
 
 /// Foreground-mean 3D position of the corner at pixel `(u, v)` (module doc), or `None` without valid depth.
-pub fn corner_point(
-    frame: &TofFrame,
-    valid: &[bool],
-    u: usize,
-    v: usize,
-    jump: f64,
-) -> Option<DVec3> {
+pub fn corner_point(frame: &TofFrame, valid: &[bool], u: usize, v: usize, jump: f64) -> Option<DVec3> {
     let (w, h) = (frame.width, frame.height);
     let at = |x: usize, y: usize| {
         let q = &frame.xyz[(y * w + x) * 3..(y * w + x) * 3 + 3];
         DVec3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]))
     };
-    let (y0, y1, x0, x1) = (
-        v.saturating_sub(1),
-        (v + 2).min(h),
-        u.saturating_sub(1),
-        (u + 2).min(w),
-    );
+    let (y0, y1, x0, x1) = (v.saturating_sub(1), (v + 2).min(h), u.saturating_sub(1), (u + 2).min(w));
     let mut zmin = f64::INFINITY;
     for y in y0..y1 {
         for x in x0..x1 {
@@ -231,10 +200,7 @@ pub fn corner_point(
 }
 
 /// Steps 1–2 for one frame: the corners of both levels with their 3D positions, after the height filter.
-pub fn detect_corners(
-    frame: &TofFrame,
-    p: &TofParams,
-) -> Result<(Vec<ObservedCorner>, FrameStats)> {
+pub fn detect_corners(frame: &TofFrame, p: &TofParams) -> Result<(Vec<ObservedCorner>, FrameStats)> {
     detect_corners_with(frame, p, harris_corners)
 }
 
@@ -276,13 +242,7 @@ pub fn detect_corners_with(
                 stats.dropped_height += 1;
                 continue;
             }
-            out.push(ObservedCorner {
-                level,
-                u: c.x,
-                v: c.y,
-                cam,
-                robot,
-            });
+            out.push(ObservedCorner { level, u: c.x, v: c.y, cam, robot });
         }
     }
     Ok((out, stats))
@@ -299,24 +259,13 @@ mod tests {
                 xyz.extend_from_slice(&f(x, y));
             }
         }
-        TofFrame {
-            width: w,
-            height: h,
-            xyz,
-            amplitude: vec![0.0; w * h],
-        }
+        TofFrame { width: w, height: h, xyz, amplitude: vec![0.0; w * h] }
     }
 
     #[test]
     fn grey_map_is_linear_and_fills_holes() {
         let p = TofParams::default();
-        let f = frame(10, 8, |x, _| {
-            if x == 3 {
-                [f32::NAN, 0.0, 1.0]
-            } else {
-                [0.0, 0.0, 0.3 + 0.47 * x as f32]
-            }
-        });
+        let f = frame(10, 8, |x, _| if x == 3 { [f32::NAN, 0.0, 1.0] } else { [0.0, 0.0, 0.3 + 0.47 * x as f32] });
         let mut st = FrameStats::default();
         let (g, valid) = depth_to_grey(&f, &p, &mut st).unwrap();
         assert_eq!((st.nonfinite_pixels, st.invalid_pixels), (8, 8));
@@ -346,27 +295,15 @@ mod tests {
         assert_eq!(st.flying_pixels, 6);
         assert!(!valid[10 + 5] && valid[10 + 4] && valid[10 + 6]);
         let dead = frame(10, 8, |_, _| [0.0, 0.0, 0.0]);
-        assert!(matches!(
-            depth_to_grey(&dead, &p, &mut st),
-            Err(Error::AllInvalidDepth { .. })
-        ));
-        let bad = TofFrame {
-            xyz: vec![0.0; 5],
-            ..dead
-        };
+        assert!(matches!(depth_to_grey(&dead, &p, &mut st), Err(Error::AllInvalidDepth { .. })));
+        let bad = TofFrame { xyz: vec![0.0; 5], ..dead };
         assert!(matches!(check_frame(&bad), Err(Error::FrameShape { .. })));
     }
 
     #[test]
     fn corner_point_takes_the_foreground() {
         // Left half at z = 1, right half at z = 3: the corner at the edge takes the z = 1 side only.
-        let f = frame(10, 8, |x, y| {
-            if x < 5 {
-                [x as f32, y as f32, 1.0]
-            } else {
-                [x as f32, y as f32, 3.0]
-            }
-        });
+        let f = frame(10, 8, |x, y| if x < 5 { [x as f32, y as f32, 1.0] } else { [x as f32, y as f32, 3.0] });
         let valid = vec![true; 80];
         let q = corner_point(&f, &valid, 5, 4, 0.05).unwrap();
         assert_eq!(q, DVec3::new(4.0, 4.0, 1.0));

@@ -18,8 +18,7 @@ use super::map::{StoredRelation, TofMap};
 use super::params::{TofParams, Variant};
 use crate::error::Result;
 use crate::sim::{
-    Mounting, Object, Pose2, Rng, Room, Scene, SimConfig, TofCamera, Trajectory, simulate_frames,
-    wrap_angle,
+    Mounting, Object, Pose2, Rng, Room, Scene, SimConfig, TofCamera, Trajectory, simulate_frames, wrap_angle,
 };
 use glam::{DVec2, DVec3};
 use std::time::Instant;
@@ -73,14 +72,8 @@ pub fn identification_correct(
         let w = truth.apply(DVec2::new(c.robot.x, c.robot.y));
         DVec3::new(w.x, w.y, c.robot.z)
     };
-    let (a, b) = (
-        world(&res.corners[id.observed.0]),
-        world(&res.corners[id.observed.1]),
-    );
-    let (la, lb) = (
-        map.landmarks[id.landmarks.0 as usize].pos,
-        map.landmarks[id.landmarks.1 as usize].pos,
-    );
+    let (a, b) = (world(&res.corners[id.observed.0]), world(&res.corners[id.observed.1]));
+    let (la, lb) = (map.landmarks[id.landmarks.0 as usize].pos, map.landmarks[id.landmarks.1 as usize].pos);
     (a - la).length() < radius && (b - lb).length() < radius
 }
 
@@ -131,13 +124,7 @@ pub fn grow_map(map: &TofMap, factor: usize, seed: u64) -> TofMap {
         let desc = [base.desc[0], pick(&mut rng).desc[1], pick(&mut rng).desc[2]];
         let a = (rng.next_u64() % nl) as u32;
         let b = ((u64::from(a) + 1 + rng.next_u64() % (nl - 1)) % nl) as u32;
-        rels.push(StoredRelation {
-            variant: base.variant,
-            level: base.level,
-            a,
-            b,
-            desc,
-        });
+        rels.push(StoredRelation { variant: base.variant, level: base.level, a, b, desc });
     }
     TofMap::for_lookup(map.landmarks.clone(), rels)
 }
@@ -174,18 +161,9 @@ impl EvalConfig {
             Trajectory::ellipse([4.0, 3.0], [2.2, 1.4], 120, false, 0.1)?,
         ]);
         let tests = vec![
-            (
-                "loop+10cm".to_string(),
-                Trajectory::ellipse([4.0, 3.0], [1.9, 1.1], 120, true, 0.37)?,
-            ),
-            (
-                "loop-cw".to_string(),
-                Trajectory::ellipse([4.05, 2.95], [2.1, 1.3], 120, false, 1.1)?,
-            ),
-            (
-                "line".to_string(),
-                Trajectory::line([1.6, 2.1], [6.4, 2.1], 60)?,
-            ),
+            ("loop+10cm".to_string(), Trajectory::ellipse([4.0, 3.0], [1.9, 1.1], 120, true, 0.37)?),
+            ("loop-cw".to_string(), Trajectory::ellipse([4.05, 2.95], [2.1, 1.3], 120, false, 1.1)?),
+            ("line".to_string(), Trajectory::line([1.6, 2.1], [6.4, 2.1], 60)?),
         ];
         let mut camera = TofCamera::default();
         camera.noise.sigma = sigma;
@@ -215,12 +193,7 @@ pub struct EvalRow {
     pub metrics: RunMetrics,
 }
 
-fn sim(
-    cfg: &EvalConfig,
-    traj: &Trajectory,
-    seed: u64,
-    mounting: Mounting,
-) -> Result<Vec<crate::sim::TofFrame>> {
+fn sim(cfg: &EvalConfig, traj: &Trajectory, seed: u64, mounting: Mounting) -> Result<Vec<crate::sim::TofFrame>> {
     simulate_frames(&SimConfig {
         scene: cfg.scene.clone(),
         camera: cfg.camera,
@@ -233,15 +206,7 @@ fn sim(
 /// Builds the map of `cfg`'s mapping run.
 pub fn eval_map(cfg: &EvalConfig) -> Result<TofMap> {
     let frames = sim(cfg, &cfg.mapping, cfg.map_seed, cfg.params.mounting)?;
-    Ok(build_map_with(
-        frames
-            .into_iter()
-            .zip(cfg.mapping.poses.iter().copied())
-            .map(Ok),
-        &cfg.params,
-        cfg.detector,
-    )?
-    .0)
+    Ok(build_map_with(frames.into_iter().zip(cfg.mapping.poses.iter().copied()).map(Ok), &cfg.params, cfg.detector)?.0)
 }
 
 /// Runs every test path and seed with each of `variants` against `map` (time measured at 1 thread).
@@ -251,13 +216,7 @@ pub fn evaluate(cfg: &EvalConfig, map: &TofMap, variants: &[Variant]) -> Result<
         for &seed in &cfg.test_seeds {
             let frames = sim(cfg, traj, seed, cfg.params.mounting)?;
             for &variant in variants {
-                let mut loc = Localizer::new(
-                    map.clone(),
-                    TofParams {
-                        variant,
-                        ..cfg.params
-                    },
-                )?;
+                let mut loc = Localizer::new(map.clone(), TofParams { variant, ..cfg.params })?;
                 loc.detector = cfg.detector;
                 let (results, ms) = peregrine_kernels::par::with_threads(1, || -> Result<_> {
                     let mut results = Vec::with_capacity(frames.len());
@@ -271,12 +230,7 @@ pub fn evaluate(cfg: &EvalConfig, map: &TofMap, variants: &[Variant]) -> Result<
                     Ok((results, ms))
                 })?;
                 let m = metrics(&results, &traj.poses, map, &ms);
-                rows.push(EvalRow {
-                    path: name.clone(),
-                    seed,
-                    variant,
-                    metrics: m,
-                });
+                rows.push(EvalRow { path: name.clone(), seed, variant, metrics: m });
             }
         }
     }
@@ -306,19 +260,9 @@ pub fn top_view(scene: &Scene, truth: &[Pose2], results: &[FrameResult], map: &T
     for o in &scene.objects {
         match *o {
             Object::Box { min, max, .. } => {
-                footprints.push(vec![
-                    [min[0], min[1]],
-                    [max[0], min[1]],
-                    [max[0], max[1]],
-                    [min[0], max[1]],
-                ]);
+                footprints.push(vec![[min[0], min[1]], [max[0], min[1]], [max[0], max[1]], [min[0], max[1]]]);
             }
-            Object::OrientedBox {
-                center,
-                half_size,
-                yaw_deg,
-                ..
-            } => {
+            Object::OrientedBox { center, half_size, yaw_deg, .. } => {
                 let (s, c) = yaw_deg.to_radians().sin_cos();
                 let pts = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
                     .map(|(a, b)| {
@@ -342,12 +286,7 @@ pub fn top_view(scene: &Scene, truth: &[Pose2], results: &[FrameResult], map: &T
     }
     let mut ids: Vec<u32> = results
         .iter()
-        .flat_map(|r| {
-            r.identifications
-                .iter()
-                .filter(|i| i.kept)
-                .flat_map(|i| [i.landmarks.0, i.landmarks.1])
-        })
+        .flat_map(|r| r.identifications.iter().filter(|i| i.kept).flat_map(|i| [i.landmarks.0, i.landmarks.1]))
         .collect();
     ids.sort_unstable();
     ids.dedup();
@@ -355,15 +294,8 @@ pub fn top_view(scene: &Scene, truth: &[Pose2], results: &[FrameResult], map: &T
         room: Some([min, max]),
         footprints,
         truth: truth.iter().map(|p| [p.x, p.y]).collect(),
-        estimate: results
-            .iter()
-            .filter_map(|r| r.pose.ok())
-            .map(|p| [p.x, p.y])
-            .collect(),
-        identified: ids
-            .iter()
-            .map(|&i| map.landmarks[i as usize].pos.to_array())
-            .collect(),
+        estimate: results.iter().filter_map(|r| r.pose.ok()).map(|p| [p.x, p.y]).collect(),
+        identified: ids.iter().map(|&i| map.landmarks[i as usize].pos.to_array()).collect(),
     }
 }
 
@@ -374,13 +306,7 @@ pub fn pooled(rows: &[&EvalRow]) -> RunMetrics {
     let frames: usize = rows.iter().map(|r| r.metrics.frames).sum();
     let localized: usize = rows.iter().map(|r| r.metrics.localized).sum();
     let ids: usize = rows.iter().map(|r| r.metrics.identifications).sum();
-    let avg = |f: fn(&RunMetrics) -> f64| {
-        rows.iter()
-            .map(|r| f(&r.metrics))
-            .filter(|v| v.is_finite())
-            .sum::<f64>()
-            / n
-    };
+    let avg = |f: fn(&RunMetrics) -> f64| rows.iter().map(|r| f(&r.metrics)).filter(|v| v.is_finite()).sum::<f64>() / n;
     RunMetrics {
         frames,
         localized,
@@ -390,10 +316,7 @@ pub fn pooled(rows: &[&EvalRow]) -> RunMetrics {
         yaw_median_deg: avg(|m| m.yaw_median_deg),
         yaw_p95_deg: avg(|m| m.yaw_p95_deg),
         identifications: ids,
-        precision: rows
-            .iter()
-            .map(|r| r.metrics.precision * r.metrics.identifications as f64)
-            .sum::<f64>()
+        precision: rows.iter().map(|r| r.metrics.precision * r.metrics.identifications as f64).sum::<f64>()
             / ids.max(1) as f64,
         ms_mean: avg(|m| m.ms_mean),
         ms_p95: avg(|m| m.ms_p95),
@@ -422,11 +345,7 @@ pub const TABLE_HEADER: &str = "| run | localized | pos. median (cm) | pos. p95 
 
 /// The evaluation report printed by `examples/tof_eval.rs`: both variants at each noise level, then the time per
 /// frame as the map grows 10× and 100× (at σ = 1 cm). `progress` receives each finished line.
-pub fn report(
-    noises: &[f64],
-    detector: CornerDetector,
-    mut progress: impl FnMut(&str),
-) -> Result<String> {
+pub fn report(noises: &[f64], detector: CornerDetector, mut progress: impl FnMut(&str)) -> Result<String> {
     let mut out = String::new();
     let mut emit = |s: String, out: &mut String| {
         progress(&s);
@@ -458,18 +377,11 @@ pub fn report(
         cfg.tests.truncate(1);
         cfg.test_seeds.truncate(1);
         emit(String::new(), &mut out);
-        emit(
-            TABLE_HEADER.replace("| run |", "| map growth (σ = 1 cm, first path) |"),
-            &mut out,
-        );
+        emit(TABLE_HEADER.replace("| run |", "| map growth (σ = 1 cm, first path) |"), &mut out);
         for variant in [Variant::Faithful, Variant::Invariant] {
             let base = TofMap::for_lookup(
                 map.landmarks.clone(),
-                map.relations
-                    .iter()
-                    .filter(|r| r.variant == variant)
-                    .copied()
-                    .collect(),
+                map.relations.iter().filter(|r| r.variant == variant).copied().collect(),
             );
             for factor in [1usize, 10, 100] {
                 let big = grow_map(&base, factor, 77);
@@ -507,33 +419,15 @@ mod tests {
             seed: 5,
         };
         write_sequence(dir.join("map"), &base, |_| {}).unwrap();
-        write_sequence(
-            dir.join("test"),
-            &SimConfig {
-                trajectory: test_traj,
-                seed: 6,
-                ..base.clone()
-            },
-            |_| {},
-        )
-        .unwrap();
-        let p = TofParams {
-            variant: Variant::Invariant,
-            ..TofParams::default()
-        };
+        write_sequence(dir.join("test"), &SimConfig { trajectory: test_traj, seed: 6, ..base.clone() }, |_| {})
+            .unwrap();
+        let p = TofParams { variant: Variant::Invariant, ..TofParams::default() };
         let map = map_sequence(&Sequence::open(dir.join("map")).unwrap(), &p).unwrap();
         mapfile::save(dir.join("lab.map"), &map, &p).unwrap();
         let (map, q) = mapfile::load(dir.join("lab.map")).unwrap();
         assert_eq!(q, p);
         let seq = Sequence::open(dir.join("test")).unwrap();
-        let loc = Localizer::new(
-            map,
-            TofParams {
-                mounting: seq.info.mounting,
-                ..p
-            },
-        )
-        .unwrap();
+        let loc = Localizer::new(map, TofParams { mounting: seq.info.mounting, ..p }).unwrap();
         let (results, traj) = locate_sequence(&loc, &seq, |_| {}).unwrap();
         let gt = seq.ground_truth.clone().unwrap();
         let m = metrics(&results, &gt.poses, &loc.map, &vec![0.0; results.len()]);
@@ -555,34 +449,15 @@ mod tests {
     #[test]
     fn grown_maps_keep_the_original_relations() {
         let lm = vec![
-            super::super::Landmark {
-                pos: DVec3::new(0.0, 0.0, 0.5),
-                count: 3,
-            },
-            super::super::Landmark {
-                pos: DVec3::new(1.0, 0.0, 0.5),
-                count: 3,
-            },
-            super::super::Landmark {
-                pos: DVec3::new(0.0, 1.0, 0.9),
-                count: 3,
-            },
+            super::super::Landmark { pos: DVec3::new(0.0, 0.0, 0.5), count: 3 },
+            super::super::Landmark { pos: DVec3::new(1.0, 0.0, 0.5), count: 3 },
+            super::super::Landmark { pos: DVec3::new(0.0, 1.0, 0.9), count: 3 },
         ];
-        let rel = vec![StoredRelation {
-            variant: Variant::Invariant,
-            level: 1,
-            a: 0,
-            b: 1,
-            desc: [1.0, 0.0, 0.5],
-        }];
+        let rel = vec![StoredRelation { variant: Variant::Invariant, level: 1, a: 0, b: 1, desc: [1.0, 0.0, 0.5] }];
         let m = TofMap::for_lookup(lm, rel.clone());
         let g = grow_map(&m, 10, 1);
         assert_eq!(g.relations.len(), 10);
         assert_eq!(g.relations[0], rel[0]);
-        assert!(
-            g.relations
-                .iter()
-                .all(|r| r.a != r.b && (r.a as usize) < 3 && (r.b as usize) < 3)
-        );
+        assert!(g.relations.iter().all(|r| r.a != r.b && (r.a as usize) < 3 && (r.b as usize) < 3));
     }
 }

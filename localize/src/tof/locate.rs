@@ -33,9 +33,7 @@
 //! `consensus` is our addition, not the paper's; the rest of steps 4–5 is as the paper: the
 //! identification test, ≤ 10 identifications (level 1 first), one pose each, Chebyshev k = 1.6, median.
 
-use super::corners::{
-    CornerDetector, FrameStats, ObservedCorner, detect_corners_with, harris_corners,
-};
+use super::corners::{CornerDetector, FrameStats, ObservedCorner, detect_corners_with, harris_corners};
 use super::map::TofMap;
 use super::params::{TofParams, Variant};
 use super::pose::{chebyshev_filter, median_pose, pose_from_pair};
@@ -118,12 +116,7 @@ impl Localizer {
         if index.cells() == 0 || map.landmarks.is_empty() {
             return Err(Error::EmptyMap);
         }
-        Ok(Localizer {
-            map,
-            params,
-            detector: harris_corners,
-            index,
-        })
+        Ok(Localizer { map, params, detector: harris_corners, index })
     }
 
     /// Localizes one frame (module doc). Errors only for unusable input (wrong shape, all-invalid depth); a frame
@@ -138,9 +131,7 @@ impl Localizer {
     pub fn locate_corners(&self, corners: Vec<ObservedCorner>, stats: FrameStats) -> FrameResult {
         let p = &self.params;
         let mut res = FrameResult {
-            pose: Err(NotLocalized::FewCorners {
-                usable: corners.len(),
-            }),
+            pose: Err(NotLocalized::FewCorners { usable: corners.len() }),
             corners,
             identifications: Vec::new(),
             stats,
@@ -207,13 +198,8 @@ impl Localizer {
             }
             let xy = |v: DVec3| DVec2::new(v.x, v.y);
             let (ca, cb) = (&res.corners[r.a], &res.corners[r.b]);
-            let (la, lb) = (
-                self.map.landmarks[bs.a as usize].pos,
-                self.map.landmarks[bs.b as usize].pos,
-            );
-            let Some(estimate) =
-                pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline)
-            else {
+            let (la, lb) = (self.map.landmarks[bs.a as usize].pos, self.map.landmarks[bs.b as usize].pos);
+            let Some(estimate) = pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline) else {
                 continue;
             };
             res.identifications.push(Identification {
@@ -247,13 +233,8 @@ impl Localizer {
                     return;
                 }
                 seen.push((s.a, s.b));
-                let (la, lb) = (
-                    self.map.landmarks[s.a as usize].pos,
-                    self.map.landmarks[s.b as usize].pos,
-                );
-                if let Some(est) =
-                    pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline)
-                {
+                let (la, lb) = (self.map.landmarks[s.a as usize].pos, self.map.landmarks[s.b as usize].pos);
+                if let Some(est) = pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline) {
                     hyp.push((ri, (s.a, s.b), est));
                 }
             });
@@ -269,8 +250,7 @@ impl Localizer {
                 (crate::sim::wrap_angle(q.theta) / cth).floor() as i64,
             )
         };
-        let mut votes: std::collections::HashMap<(i64, i64, i64), u32> =
-            std::collections::HashMap::new();
+        let mut votes: std::collections::HashMap<(i64, i64, i64), u32> = std::collections::HashMap::new();
         for (_, _, q) in &hyp {
             *votes.entry(bin(q)).or_default() += 1;
         }
@@ -288,17 +268,9 @@ impl Localizer {
             n
         };
         // Best cell; ties broken by the cell key so the result does not depend on hash order.
-        let best = votes
-            .keys()
-            .map(|c| (support(c), std::cmp::Reverse(*c)))
-            .max()
-            .map(|(_, c)| c.0);
+        let best = votes.keys().map(|c| (support(c), std::cmp::Reverse(*c))).max().map(|(_, c)| c.0);
         let Some(best) = best else { return };
-        let centre = Pose2::new(
-            (best.0 as f64 + 0.5) * cxy,
-            (best.1 as f64 + 0.5) * cxy,
-            (best.2 as f64 + 0.5) * cth,
-        );
+        let centre = Pose2::new((best.0 as f64 + 0.5) * cxy, (best.1 as f64 + 0.5) * cxy, (best.2 as f64 + 0.5) * cth);
         let mut used = vec![false; rels.len()];
         for (ri, lm, q) in hyp {
             if res.identifications.len() >= p.max_identifications {
@@ -387,36 +359,19 @@ mod tests {
             .map(|w| {
                 let d = DVec2::new(w.x - pose.x, w.y - pose.y);
                 let robot = DVec3::new(c * d.x + s * d.y, -s * d.x + c * d.y, w.z);
-                ObservedCorner {
-                    level: 1,
-                    u: 0.0,
-                    v: 0.0,
-                    cam: m.robot_to_cam(robot),
-                    robot,
-                }
+                ObservedCorner { level: 1, u: 0.0, v: 0.0, cam: m.robot_to_cam(robot), robot }
             })
             .collect()
     }
 
     fn world_points(n: usize, seed: u64) -> Vec<DVec3> {
         let mut r = Rng::new(seed);
-        (0..n)
-            .map(|_| {
-                DVec3::new(
-                    3.0 + 2.0 * r.uniform(),
-                    -1.5 + 3.0 * r.uniform(),
-                    0.1 + 1.5 * r.uniform(),
-                )
-            })
-            .collect()
+        (0..n).map(|_| DVec3::new(3.0 + 2.0 * r.uniform(), -1.5 + 3.0 * r.uniform(), 0.1 + 1.5 * r.uniform())).collect()
     }
 
     #[test]
     fn both_variants_recover_the_pose_of_synthetic_corners() {
-        let p = TofParams {
-            min_landmark_views: 1,
-            ..TofParams::default()
-        };
+        let p = TofParams { min_landmark_views: 1, ..TofParams::default() };
         let pts = world_points(14, 9);
         let map_pose = Pose2::new(0.2, 0.1, 0.05);
         let mut map = TofMap::new();
@@ -429,60 +384,31 @@ mod tests {
             (Variant::Faithful, Pose2::new(0.5, -0.2, 0.05), true),
             (Variant::Invariant, Pose2::new(0.6, -0.3, -0.2), true),
         ] {
-            let loc = Localizer::new(
-                map.clone(),
-                TofParams {
-                    variant,
-                    consensus,
-                    ..p
-                },
-            )
-            .unwrap();
+            let loc = Localizer::new(map.clone(), TofParams { variant, consensus, ..p }).unwrap();
             let res = loc.locate_corners(observe(&pts, truth, &p.mounting), FrameStats::default());
             let got = res.pose.unwrap_or_else(|e| panic!("{variant:?}: {e:?}"));
             // Tolerance: noise-free corners, so only rounding: 1e-9 m and 1e-9 rad.
-            assert!(
-                (got.x - truth.x).abs() < 1e-9 && (got.y - truth.y).abs() < 1e-9,
-                "{variant:?} {got:?}"
-            );
+            assert!((got.x - truth.x).abs() < 1e-9 && (got.y - truth.y).abs() < 1e-9, "{variant:?} {got:?}");
             assert!(crate::sim::wrap_angle(got.theta - truth.theta).abs() < 1e-9);
-            assert!(
-                res.identifications.len() <= p.max_identifications
-                    && !res.identifications.is_empty()
-            );
+            assert!(res.identifications.len() <= p.max_identifications && !res.identifications.is_empty());
         }
         // Faithful at a heading 5 degrees off: the slopes move by more than τ_sl and nothing is identified.
         let loc = Localizer::new(map.clone(), p).unwrap();
-        let res = loc.locate_corners(
-            observe(&pts, Pose2::new(0.5, -0.2, 0.05 + 0.087), &p.mounting),
-            FrameStats::default(),
-        );
+        let res =
+            loc.locate_corners(observe(&pts, Pose2::new(0.5, -0.2, 0.05 + 0.087), &p.mounting), FrameStats::default());
         assert!(res.pose.is_err());
     }
 
     #[test]
     fn few_corners_and_empty_maps() {
-        let p = TofParams {
-            min_landmark_views: 1,
-            ..TofParams::default()
-        };
-        assert!(matches!(
-            Localizer::new(TofMap::new(), p),
-            Err(Error::EmptyMap)
-        ));
+        let p = TofParams { min_landmark_views: 1, ..TofParams::default() };
+        assert!(matches!(Localizer::new(TofMap::new(), p), Err(Error::EmptyMap)));
         let pts = world_points(6, 2);
         let mut map = TofMap::new();
-        map.add_frame(
-            &observe(&pts, Pose2::default(), &p.mounting),
-            Pose2::default(),
-            &p,
-        );
+        map.add_frame(&observe(&pts, Pose2::default(), &p.mounting), Pose2::default(), &p);
         let loc = Localizer::new(map, p).unwrap();
         let one = observe(&pts[..1], Pose2::default(), &p.mounting);
-        assert_eq!(
-            loc.locate_corners(one, FrameStats::default()).pose,
-            Err(NotLocalized::FewCorners { usable: 1 })
-        );
+        assert_eq!(loc.locate_corners(one, FrameStats::default()).pose, Err(NotLocalized::FewCorners { usable: 1 }));
         // Corners of an unrelated scene: no identification, reported, not a crash.
         let other = observe(&world_points(6, 77), Pose2::default(), &p.mounting);
         assert!(matches!(
@@ -493,20 +419,11 @@ mod tests {
 
     #[test]
     fn map_update_adds_and_indexes() {
-        let p = TofParams {
-            variant: Variant::Invariant,
-            ..TofParams {
-                min_landmark_views: 1,
-                ..TofParams::default()
-            }
-        };
+        let p =
+            TofParams { variant: Variant::Invariant, ..TofParams { min_landmark_views: 1, ..TofParams::default() } };
         let pts = world_points(10, 4);
         let mut map = TofMap::new();
-        map.add_frame(
-            &observe(&pts[..6], Pose2::default(), &p.mounting),
-            Pose2::default(),
-            &p,
-        );
+        map.add_frame(&observe(&pts[..6], Pose2::default(), &p.mounting), Pose2::default(), &p);
         let mut loc = Localizer::new(map, p).unwrap();
         let before = loc.map.relations.len();
         let truth = Pose2::new(0.1, 0.0, 0.1);
@@ -514,10 +431,7 @@ mod tests {
         assert!(res.pose.is_ok());
         assert!(loc.update_map(&res) > 0 && loc.map.relations.len() > before);
         // The new points (6..10) are now known: a frame of them alone localizes.
-        let res = loc.locate_corners(
-            observe(&pts[5..], truth, &p.mounting),
-            FrameStats::default(),
-        );
+        let res = loc.locate_corners(observe(&pts[5..], truth, &p.mounting), FrameStats::default());
         assert!(res.pose.is_ok(), "{:?}", res.pose);
     }
 }

@@ -68,10 +68,7 @@ impl TofMap {
     /// An empty map.
     #[must_use]
     pub fn new() -> Self {
-        TofMap {
-            merge_radius: 0.04,
-            ..Default::default()
-        }
+        TofMap { merge_radius: 0.04, ..Default::default() }
     }
 
     /// A map from loaded parts (rebuilds the look-up tables).
@@ -83,10 +80,7 @@ impl TofMap {
             m.grid.entry(c).or_default().push(i as u32);
         }
         for (i, r) in relations.iter().enumerate() {
-            m.pairs
-                .entry((variant_code(r.variant), r.level, r.a, r.b))
-                .or_default()
-                .push(i as u32);
+            m.pairs.entry((variant_code(r.variant), r.level, r.a, r.b)).or_default().push(i as u32);
         }
         m.landmarks = landmarks;
         m.relations = relations;
@@ -97,11 +91,7 @@ impl TofMap {
     /// may store duplicates), so very large maps cost only their relations.
     #[must_use]
     pub fn for_lookup(landmarks: Vec<Landmark>, relations: Vec<StoredRelation>) -> Self {
-        TofMap {
-            landmarks,
-            relations,
-            ..TofMap::new()
-        }
+        TofMap { landmarks, relations, ..TofMap::new() }
     }
 
     /// Relations of one variant.
@@ -111,11 +101,7 @@ impl TofMap {
 
     fn cell(&self, p: DVec3) -> (i32, i32, i32) {
         let s = self.merge_radius.max(1e-3);
-        (
-            (p.x / s).floor() as i32,
-            (p.y / s).floor() as i32,
-            (p.z / s).floor() as i32,
-        )
+        ((p.x / s).floor() as i32, (p.y / s).floor() as i32, (p.z / s).floor() as i32)
     }
 
     /// The landmark for a world point: the nearest within `merge_radius` (its mean updated), else a new one.
@@ -125,12 +111,7 @@ impl TofMap {
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    for &id in self
-                        .grid
-                        .get(&(cx + dx, cy + dy, cz + dz))
-                        .into_iter()
-                        .flatten()
-                    {
+                    for &id in self.grid.get(&(cx + dx, cy + dy, cz + dz)).into_iter().flatten() {
                         let d = (self.landmarks[id as usize].pos - p).length();
                         if d < self.merge_radius && best.is_none_or(|(bd, _)| d < bd) {
                             best = Some((d, id));
@@ -154,12 +135,7 @@ impl TofMap {
 
     /// Adds the corners of a frame seen from the known robot pose `pose`, and their relations of both variants
     /// (module doc). Returns the relations added (`StoredRelation` indices).
-    pub fn add_frame(
-        &mut self,
-        corners: &[ObservedCorner],
-        pose: Pose2,
-        p: &TofParams,
-    ) -> Vec<u32> {
+    pub fn add_frame(&mut self, corners: &[ObservedCorner], pose: Pose2, p: &TofParams) -> Vec<u32> {
         let ids: Vec<u32> = corners
             .iter()
             .map(|c| {
@@ -178,23 +154,14 @@ impl TofMap {
                 }
                 let key = (variant_code(variant), r.level, a, b);
                 let dup = self.pairs.get(&key).is_some_and(|v| {
-                    v.iter().any(|&i| {
-                        (0..3).all(|k| {
-                            (self.relations[i as usize].desc[k] - r.desc[k]).abs() < tol[k] / 2.0
-                        })
-                    })
+                    v.iter()
+                        .any(|&i| (0..3).all(|k| (self.relations[i as usize].desc[k] - r.desc[k]).abs() < tol[k] / 2.0))
                 });
                 if dup {
                     continue;
                 }
                 let id = self.relations.len() as u32;
-                self.relations.push(StoredRelation {
-                    variant,
-                    level: r.level,
-                    a,
-                    b,
-                    desc: r.desc,
-                });
+                self.relations.push(StoredRelation { variant, level: r.level, a, b, desc: r.desc });
                 self.pairs.entry(key).or_default().push(id);
                 added.push(id);
             }

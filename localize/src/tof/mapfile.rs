@@ -46,9 +46,7 @@ pub fn fnv1a64(data: &[u8]) -> u64 {
 #[must_use]
 pub fn encode(map: &TofMap, params: &TofParams) -> Vec<u8> {
     let meta = serde_json::to_vec(params).unwrap_or_default();
-    let mut payload = Vec::with_capacity(
-        meta.len() + LANDMARK * map.landmarks.len() + RELATION * map.relations.len(),
-    );
+    let mut payload = Vec::with_capacity(meta.len() + LANDMARK * map.landmarks.len() + RELATION * map.relations.len());
     payload.extend_from_slice(&meta);
     for l in &map.landmarks {
         for v in l.pos.to_array() {
@@ -93,38 +91,24 @@ fn f64_at(b: &[u8], o: usize) -> f64 {
 pub fn decode(bytes: &[u8]) -> std::result::Result<(TofMap, TofParams), MapFileError> {
     if bytes.len() < 8 || &bytes[..8] != MAGIC {
         return Err(if bytes.len() < 8 && MAGIC.starts_with(bytes) {
-            MapFileError::Truncated {
-                len: bytes.len() as u64,
-                expected: HEADER as u64,
-            }
+            MapFileError::Truncated { len: bytes.len() as u64, expected: HEADER as u64 }
         } else {
             MapFileError::BadMagic
         });
     }
     if bytes.len() < HEADER {
-        return Err(MapFileError::Truncated {
-            len: bytes.len() as u64,
-            expected: HEADER as u64,
-        });
+        return Err(MapFileError::Truncated { len: bytes.len() as u64, expected: HEADER as u64 });
     }
     let version = u32_at(bytes, 8);
     if version > VERSION {
-        return Err(MapFileError::FutureVersion {
-            found: version,
-            supported: VERSION,
-        });
+        return Err(MapFileError::FutureVersion { found: version, supported: VERSION });
     }
     if version == 0 {
-        return Err(MapFileError::Inconsistent(
-            "version 0 does not exist".into(),
-        ));
+        return Err(MapFileError::Inconsistent("version 0 does not exist".into()));
     }
     let (meta_len, nl, nr) = (u64_at(bytes, 12), u64_at(bytes, 20), u64_at(bytes, 28));
     let expected = (nl.checked_mul(LANDMARK as u64))
-        .and_then(|a| {
-            nr.checked_mul(RELATION as u64)
-                .and_then(|b| a.checked_add(b))
-        })
+        .and_then(|a| nr.checked_mul(RELATION as u64).and_then(|b| a.checked_add(b)))
         .and_then(|a| a.checked_add(meta_len))
         .and_then(|a| a.checked_add(HEADER as u64))
         .ok_or_else(|| MapFileError::Inconsistent("counts overflow".into()))?;
@@ -133,10 +117,7 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<(TofMap, TofParams), MapFileE
         return Err(MapFileError::Truncated { len, expected });
     }
     if len > expected {
-        return Err(MapFileError::Inconsistent(format!(
-            "{} trailing bytes after the relations",
-            len - expected
-        )));
+        return Err(MapFileError::Inconsistent(format!("{} trailing bytes after the relations", len - expected)));
     }
     let payload = &bytes[HEADER..];
     let (found, stored) = (fnv1a64(payload), u64_at(bytes, 36));
@@ -150,20 +131,11 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<(TofMap, TofParams), MapFileE
     let mut landmarks = Vec::with_capacity(nl);
     let mut o = meta_len;
     for i in 0..nl {
-        let pos = DVec3::new(
-            f64_at(payload, o),
-            f64_at(payload, o + 8),
-            f64_at(payload, o + 16),
-        );
+        let pos = DVec3::new(f64_at(payload, o), f64_at(payload, o + 8), f64_at(payload, o + 16));
         if !pos.is_finite() {
-            return Err(MapFileError::Inconsistent(format!(
-                "landmark {i} is not finite"
-            )));
+            return Err(MapFileError::Inconsistent(format!("landmark {i} is not finite")));
         }
-        landmarks.push(Landmark {
-            pos,
-            count: u32_at(payload, o + 24),
-        });
+        landmarks.push(Landmark { pos, count: u32_at(payload, o + 24) });
         o += LANDMARK;
     }
     let mut relations = Vec::with_capacity(nr);
@@ -172,18 +144,12 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<(TofMap, TofParams), MapFileE
             0 => Variant::Faithful,
             1 => Variant::Invariant,
             v => {
-                return Err(MapFileError::Inconsistent(format!(
-                    "relation {i}: variant code {v}"
-                )));
+                return Err(MapFileError::Inconsistent(format!("relation {i}: variant code {v}")));
             }
         };
         let level = payload[o + 1];
         let (a, b) = (u32_at(payload, o + 2), u32_at(payload, o + 6));
-        let desc = [
-            f64_at(payload, o + 10),
-            f64_at(payload, o + 18),
-            f64_at(payload, o + 26),
-        ];
+        let desc = [f64_at(payload, o + 10), f64_at(payload, o + 18), f64_at(payload, o + 26)];
         if !(1..=2).contains(&level)
             || a as usize >= nl
             || b as usize >= nl
@@ -194,13 +160,7 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<(TofMap, TofParams), MapFileE
                 "relation {i}: level {level}, landmarks {a}, {b}, {desc:?}"
             )));
         }
-        relations.push(StoredRelation {
-            variant,
-            level,
-            a,
-            b,
-            desc,
-        });
+        relations.push(StoredRelation { variant, level, a, b, desc });
         o += RELATION;
     }
     Ok((TofMap::from_parts(landmarks, relations), params))
@@ -209,10 +169,7 @@ pub fn decode(bytes: &[u8]) -> std::result::Result<(TofMap, TofParams), MapFileE
 /// Writes `map` atomically (temporary file, fsync, rename).
 pub fn save(path: impl AsRef<Path>, map: &TofMap, params: &TofParams) -> Result<()> {
     let path = path.as_ref();
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "map".into());
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "map".into());
     let tmp = path.with_file_name(format!("{name}.tmp-{}", std::process::id()));
     let write = || -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
@@ -222,10 +179,7 @@ pub fn save(path: impl AsRef<Path>, map: &TofMap, params: &TofParams) -> Result<
     };
     write().map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        Error::Io {
-            path: path.to_path_buf(),
-            source: e,
-        }
+        Error::Io { path: path.to_path_buf(), source: e }
     })
 }
 
@@ -233,10 +187,7 @@ pub fn save(path: impl AsRef<Path>, map: &TofMap, params: &TofParams) -> Result<
 pub fn load(path: impl AsRef<Path>) -> Result<(TofMap, TofParams)> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(Error::io(path))?;
-    decode(&bytes).map_err(|reason| Error::MapFile {
-        path: path.to_path_buf(),
-        reason,
-    })
+    decode(&bytes).map_err(|reason| Error::MapFile { path: path.to_path_buf(), reason })
 }
 
 #[cfg(test)]
@@ -245,34 +196,13 @@ mod tests {
 
     fn sample() -> TofMap {
         let lm = vec![
-            Landmark {
-                pos: DVec3::new(1.0, 2.0, 0.5),
-                count: 3,
-            },
-            Landmark {
-                pos: DVec3::new(2.0, 2.5, 0.75),
-                count: 1,
-            },
-            Landmark {
-                pos: DVec3::new(0.5, 4.0, 1.2),
-                count: 2,
-            },
+            Landmark { pos: DVec3::new(1.0, 2.0, 0.5), count: 3 },
+            Landmark { pos: DVec3::new(2.0, 2.5, 0.75), count: 1 },
+            Landmark { pos: DVec3::new(0.5, 4.0, 1.2), count: 2 },
         ];
         let rel = vec![
-            StoredRelation {
-                variant: Variant::Faithful,
-                level: 1,
-                a: 0,
-                b: 1,
-                desc: [1.2, 0.3, -0.4],
-            },
-            StoredRelation {
-                variant: Variant::Invariant,
-                level: 2,
-                a: 2,
-                b: 1,
-                desc: [2.0, 0.45, 0.975],
-            },
+            StoredRelation { variant: Variant::Faithful, level: 1, a: 0, b: 1, desc: [1.2, 0.3, -0.4] },
+            StoredRelation { variant: Variant::Invariant, level: 2, a: 2, b: 1, desc: [2.0, 0.45, 0.975] },
         ];
         TofMap::from_parts(lm, rel)
     }
@@ -282,16 +212,10 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("pg-tofmap-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("lab.map");
-        let p = TofParams {
-            tau_h: 0.02,
-            ..TofParams::default()
-        };
+        let p = TofParams { tau_h: 0.02, ..TofParams::default() };
         save(&path, &sample(), &p).unwrap();
         let (m, q) = load(&path).unwrap();
-        assert_eq!(
-            (m.landmarks.clone(), m.relations.clone()),
-            (sample().landmarks, sample().relations)
-        );
+        assert_eq!((m.landmarks.clone(), m.relations.clone()), (sample().landmarks, sample().relations));
         assert_eq!(q, p);
         // No temporary file is left behind.
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
@@ -304,10 +228,7 @@ mod tests {
         assert!(decode(&good).is_ok());
         // Truncated anywhere: header, payload, last byte.
         for cut in [4, 20, HEADER + 3, good.len() - 1] {
-            assert!(
-                matches!(decode(&good[..cut]), Err(MapFileError::Truncated { .. })),
-                "cut {cut}"
-            );
+            assert!(matches!(decode(&good[..cut]), Err(MapFileError::Truncated { .. })), "cut {cut}");
         }
         // One flipped bit in the payload.
         let mut bad = good.clone();
@@ -317,13 +238,7 @@ mod tests {
         // A future version.
         let mut fut = good.clone();
         fut[8..12].copy_from_slice(&2u32.to_le_bytes());
-        assert_eq!(
-            decode(&fut).unwrap_err(),
-            MapFileError::FutureVersion {
-                found: 2,
-                supported: 1
-            }
-        );
+        assert_eq!(decode(&fut).unwrap_err(), MapFileError::FutureVersion { found: 2, supported: 1 });
         // Not a map at all.
         assert_eq!(decode(b"GIF89a......").unwrap_err(), MapFileError::BadMagic);
         // Trailing garbage.
@@ -333,23 +248,14 @@ mod tests {
         // A relation naming a missing landmark, with a checksum that matches (so only the index check catches it).
         let mut m = sample();
         m.relations[0].b = 7;
-        assert!(matches!(
-            decode(&encode(&m, &TofParams::default())),
-            Err(MapFileError::Inconsistent(_))
-        ));
+        assert!(matches!(decode(&encode(&m, &TofParams::default())), Err(MapFileError::Inconsistent(_))));
         // Through `load`: the error names the file.
         let dir = std::env::temp_dir().join(format!("pg-tofmap-bad-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("bad.map");
         std::fs::write(&path, &good[..good.len() / 2]).unwrap();
         let e = load(&path).unwrap_err();
-        assert!(matches!(
-            e,
-            Error::MapFile {
-                reason: MapFileError::Truncated { .. },
-                ..
-            }
-        ));
+        assert!(matches!(e, Error::MapFile { reason: MapFileError::Truncated { .. }, .. }));
         assert!(e.to_string().contains("bad.map"), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }

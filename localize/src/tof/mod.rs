@@ -38,9 +38,7 @@ pub mod params;
 pub mod pose;
 pub mod relations;
 
-pub use corners::{
-    CornerDetector, FrameStats, ObservedCorner, detect_corners, detect_corners_with, harris_corners,
-};
+pub use corners::{CornerDetector, FrameStats, ObservedCorner, detect_corners, detect_corners_with, harris_corners};
 pub use locate::{FrameResult, Identification, Localizer, NotLocalized, build_map, build_map_with};
 pub use map::{Landmark, StoredRelation, TofMap};
 pub use params::{TofParams, Variant};
@@ -54,10 +52,7 @@ pub fn map_sequence(seq: &Sequence, p: &TofParams) -> Result<TofMap> {
         path: seq.dir.join("groundtruth.txt"),
         reason: "a map needs the ground-truth poses".into(),
     })?;
-    let p = TofParams {
-        mounting: seq.info.mounting,
-        ..*p
-    };
+    let p = TofParams { mounting: seq.info.mounting, ..*p };
     let frames = (0..seq.len()).map(|i| seq.frame(i).map(|f| (f, gt.poses[i])));
     Ok(build_map(frames, &p)?.0)
 }
@@ -85,11 +80,7 @@ pub fn locate_sequence(
             other => other?,
         };
         if let Ok(p) = r.pose {
-            traj.times.push(
-                seq.ground_truth
-                    .as_ref()
-                    .map_or(i as f64 * 0.1, |g| g.times[i]),
-            );
+            traj.times.push(seq.ground_truth.as_ref().map_or(i as f64 * 0.1, |g| g.times[i]));
             traj.poses.push(p);
         }
         out.push(r);

@@ -137,11 +137,7 @@ impl TofParams {
     /// Checks every parameter; the error names the first bad one.
     pub fn validate(&self) -> Result<()> {
         let pos = |name: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, v, "must be finite and > 0"))
-            }
+            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(Error::param(name, v, "must be finite and > 0")) }
         };
         pos("z_near", self.z_near)?;
         pos("z_far", self.z_far)?;
@@ -157,80 +153,35 @@ impl TofParams {
         pos("tau_h", self.tau_h)?;
         pos("order_eps", self.order_eps)?;
         if !self.harris_k.is_finite() || !self.min_baseline.is_finite() || self.min_baseline < 0.0 {
-            return Err(Error::param(
-                "harris_k/min_baseline",
-                self.harris_k,
-                "must be finite (min_baseline >= 0)",
-            ));
+            return Err(Error::param("harris_k/min_baseline", self.harris_k, "must be finite (min_baseline >= 0)"));
         }
         if !(self.quality_level > 0.0 && self.quality_level < 1.0) {
-            return Err(Error::param(
-                "quality_level",
-                self.quality_level,
-                "must be in (0, 1)",
-            ));
+            return Err(Error::param("quality_level", self.quality_level, "must be in (0, 1)"));
         }
         if !(self.min_distance.is_finite() && self.min_distance >= 0.0) {
-            return Err(Error::param(
-                "min_distance",
-                self.min_distance,
-                "must be finite and >= 0",
-            ));
+            return Err(Error::param("min_distance", self.min_distance, "must be finite and >= 0"));
         }
-        if !(self.height_min.is_finite()
-            && self.height_max.is_finite()
-            && self.height_max > self.height_min)
-        {
-            return Err(Error::param(
-                "height_max",
-                self.height_max,
-                "height interval must be finite and non-empty",
-            ));
+        if !(self.height_min.is_finite() && self.height_max.is_finite() && self.height_max > self.height_min) {
+            return Err(Error::param("height_max", self.height_max, "height interval must be finite and non-empty"));
         }
         if !(self.ratio > 0.0 && self.ratio <= 1.0) {
             return Err(Error::param("ratio", self.ratio, "must be in (0, 1]"));
         }
         if !(self.chebyshev_k.is_finite() && self.chebyshev_k > 1.0) {
-            return Err(Error::param(
-                "chebyshev_k",
-                self.chebyshev_k,
-                "must be finite and > 1",
-            ));
+            return Err(Error::param("chebyshev_k", self.chebyshev_k, "must be finite and > 1"));
         }
         if self.block_size == 0 || self.block_size.is_multiple_of(2) {
-            return Err(Error::param(
-                "block_size",
-                self.block_size,
-                "must be odd and > 0",
-            ));
+            return Err(Error::param("block_size", self.block_size, "must be odd and > 0"));
         }
-        if self.max_corners_l1 + self.max_corners_l2 == 0
-            || self.max_corners_l1.max(self.max_corners_l2) > 500
-        {
-            return Err(Error::param(
-                "max_corners",
-                self.max_corners_l1,
-                "levels need 1..=500 corners in all",
-            ));
+        if self.max_corners_l1 + self.max_corners_l2 == 0 || self.max_corners_l1.max(self.max_corners_l2) > 500 {
+            return Err(Error::param("max_corners", self.max_corners_l1, "levels need 1..=500 corners in all"));
         }
         if self.max_identifications == 0 || self.min_identifications == 0 {
-            return Err(Error::param(
-                "max/min_identifications",
-                self.max_identifications,
-                "must be > 0",
-            ));
+            return Err(Error::param("max/min_identifications", self.max_identifications, "must be > 0"));
         }
         let m = &self.mounting;
-        if !(m.height.is_finite()
-            && m.forward.is_finite()
-            && m.tilt_deg.is_finite()
-            && m.tilt_deg.abs() < 89.0)
-        {
-            return Err(Error::param(
-                "mounting",
-                format!("{m:?}"),
-                "must be finite with |tilt| < 89°",
-            ));
+        if !(m.height.is_finite() && m.forward.is_finite() && m.tilt_deg.is_finite() && m.tilt_deg.abs() < 89.0) {
+            return Err(Error::param("mounting", format!("{m:?}"), "must be finite with |tilt| < 89°"));
         }
         Ok(())
     }

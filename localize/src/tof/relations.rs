@@ -94,11 +94,7 @@ pub struct Relation {
 /// Every relation of `variant` between corners of the same level, in canonical order; also returns how many pairs
 /// the faithful variant dropped for a near-zero denominator.
 #[must_use]
-pub fn relations(
-    corners: &[ObservedCorner],
-    variant: Variant,
-    p: &TofParams,
-) -> (Vec<Relation>, usize) {
+pub fn relations(corners: &[ObservedCorner], variant: Variant, p: &TofParams) -> (Vec<Relation>, usize) {
     let mut out = Vec::new();
     let mut degenerate = 0;
     for i in 0..corners.len() {
@@ -107,29 +103,18 @@ pub fn relations(
             if ci.level != cj.level {
                 continue;
             }
-            let (a, b) = if swapped(variant, ci, cj, p.order_eps) {
-                (j, i)
-            } else {
-                (i, j)
-            };
+            let (a, b) = if swapped(variant, ci, cj, p.order_eps) { (j, i) } else { (i, j) };
             let desc = match variant {
-                Variant::Faithful => {
-                    match faithful_descriptor(corners[a].cam, corners[b].cam, p.min_denominator) {
-                        Some(d) => d,
-                        None => {
-                            degenerate += 1;
-                            continue;
-                        }
+                Variant::Faithful => match faithful_descriptor(corners[a].cam, corners[b].cam, p.min_denominator) {
+                    Some(d) => d,
+                    None => {
+                        degenerate += 1;
+                        continue;
                     }
-                }
+                },
                 Variant::Invariant => invariant_descriptor(corners[a].robot, corners[b].robot),
             };
-            out.push(Relation {
-                level: ci.level,
-                a,
-                b,
-                desc,
-            });
+            out.push(Relation { level: ci.level, a, b, desc });
         }
     }
     (out, degenerate)
@@ -174,18 +159,12 @@ impl RelationIndex {
     /// An empty index for tolerances `tol`.
     #[must_use]
     pub fn new(tol: [f64; 3]) -> Self {
-        RelationIndex {
-            tol,
-            cells: HashMap::default(),
-        }
+        RelationIndex { tol, cells: HashMap::default() }
     }
 
     /// Adds relation `id`.
     pub fn insert(&mut self, id: u32, level: u8, d: &Descriptor) {
-        self.cells
-            .entry(cell_of(level, d, &self.tol))
-            .or_default()
-            .push(id);
+        self.cells.entry(cell_of(level, d, &self.tol)).or_default().push(id);
     }
 
     /// Calls `f(id)` for every stored relation in the 27 cells around `d` (a superset of the matches).
@@ -239,10 +218,7 @@ mod tests {
         for (i, r) in TABLE1.iter().enumerate() {
             let obs = [r[2], r[0], r[1]];
             let stored = [r[5], r[3], r[4]];
-            assert!(
-                identifies(&obs, &stored, &tol),
-                "row {i}: {obs:?} vs {stored:?}"
-            );
+            assert!(identifies(&obs, &stored, &tol), "row {i}: {obs:?} vs {stored:?}");
             // The index must return the stored relation among its candidates.
             let mut found = false;
             index.candidates(1, &obs, |id| found |= id == i as u32);
@@ -263,10 +239,7 @@ mod tests {
     fn descriptors_are_symmetric_and_degenerate_pairs_refused() {
         use glam::DVec3;
         let (a, b) = (DVec3::new(0.3, 0.2, 2.0), DVec3::new(-0.4, -0.1, 2.5));
-        let (d1, d2) = (
-            faithful_descriptor(a, b, 0.01).unwrap(),
-            faithful_descriptor(b, a, 0.01).unwrap(),
-        );
+        let (d1, d2) = (faithful_descriptor(a, b, 0.01).unwrap(), faithful_descriptor(b, a, 0.01).unwrap());
         assert_eq!(d1, d2);
         assert!((d1[1] - 0.7 / 0.3).abs() < 1e-12 && (d1[2] - 0.7 / -0.5).abs() < 1e-12);
         assert!(faithful_descriptor(a, DVec3::new(0.0, 0.205, 1.0), 0.01).is_none());
@@ -278,27 +251,15 @@ mod tests {
         let tol = [0.005, 0.005, 0.005];
         let mut index = RelationIndex::new(tol);
         let mut rng = crate::sim::Rng::new(3);
-        let stored: Vec<Descriptor> = (0..2000)
-            .map(|_| {
-                [
-                    rng.uniform() * 0.2,
-                    rng.uniform() * 0.2 - 0.1,
-                    rng.uniform() * 0.1,
-                ]
-            })
-            .collect();
+        let stored: Vec<Descriptor> =
+            (0..2000).map(|_| [rng.uniform() * 0.2, rng.uniform() * 0.2 - 0.1, rng.uniform() * 0.1]).collect();
         for (i, d) in stored.iter().enumerate() {
             index.insert(i as u32, 1, d);
         }
         for _ in 0..500 {
-            let q = [
-                rng.uniform() * 0.2,
-                rng.uniform() * 0.2 - 0.1,
-                rng.uniform() * 0.1,
-            ];
-            let brute: Vec<u32> = (0..stored.len() as u32)
-                .filter(|&i| identifies(&q, &stored[i as usize], &tol))
-                .collect();
+            let q = [rng.uniform() * 0.2, rng.uniform() * 0.2 - 0.1, rng.uniform() * 0.1];
+            let brute: Vec<u32> =
+                (0..stored.len() as u32).filter(|&i| identifies(&q, &stored[i as usize], &tol)).collect();
             let mut got = Vec::new();
             index.candidates(1, &q, |id| {
                 if identifies(&q, &stored[id as usize], &tol) {
