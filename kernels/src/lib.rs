@@ -26,6 +26,7 @@ pub mod filter;
 pub mod hist;
 pub mod image;
 pub mod io;
+pub mod optim;
 pub mod par;
 pub mod simd;
 
