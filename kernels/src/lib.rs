@@ -27,6 +27,7 @@ pub mod flow;
 pub mod hist;
 pub mod image;
 pub mod io;
+pub mod optim;
 pub mod par;
 pub mod pyramid;
 pub mod simd;
