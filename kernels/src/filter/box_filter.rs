@@ -64,24 +64,11 @@ pub(crate) fn box_with(
     border: Border,
 ) -> Image<f32> {
     let (w, h) = src.size();
-    let scale = if normalize {
-        1.0 / (kw * kh) as f64
-    } else {
-        1.0
-    };
+    let scale = if normalize { 1.0 / (kw * kh) as f64 } else { 1.0 };
     let (lo, hi) = (kw / 2, kw - 1 - kw / 2);
     let mut out = Image::<f32>::new(w, h);
     let row = |pad: &mut Vec<f64>, y: Option<usize>, buf: &mut [f64]| {
-        engine::pad_row(
-            pad,
-            y.map(|y| src.row(y)),
-            w,
-            lo,
-            hi,
-            border,
-            border.value(),
-            f64::from,
-        );
+        engine::pad_row(pad, y.map(|y| src.row(y)), w, lo, hi, border, border.value(), f64::from);
         row_sum(pad, buf);
     };
     let col = |rows: &Rows<'_, f64>, dst: &mut [f32]| {
@@ -117,11 +104,7 @@ pub fn box_filter(
     src.require_non_empty(WHAT)?;
     for k in [ksize.0, ksize.1] {
         if k == 0 {
-            return Err(Error::InvalidKernelSize {
-                what: WHAT,
-                ksize: 0,
-                reason: "must be at least 1",
-            });
+            return Err(Error::InvalidKernelSize { what: WHAT, ksize: 0, reason: "must be at least 1" });
         }
     }
     check_finite(WHAT, "border value", border.value())?;
@@ -148,12 +131,7 @@ mod tests {
         // SIMD vs scalar: exact (same f64 adds in the same order). Against a direct f64 window sum through
         // Border::index: rtol 1e-6 + 1e-9 abs (the running row sum in f64 is exact to ~1e-12 at these magnitudes).
         for ksize in [(1, 1), (3, 3), (2, 4), (5, 1), (4, 4)] {
-            for border in [
-                Border::Reflect101,
-                Border::Reflect,
-                Border::Replicate,
-                Border::Constant(2.0),
-            ] {
+            for border in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(2.0)] {
                 for w in 1..=3 * 4 + 3 {
                     for h in 1..=5 {
                         let stride = w + 2;
@@ -194,12 +172,8 @@ mod tests {
         let (w, h) = (256, 200);
         let buf = noise(w * h, 5);
         let v = ImageView::from_slice(&buf, w, h).unwrap();
-        let a = par::with_threads(1, || {
-            box_filter(v, (4, 3), true, Border::Reflect101).unwrap()
-        });
-        let b = par::with_threads(3, || {
-            box_filter(v, (4, 3), true, Border::Reflect101).unwrap()
-        });
+        let a = par::with_threads(1, || box_filter(v, (4, 3), true, Border::Reflect101).unwrap());
+        let b = par::with_threads(3, || box_filter(v, (4, 3), true, Border::Reflect101).unwrap());
         assert_eq!(a, b);
     }
 
@@ -207,14 +181,6 @@ mod tests {
     fn bad_input_is_an_error() {
         let img = Image::<f32>::new(3, 3);
         assert!(box_filter(img.view(), (0, 3), true, Border::Reflect101).is_err());
-        assert!(
-            box_filter(
-                Image::<f32>::new(0, 3).view(),
-                (3, 3),
-                true,
-                Border::Reflect101
-            )
-            .is_err()
-        );
+        assert!(box_filter(Image::<f32>::new(0, 3).view(), (3, 3), true, Border::Reflect101).is_err());
     }
 }

@@ -46,14 +46,7 @@ pub struct SobelParams {
 
 impl Default for SobelParams {
     fn default() -> Self {
-        SobelParams {
-            dx: 1,
-            dy: 0,
-            ksize: 3,
-            scale: 1.0,
-            delta: 0.0,
-            border: Border::Reflect101,
-        }
+        SobelParams { dx: 1, dy: 0, ksize: 3, scale: 1.0, delta: 0.0, border: Border::Reflect101 }
     }
 }
 
@@ -74,13 +67,7 @@ pub struct ScharrParams {
 
 impl Default for ScharrParams {
     fn default() -> Self {
-        ScharrParams {
-            dx: 1,
-            dy: 0,
-            scale: 1.0,
-            delta: 0.0,
-            border: Border::Reflect101,
-        }
+        ScharrParams { dx: 1, dy: 0, scale: 1.0, delta: 0.0, border: Border::Reflect101 }
     }
 }
 
@@ -117,19 +104,10 @@ type AxisKernel = (Vec<i64>, f64);
 fn int_kernels(dx: u32, dy: u32, ksize: i32) -> Result<(AxisKernel, AxisKernel)> {
     if ksize == -1 {
         if dx + dy != 1 {
-            return Err(Error::invalid(
-                WHAT,
-                "dx + dy",
-                dx + dy,
-                "Scharr needs dx + dy = 1",
-            ));
+            return Err(Error::invalid(WHAT, "dx + dy", dx + dy, "Scharr needs dx + dy = 1"));
         }
         let k = |o: u32| {
-            if o == 0 {
-                (vec![3, 10, 3], 32.0)
-            } else {
-                (vec![-1, 0, 1], 1.0)
-            }
+            if o == 0 { (vec![3, 10, 3], 32.0) } else { (vec![-1, 0, 1], 1.0) }
         };
         return Ok((k(dx), k(dy)));
     }
@@ -141,19 +119,10 @@ fn int_kernels(dx: u32, dy: u32, ksize: i32) -> Result<(AxisKernel, AxisKernel)>
         });
     }
     if dx + dy == 0 {
-        return Err(Error::invalid(
-            WHAT,
-            "dx + dy",
-            0,
-            "at least one derivative order must be positive",
-        ));
+        return Err(Error::invalid(WHAT, "dx + dy", 0, "at least one derivative order must be positive"));
     }
     let axis = |o: u32, name: &'static str| -> Result<AxisKernel> {
-        let n = if ksize == 1 && o > 0 {
-            3
-        } else {
-            ksize as usize
-        };
+        let n = if ksize == 1 && o > 0 { 3 } else { ksize as usize };
         if o as usize >= n {
             return Err(Error::invalid(
                 WHAT,
@@ -178,12 +147,7 @@ fn int_kernels(dx: u32, dy: u32, ksize: i32) -> Result<(AxisKernel, AxisKernel)>
 /// assert_eq!((kx, ky), (vec![-1.0, 0.0, 1.0], vec![1.0, 2.0, 1.0]));
 /// # Ok::<(), peregrine_kernels::Error>(())
 /// ```
-pub fn deriv_kernels(
-    dx: u32,
-    dy: u32,
-    ksize: i32,
-    normalize: bool,
-) -> Result<(Vec<f32>, Vec<f32>)> {
+pub fn deriv_kernels(dx: u32, dy: u32, ksize: i32, normalize: bool) -> Result<(Vec<f32>, Vec<f32>)> {
     let ((kx, nx), (ky, ny)) = int_kernels(dx, dy, ksize)?;
     let conv = |k: &[i64], d: f64| -> Vec<f32> {
         let s = if normalize { 1.0 / d } else { 1.0 };
@@ -234,40 +198,16 @@ fn deriv_i16(
         // OpenCV 5.1 (IPP HAL): exact integer derivative, then f32 scale and delta, rounded half to even.
         let (kx, ky) = deriv_kernels(dx, dy, ksize, false)?;
         let post = (scale != 1.0 || delta != 0.0).then_some((scale as f32, delta as f32));
-        return Ok(deriv_int::filter_u8_i16(
-            level,
-            src,
-            &to_int(&kx),
-            &to_int(&ky),
-            0,
-            post,
-            border,
-        ));
+        return Ok(deriv_int::filter_u8_i16(level, src, &to_int(&kx), &to_int(&ky), 0, post, border));
     }
     let (kx, ky) = scaled_kernels(dx, dy, ksize, scale)?;
     let integral = |k: &[f32]| k.iter().all(|&v| v == v.trunc() && v.abs() < 2.0e9);
     if integral(&kx) && integral(&ky) {
         // OpenCV's CV_32S buffer path: the delta is rounded (half to even) to an integer first.
         let d = delta.round_ties_even().clamp(-1e12, 1e12) as i64;
-        return Ok(deriv_int::filter_u8_i16(
-            level,
-            src,
-            &to_int(&kx),
-            &to_int(&ky),
-            d,
-            None,
-            border,
-        ));
+        return Ok(deriv_int::filter_u8_i16(level, src, &to_int(&kx), &to_int(&ky), d, None, border));
     }
-    Ok(separable::filter(
-        level,
-        src,
-        &kx,
-        &ky,
-        delta as f32,
-        border,
-        store_i16,
-    ))
+    Ok(separable::filter(level, src, &kx, &ky, delta as f32, border, store_i16))
 }
 
 fn store_i16(s: &[f32], d: &mut [i16]) {
@@ -288,14 +228,7 @@ fn deriv_f32<T: DerivInput>(
 ) -> Result<Image<f32>> {
     check_common(what, &src, scale, delta, border)?;
     let (kx, ky) = scaled_kernels(dx, dy, ksize, scale)?;
-    Ok(separable::filter_f32(
-        simd::level(),
-        src,
-        &kx,
-        &ky,
-        delta as f32,
-        border,
-    ))
+    Ok(separable::filter_f32(simd::level(), src, &kx, &ky, delta as f32, border))
 }
 
 /// OpenCV `Sobel(src, CV_16S, dx, dy, ksize, scale, delta, borderType)` on 8-bit input.
@@ -312,16 +245,7 @@ fn deriv_f32<T: DerivInput>(
 /// ```
 pub fn sobel_i16(src: ImageView<'_, u8>, params: &SobelParams) -> Result<Image<i16>> {
     let p = params;
-    deriv_i16(
-        "sobel_i16",
-        src,
-        p.dx,
-        p.dy,
-        p.ksize,
-        p.scale,
-        p.delta,
-        p.border,
-    )
+    deriv_i16("sobel_i16", src, p.dx, p.dy, p.ksize, p.scale, p.delta, p.border)
 }
 
 /// OpenCV `Sobel(src, CV_32F, dx, dy, ksize, scale, delta, borderType)` on 8-bit or f32 input (rtol 1e-6).
@@ -335,16 +259,7 @@ pub fn sobel_i16(src: ImageView<'_, u8>, params: &SobelParams) -> Result<Image<i
 /// ```
 pub fn sobel_f32<T: DerivInput>(src: ImageView<'_, T>, params: &SobelParams) -> Result<Image<f32>> {
     let p = params;
-    deriv_f32(
-        "sobel_f32",
-        src,
-        p.dx,
-        p.dy,
-        p.ksize,
-        p.scale,
-        p.delta,
-        p.border,
-    )
+    deriv_f32("sobel_f32", src, p.dx, p.dy, p.ksize, p.scale, p.delta, p.border)
 }
 
 /// OpenCV `Scharr(src, CV_16S, dx, dy, scale, delta, borderType)` on 8-bit input (bit-exact).
@@ -357,16 +272,7 @@ pub fn sobel_f32<T: DerivInput>(src: ImageView<'_, T>, params: &SobelParams) -> 
 /// ```
 pub fn scharr_i16(src: ImageView<'_, u8>, params: &ScharrParams) -> Result<Image<i16>> {
     let p = params;
-    deriv_i16(
-        "scharr_i16",
-        src,
-        p.dx,
-        p.dy,
-        -1,
-        p.scale,
-        p.delta,
-        p.border,
-    )
+    deriv_i16("scharr_i16", src, p.dx, p.dy, -1, p.scale, p.delta, p.border)
 }
 
 /// OpenCV `Scharr(src, CV_32F, dx, dy, scale, delta, borderType)` on 8-bit or f32 input (rtol 1e-6).
@@ -377,21 +283,9 @@ pub fn scharr_i16(src: ImageView<'_, u8>, params: &ScharrParams) -> Result<Image
 /// assert_eq!(scharr_f32(img.view(), &ScharrParams::default())?.row(1), &[0.0, 32.0, 32.0, 32.0, 0.0]);
 /// # Ok::<(), peregrine_kernels::Error>(())
 /// ```
-pub fn scharr_f32<T: DerivInput>(
-    src: ImageView<'_, T>,
-    params: &ScharrParams,
-) -> Result<Image<f32>> {
+pub fn scharr_f32<T: DerivInput>(src: ImageView<'_, T>, params: &ScharrParams) -> Result<Image<f32>> {
     let p = params;
-    deriv_f32(
-        "scharr_f32",
-        src,
-        p.dx,
-        p.dy,
-        -1,
-        p.scale,
-        p.delta,
-        p.border,
-    )
+    deriv_f32("scharr_f32", src, p.dx, p.dy, -1, p.scale, p.delta, p.border)
 }
 
 #[cfg(test)]
@@ -401,68 +295,26 @@ mod tests {
     #[test]
     fn kernels_match_opencv_tables() {
         // Literal values printed by cv2.getDerivKernels (OpenCV 5.1.0).
-        assert_eq!(
-            deriv_kernels(2, 0, 1, false).unwrap(),
-            (vec![1.0, -2.0, 1.0], vec![1.0])
-        );
-        assert_eq!(
-            deriv_kernels(1, 1, 1, false).unwrap(),
-            (vec![-1.0, 0.0, 1.0], vec![-1.0, 0.0, 1.0])
-        );
-        assert_eq!(
-            deriv_kernels(4, 0, 5, false).unwrap().0,
-            vec![1.0, -4.0, 6.0, -4.0, 1.0]
-        );
-        assert_eq!(
-            deriv_kernels(1, 0, 7, false).unwrap().0,
-            vec![-1.0, -4.0, -5.0, 0.0, 5.0, 4.0, 1.0]
-        );
-        assert_eq!(
-            deriv_kernels(2, 0, 7, false).unwrap().0,
-            vec![1.0, 2.0, -1.0, -4.0, -1.0, 2.0, 1.0]
-        );
-        assert_eq!(
-            deriv_kernels(0, 1, -1, true).unwrap(),
-            (vec![0.09375, 0.3125, 0.09375], vec![-1.0, 0.0, 1.0])
-        );
-        assert_eq!(
-            deriv_kernels(0, 2, 5, true).unwrap().1,
-            vec![0.25, 0.0, -0.5, 0.0, 0.25]
-        );
+        assert_eq!(deriv_kernels(2, 0, 1, false).unwrap(), (vec![1.0, -2.0, 1.0], vec![1.0]));
+        assert_eq!(deriv_kernels(1, 1, 1, false).unwrap(), (vec![-1.0, 0.0, 1.0], vec![-1.0, 0.0, 1.0]));
+        assert_eq!(deriv_kernels(4, 0, 5, false).unwrap().0, vec![1.0, -4.0, 6.0, -4.0, 1.0]);
+        assert_eq!(deriv_kernels(1, 0, 7, false).unwrap().0, vec![-1.0, -4.0, -5.0, 0.0, 5.0, 4.0, 1.0]);
+        assert_eq!(deriv_kernels(2, 0, 7, false).unwrap().0, vec![1.0, 2.0, -1.0, -4.0, -1.0, 2.0, 1.0]);
+        assert_eq!(deriv_kernels(0, 1, -1, true).unwrap(), (vec![0.09375, 0.3125, 0.09375], vec![-1.0, 0.0, 1.0]));
+        assert_eq!(deriv_kernels(0, 2, 5, true).unwrap().1, vec![0.25, 0.0, -0.5, 0.0, 0.25]);
         let (kx, ky) = deriv_kernels(1, 0, 31, false).unwrap();
-        assert_eq!(
-            (kx[11], ky[10], ky[15]),
-            (-14567280.0, 30045016.0, 155117520.0)
-        );
+        assert_eq!((kx[11], ky[10], ky[15]), (-14567280.0, 30045016.0, 155117520.0));
     }
 
     #[test]
     fn invalid_orders_and_sizes() {
-        for (dx, dy, k) in [
-            (3, 0, 3),
-            (0, 0, 3),
-            (3, 0, 1),
-            (1, 0, 4),
-            (1, 0, 33),
-            (2, 0, -1),
-            (1, 1, -1),
-            (1, 0, 0),
-        ] {
+        for (dx, dy, k) in [(3, 0, 3), (0, 0, 3), (3, 0, 1), (1, 0, 4), (1, 0, 33), (2, 0, -1), (1, 1, -1), (1, 0, 0)] {
             assert!(deriv_kernels(dx, dy, k, false).is_err(), "{dx} {dy} {k}");
         }
         let img = crate::Image::<u8>::new(4, 4);
-        let p = SobelParams {
-            scale: f64::NAN,
-            ..Default::default()
-        };
+        let p = SobelParams { scale: f64::NAN, ..Default::default() };
         assert!(sobel_i16(img.view(), &p).is_err());
-        assert!(
-            sobel_i16(
-                crate::Image::<u8>::new(0, 4).view(),
-                &SobelParams::default()
-            )
-            .is_err()
-        );
+        assert!(sobel_i16(crate::Image::<u8>::new(0, 4).view(), &SobelParams::default()).is_err());
     }
 
     fn noise(n: usize, seed: u32) -> Vec<u8> {
@@ -483,35 +335,14 @@ mod tests {
             let (kx, ky) = deriv_kernels(dx, dy, k, false).unwrap();
             let ix: Vec<i64> = kx.iter().map(|&v| v as i64).collect();
             let iy: Vec<i64> = ky.iter().map(|&v| v as i64).collect();
-            for border in [
-                Border::Reflect101,
-                Border::Reflect,
-                Border::Replicate,
-                Border::Constant(9.0),
-            ] {
+            for border in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(9.0)] {
                 for w in 0..=3 * 16 + 3 {
                     for h in 1..=5 {
                         let stride = w + 2;
                         let buf = noise(stride * h + 1, (w * 5 + h) as u32);
                         let v = ImageView::new(&buf[1..], w, h, stride).unwrap();
-                        let a = deriv_int::filter_u8_i16(
-                            simd::SimdLevel::Scalar,
-                            v,
-                            &ix,
-                            &iy,
-                            0,
-                            None,
-                            border,
-                        );
-                        let b = deriv_int::filter_u8_i16(
-                            simd::SimdLevel::Wide,
-                            v,
-                            &ix,
-                            &iy,
-                            0,
-                            None,
-                            border,
-                        );
+                        let a = deriv_int::filter_u8_i16(simd::SimdLevel::Scalar, v, &ix, &iy, 0, None, border);
+                        let b = deriv_int::filter_u8_i16(simd::SimdLevel::Wide, v, &ix, &iy, 0, None, border);
                         assert_eq!(a, b, "{dx}{dy} k{k} {w}×{h} {border:?}");
                         for y in 0..h {
                             for x in 0..w {
@@ -528,11 +359,7 @@ mod tests {
                                             };
                                     }
                                 }
-                                assert_eq!(
-                                    i64::from(a.row(y)[x]),
-                                    s,
-                                    "{dx}{dy} k{k} {w}×{h} {border:?} ({x},{y})"
-                                );
+                                assert_eq!(i64::from(a.row(y)[x]), s, "{dx}{dy} k{k} {w}×{h} {border:?} ({x},{y})");
                             }
                         }
                     }
@@ -548,28 +375,13 @@ mod tests {
         let v = ImageView::from_slice(&buf, w, h).unwrap();
         let vf: Vec<f32> = buf.iter().map(|&x| f32::from(x)).collect();
         let vf = ImageView::from_slice(&vf, w, h).unwrap();
-        let p7 = SobelParams {
-            dx: 1,
-            dy: 1,
-            ksize: 7,
-            scale: 0.3,
-            delta: 1.5,
-            ..Default::default()
-        };
+        let p7 = SobelParams { dx: 1, dy: 1, ksize: 7, scale: 0.3, delta: 1.5, ..Default::default() };
         let run = |t: usize| {
             crate::par::with_threads(t, || {
                 (
                     sobel_i16(v, &SobelParams::default()).unwrap(),
                     sobel_i16(v, &p7).unwrap(),
-                    scharr_i16(
-                        v,
-                        &ScharrParams {
-                            scale: 0.5,
-                            delta: 0.5,
-                            ..Default::default()
-                        },
-                    )
-                    .unwrap(),
+                    scharr_i16(v, &ScharrParams { scale: 0.5, delta: 0.5, ..Default::default() }).unwrap(),
                     sobel_f32(vf, &p7).unwrap(),
                 )
             })

@@ -20,10 +20,9 @@ use crate::image::{Image, ImageView};
 use crate::simd::SimdLevel;
 use wide::i16x16;
 
+/// `init + Σ k[i]·at(i)`, folded per `sym` (exact for integers; shared with [`super::deriv_vf`]).
 #[inline(always)]
-fn fold<
-    T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>,
->(
+pub(super) fn fold<T: Copy + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Mul<Output = T>>(
     k: &[T],
     sym: Symmetry,
     init: T,
@@ -66,9 +65,7 @@ fn ld(s: &[i16], i: usize) -> i16x16 {
 fn fits_i16(kx: &[i64], ky: &[i64], delta: i64) -> bool {
     let ax: i64 = kx.iter().map(|v| v.abs()).sum();
     let ay: i64 = ky.iter().map(|v| v.abs()).sum();
-    ax.checked_mul(ay)
-        .and_then(|v| v.checked_mul(255))
-        .is_some_and(|v| v + delta.abs() <= i16::MAX as i64)
+    ax.checked_mul(ay).and_then(|v| v.checked_mul(255)).is_some_and(|v| v + delta.abs() <= i16::MAX as i64)
 }
 
 /// i16 row pass (scalar from `from`, after the wide part).
@@ -98,13 +95,7 @@ fn row_i16_wide<const N: usize>(k: &[i16], sym: Symmetry, pad: &[i16], out: &mut
 }
 
 #[inline(always)]
-fn col_i16_wide<const N: usize>(
-    k: &[i16],
-    sym: Symmetry,
-    delta: i16,
-    lines: &[&[i16]],
-    out: &mut [i16],
-) {
+fn col_i16_wide<const N: usize>(k: &[i16], sym: Symmetry, delta: i16, lines: &[&[i16]], out: &mut [i16]) {
     let k = engine::fixed::<_, N>(k);
     let mut kv = [i16x16::ZERO; 32];
     for (d, &v) in kv.iter_mut().zip(k) {
@@ -118,14 +109,7 @@ fn col_i16_wide<const N: usize>(
     }
 }
 
-fn col_i16(
-    level: SimdLevel,
-    k: &[i16],
-    sym: Symmetry,
-    delta: i16,
-    rows: &Rows<'_, i16>,
-    out: &mut [i16],
-) {
+fn col_i16(level: SimdLevel, k: &[i16], sym: Symmetry, delta: i16, rows: &Rows<'_, i16>, out: &mut [i16]) {
     let mut from = 0;
     if level == SimdLevel::Wide {
         from = out.len() / 16 * 16;
@@ -142,10 +126,8 @@ fn col_i16(
 
 /// `saturate_i16(round_half_even(f32(v)·scale + delta))`, in f32 as OpenCV.
 #[inline]
-fn scale_round(v: i64, scale: f32, delta: f32) -> i16 {
-    (v as f32 * scale + delta)
-        .round_ties_even()
-        .clamp(-32768.0, 32767.0) as i16
+pub(super) fn scale_round(v: i64, scale: f32, delta: f32) -> i16 {
+    (v as f32 * scale + delta).round_ties_even().clamp(-32768.0, 32767.0) as i16
 }
 
 /// `u8 → i16` separable filter with integer kernels and an integer delta, exact.
@@ -162,21 +144,15 @@ pub(crate) fn filter_u8_i16(
     let (sx, sy) = (symmetry(kx), symmetry(ky));
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
-    let mut out = Image::<i16>::new(w, h);
     if fits_i16(kx, ky, delta) {
         let kx16: Vec<i16> = kx.iter().map(|&v| v as i16).collect();
         let ky16: Vec<i16> = ky.iter().map(|&v| v as i16).collect();
+        if level == SimdLevel::Wide {
+            return super::deriv_vf::filter_u8_i16(src, &kx16, &ky16, delta as i16, post, border);
+        }
+        let mut out = Image::<i16>::new(w, h);
         let row = |pad: &mut Vec<i16>, y: Option<usize>, buf: &mut [i16]| {
-            engine::pad_row(
-                pad,
-                y.map(|y| src.row(y)),
-                w,
-                lo,
-                hi,
-                border,
-                i16::from(cval),
-                i16::from,
-            );
+            engine::pad_row(pad, y.map(|y| src.row(y)), w, lo, hi, border, i16::from(cval), i16::from);
             row_i16(level, &kx16, sx, pad, buf);
         };
         let col = |rows: &Rows<'_, i16>, dst: &mut [i16]| {
@@ -187,27 +163,12 @@ pub(crate) fn filter_u8_i16(
                 }
             }
         };
-        engine::run::<i16, i16, Vec<i16>, _, _>(
-            out.as_mut_slice(),
-            w,
-            h,
-            ky.len(),
-            border,
-            row,
-            col,
-        );
+        engine::run::<i16, i16, Vec<i16>, _, _>(out.as_mut_slice(), w, h, ky.len(), border, row, col);
+        out
     } else {
+        let mut out = Image::<i16>::new(w, h);
         let row = |pad: &mut Vec<i64>, y: Option<usize>, buf: &mut [i64]| {
-            engine::pad_row(
-                pad,
-                y.map(|y| src.row(y)),
-                w,
-                lo,
-                hi,
-                border,
-                i64::from(cval),
-                i64::from,
-            );
+            engine::pad_row(pad, y.map(|y| src.row(y)), w, lo, hi, border, i64::from(cval), i64::from);
             for (x, o) in buf.iter_mut().enumerate() {
                 *o = fold(kx, sx, 0, |i| pad[x + i]);
             }
@@ -221,22 +182,56 @@ pub(crate) fn filter_u8_i16(
                 };
             }
         };
-        engine::run::<i64, i16, Vec<i64>, _, _>(
-            out.as_mut_slice(),
-            w,
-            h,
-            ky.len(),
-            border,
-            row,
-            col,
-        );
+        engine::run::<i64, i16, Vec<i64>, _, _>(out.as_mut_slice(), w, h, ky.len(), border, row, col);
+        out
     }
-    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::par;
+
+    #[test]
+    fn vertical_first_equals_row_first_oracle() {
+        // Tolerance: exact (integer sums that fit i16 in either order). Sobel/Scharr-like kernels of 1, 3 and 5
+        // taps, integer delta and the f32 post step; widths 1..=3·32+3, heights 1..=5, a strided offset view, all
+        // borders; the 3-thread run must equal the 1-thread run.
+        type Case<'a> = (&'a [i64], &'a [i64], i64, Option<(f32, f32)>);
+        let cases: [Case; 5] = [
+            (&[-1, 0, 1], &[1, 2, 1], 0, None),
+            (&[3, 10, 3], &[-1, 0, 1], 0, Some((0.5, 3.0))),
+            (&[1, -2, 1], &[1], 7, None),
+            (&[-1, -2, 0, 2, 1], &[1, 4, 6, 4, 1], -5, None),
+            (&[1], &[1, -2, 1], 0, Some((-1.25, 0.0))),
+        ];
+        let mut s = 7u32;
+        let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(250.0)];
+        for (kx, ky, delta, post) in cases {
+            for w in 1..=3 * 32 + 3 {
+                for h in 1..=5 {
+                    let stride = w + 5;
+                    let data: Vec<u8> = (0..stride * h + 2)
+                        .map(|_| {
+                            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+                            (s >> 24) as u8
+                        })
+                        .collect();
+                    let v = ImageView::new(&data[2..], w, h, stride).expect("view");
+                    for b in borders {
+                        let a = filter_u8_i16(SimdLevel::Scalar, v, kx, ky, delta, post, b);
+                        let c = filter_u8_i16(SimdLevel::Wide, v, kx, ky, delta, post, b);
+                        assert_eq!(a.as_slice(), c.as_slice(), "{w}x{h} {b:?} {kx:?} {ky:?}");
+                    }
+                }
+            }
+        }
+        let big = Image::from_fn(301, 250, |x, y| ((x * 31 + y * 17) % 256) as u8);
+        let f = || filter_u8_i16(SimdLevel::Wide, big.view(), &[-1, 0, 1], &[3, 10, 3], 0, None, Border::Reflect101);
+        let one = par::with_threads(1, f);
+        let three = par::with_threads(3, f);
+        assert_eq!(one.as_slice(), three.as_slice());
+    }
 
     #[test]
     fn i16_wide_equals_scalar_and_i64() {
@@ -264,9 +259,7 @@ mod tests {
                 row_i16(SimdLevel::Scalar, &ksx, sx, &pad, &mut a);
                 row_i16(SimdLevel::Wide, &ksx, sx, &pad, &mut b);
                 assert_eq!(a, b);
-                let ring: Vec<i16> = (0..w * ky.len())
-                    .map(|i| ((i * 37 + w) % 2041) as i16 - 1020)
-                    .collect();
+                let ring: Vec<i16> = (0..w * ky.len()).map(|i| ((i * 37 + w) % 2041) as i16 - 1020).collect();
                 let slots: Vec<usize> = (0..ky.len()).collect();
                 let rows = Rows::for_test(&ring, &slots, w);
                 col_i16(SimdLevel::Scalar, &ksy, sy, 3, &rows, &mut a);

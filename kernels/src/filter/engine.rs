@@ -70,23 +70,70 @@ pub(crate) fn run<B, U, P, R, C>(
                 let slot = p.rem_euclid(ky_len as isize) as usize;
                 if tags[slot] != Some(p) {
                     let src = border.index(p, height);
-                    row_pass(
-                        &mut scratch,
-                        src,
-                        &mut ring[slot * width..(slot + 1) * width],
-                    );
+                    row_pass(&mut scratch, src, &mut ring[slot * width..(slot + 1) * width]);
                     tags[slot] = Some(p);
                 }
                 *slot_out = slot;
             }
-            let window = Rows {
-                ring: &ring,
-                slots: &slots,
-                width,
-            };
+            let window = Rows { ring: &ring, slots: &slots, width };
             col_pass(&window, &mut band[i * width..(i + 1) * width]);
         }
     });
+}
+
+/// Per-band state of [`run_image`]: the ring of row-pass rows, which source row each slot holds, and the
+/// caller's scratch.
+pub(crate) struct Band<B, P> {
+    ring: Vec<B>,
+    tags: Vec<Option<isize>>,
+    slots: Vec<usize>,
+    scratch: P,
+}
+
+impl<B, P: Default> Default for Band<B, P> {
+    fn default() -> Self {
+        Band { ring: Vec::new(), tags: Vec::new(), slots: Vec::new(), scratch: P::default() }
+    }
+}
+
+/// [`run`] that builds its output image without zero-filling it (see [`super::vfirst::build_rows`]): the same
+/// ring, the same row and column passes, the same results for every thread count.
+pub(crate) fn run_image<B, U, P, R, C>(
+    width: usize,
+    height: usize,
+    ky_len: usize,
+    border: Border,
+    row_pass: R,
+    col_pass: C,
+) -> crate::image::Image<U>
+where
+    B: Copy + Default + Send,
+    U: crate::image::Pixel,
+    P: Default,
+    R: Fn(&mut P, Option<usize>, &mut [B]) + Sync + Send,
+    C: Fn(&Rows<'_, B>, &mut [U]) + Sync + Send,
+{
+    debug_assert!(ky_len > 0);
+    let anchor = (ky_len / 2) as isize;
+    super::vfirst::build_rows(width, height, |st: &mut Band<B, P>, y, out: &mut [U]| {
+        if st.tags.is_empty() {
+            st.ring = vec![B::default(); ky_len * width];
+            st.tags = vec![None; ky_len];
+            st.slots = vec![0; ky_len];
+        }
+        for j in 0..ky_len {
+            let p = y as isize + j as isize - anchor;
+            let slot = p.rem_euclid(ky_len as isize) as usize;
+            if st.tags[slot] != Some(p) {
+                let src = border.index(p, height);
+                row_pass(&mut st.scratch, src, &mut st.ring[slot * width..(slot + 1) * width]);
+                st.tags[slot] = Some(p);
+            }
+            st.slots[j] = slot;
+        }
+        let window = Rows { ring: &st.ring, slots: &st.slots, width };
+        col_pass(&window, out);
+    })
 }
 
 /// Fills `pad` (`width + lo + hi` elements) with a source row and its horizontal border: `pad[lo + x] = row[x]`,
@@ -111,19 +158,11 @@ pub(crate) fn pad_row<T: Copy, S: Copy>(
     pad.clear();
     pad.reserve(w + lo + hi);
     for i in 0..lo {
-        pad.push(
-            border
-                .index(i as isize - lo as isize, w)
-                .map_or(cval, |s| conv(row[s])),
-        );
+        pad.push(border.index(i as isize - lo as isize, w).map_or(cval, |s| conv(row[s])));
     }
     pad.extend(row.iter().map(|&v| conv(v)));
     for i in 0..hi {
-        pad.push(
-            border
-                .index((w + i) as isize, w)
-                .map_or(cval, |s| conv(row[s])),
-        );
+        pad.push(border.index((w + i) as isize, w).map_or(cval, |s| conv(row[s])));
     }
 }
 
@@ -163,11 +202,7 @@ impl<'a, B> Rows<'a, B> {
 
 /// Calls `f` with the slices `get(0..n)`, gathered on the stack when `n ≤ 32` (no allocation per row).
 #[inline(always)]
-pub(crate) fn with_lines<'a, T: 'a, R>(
-    n: usize,
-    get: impl Fn(usize) -> &'a [T],
-    f: impl FnOnce(&[&'a [T]]) -> R,
-) -> R {
+pub(crate) fn with_lines<'a, T: 'a, R>(n: usize, get: impl Fn(usize) -> &'a [T], f: impl FnOnce(&[&'a [T]]) -> R) -> R {
     if n <= 32 {
         let mut a: [&'a [T]; 32] = [&[]; 32];
         for (i, s) in a.iter_mut().enumerate().take(n) {

@@ -102,15 +102,7 @@ fn col_u8_wide(q: &[u32], rows: &Rows<'_, u16>, out: &mut [u8]) -> usize {
     engine::with_lines(
         q.len(),
         |j| rows.get(j),
-        |lines| {
-            engine::specialize!(
-                col_u8_wide_n,
-                q,
-                Symmetry::Symmetric,
-                lines,
-                &mut out[..done]
-            )
-        },
+        |lines| engine::specialize!(col_u8_wide_n, q, Symmetry::Symmetric, lines, &mut out[..done]),
     );
     done
 }
@@ -126,10 +118,7 @@ fn col_u8_wide_n<const N: usize>(q: &[u32], _: Symmetry, lines: &[&[u16]], out: 
         for j in 1..=c {
             s += u32x8::splat(q[c + j]) * (ld32(lines[c + j], x) + ld32(lines[c - j], x));
         }
-        let v = (s + half)
-            .unbounded_shr_scalar(16)
-            .min(u32x8::splat(255))
-            .to_array();
+        let v = (s + half).unbounded_shr_scalar(16).min(u32x8::splat(255)).to_array();
         for (d, v) in out[x..x + 8].iter_mut().zip(v) {
             *d = v as u8;
         }
@@ -137,13 +126,10 @@ fn col_u8_wide_n<const N: usize>(q: &[u32], _: Symmetry, lines: &[&[u16]], out: 
 }
 
 /// Fixed-point Gaussian of an 8-bit image with the (odd-length, symmetric) float kernels `kx`, `ky`.
-pub(crate) fn blur_u8(
-    level: SimdLevel,
-    src: ImageView<'_, u8>,
-    kx: &[f64],
-    ky: &[f64],
-    border: Border,
-) -> Image<u8> {
+pub(crate) fn blur_u8(level: SimdLevel, src: ImageView<'_, u8>, kx: &[f64], ky: &[f64], border: Border) -> Image<u8> {
+    if level == SimdLevel::Wide {
+        return super::gauss_vf::blur_u8(src, &fixed_kernel(kx, 8), &fixed_kernel(ky, 8), border);
+    }
     let qx: Vec<u16> = fixed_kernel(kx, 8).into_iter().map(|v| v as u16).collect();
     let qy: Vec<u32> = fixed_kernel(ky, 8).into_iter().map(|v| v as u32).collect();
     let (w, h) = src.size();
@@ -170,12 +156,7 @@ pub(crate) fn blur_u8(
 }
 
 /// Fixed-point Gaussian of a 16-bit image (16 fractional bits, u32 rows, u64 columns). Scalar only.
-pub(crate) fn blur_u16(
-    src: ImageView<'_, u16>,
-    kx: &[f64],
-    ky: &[f64],
-    border: Border,
-) -> Image<u16> {
+pub(crate) fn blur_u16(src: ImageView<'_, u16>, kx: &[f64], ky: &[f64], border: Border) -> Image<u16> {
     let qx: Vec<u32> = fixed_kernel(kx, 16).into_iter().map(|v| v as u32).collect();
     let qy = fixed_kernel(ky, 16);
     let (w, h) = src.size();
@@ -212,10 +193,7 @@ mod tests {
     #[test]
     fn fixed_kernels_sum_to_one() {
         // Values from OpenCV's error diffusion on getGaussianKernel(5, 0) = [1, 4, 6, 4, 1]/16: exact ×16.
-        assert_eq!(
-            fixed_kernel(&[0.0625, 0.25, 0.375, 0.25, 0.0625], 8),
-            vec![16, 64, 96, 64, 16]
-        );
+        assert_eq!(fixed_kernel(&[0.0625, 0.25, 0.375, 0.25, 0.0625], 8), vec![16, 64, 96, 64, 16]);
         let k = [0.1, 0.2, 0.4, 0.2, 0.1];
         assert_eq!(fixed_kernel(&k, 16).iter().sum::<u64>(), 65536);
     }
@@ -228,12 +206,7 @@ mod tests {
             s = s.wrapping_mul(1664525).wrapping_add(1013904223);
             (s >> 24) as u8
         };
-        for q in [
-            vec![256u16],
-            vec![64, 128, 64],
-            vec![16, 64, 96, 64, 16],
-            vec![1, 20, 60, 94, 60, 20, 1],
-        ] {
+        for q in [vec![256u16], vec![64, 128, 64], vec![16, 64, 96, 64, 16], vec![1, 20, 60, 94, 60, 20, 1]] {
             let qy: Vec<u32> = q.iter().map(|&v| u32::from(v)).collect();
             for w in 0..=3 * 16 + 3 {
                 let pad: Vec<u8> = (0..w + q.len() - 1).map(|_| rnd()).collect();

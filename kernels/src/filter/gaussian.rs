@@ -19,8 +19,8 @@
 //! non-finite sigma is an error. OpenCV takes its float path for an 8-bit ROI that is a sub-matrix; views here
 //! are always treated as whole images (`BORDER_ISOLATED`), so u8 is always the bit-exact path.
 
-use super::{gauss_fixed, separable};
 use super::soft_exp::soft_exp;
+use super::{gauss_fixed, separable};
 use crate::Border;
 use crate::error::{Error, Result, check_finite};
 use crate::image::{Depth, Image, ImageView, Pixel};
@@ -39,24 +39,12 @@ pub trait GaussianPixel: Pixel {
     ) -> Image<Self>;
 }
 impl GaussianPixel for u8 {
-    fn blur_impl(
-        level: simd::SimdLevel,
-        src: ImageView<'_, u8>,
-        kx: &[f64],
-        ky: &[f64],
-        border: Border,
-    ) -> Image<u8> {
+    fn blur_impl(level: simd::SimdLevel, src: ImageView<'_, u8>, kx: &[f64], ky: &[f64], border: Border) -> Image<u8> {
         gauss_fixed::blur_u8(level, src, kx, ky, border)
     }
 }
 impl GaussianPixel for u16 {
-    fn blur_impl(
-        _: simd::SimdLevel,
-        src: ImageView<'_, u16>,
-        kx: &[f64],
-        ky: &[f64],
-        border: Border,
-    ) -> Image<u16> {
+    fn blur_impl(_: simd::SimdLevel, src: ImageView<'_, u16>, kx: &[f64], ky: &[f64], border: Border) -> Image<u16> {
         gauss_fixed::blur_u16(src, kx, ky, border)
     }
 }
@@ -70,7 +58,7 @@ impl GaussianPixel for f32 {
     ) -> Image<f32> {
         let fx: Vec<f32> = kx.iter().map(|&v| v as f32).collect();
         let fy: Vec<f32> = ky.iter().map(|&v| v as f32).collect();
-        separable::filter_f32(level, src, &fx, &fy, 0.0, border)
+        separable::filter_f32_src(level, src, &fx, &fy, 0.0, border)
     }
 }
 
@@ -97,11 +85,7 @@ fn sigma_for_ksize(n: usize) -> f64 {
 pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>> {
     const WHAT: &str = "gaussian_kernel";
     if ksize == 0 || ksize.is_multiple_of(2) {
-        return Err(Error::InvalidKernelSize {
-            what: WHAT,
-            ksize: ksize as i64,
-            reason: "must be odd and positive",
-        });
+        return Err(Error::InvalidKernelSize { what: WHAT, ksize: ksize as i64, reason: "must be odd and positive" });
     }
     check_finite(WHAT, "sigma", sigma)?;
     if sigma <= 0.0 {
@@ -109,9 +93,7 @@ pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>> {
             1 => Some(&[1.0]),
             3 => Some(&[0.25, 0.5, 0.25]),
             5 => Some(&[0.0625, 0.25, 0.375, 0.25, 0.0625]),
-            7 => Some(&[
-                0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125,
-            ]),
+            7 => Some(&[0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125]),
             9 => Some(&[4.0, 13.0, 30.0, 51.0, 60.0, 51.0, 30.0, 13.0, 4.0]),
             _ => None,
         };
@@ -120,11 +102,7 @@ pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>> {
             return Ok(t.iter().map(|v| v / div).collect());
         }
     }
-    let s = if sigma > 0.0 {
-        sigma
-    } else {
-        sigma_for_ksize(ksize)
-    };
+    let s = if sigma > 0.0 { sigma } else { sigma_for_ksize(ksize) };
     let scale2x = -0.125 / (s * s);
     let half = ksize / 2;
     let mut values = Vec::with_capacity(half);
@@ -194,16 +172,8 @@ fn blur_kernels<T: Pixel>(
     }
     for k in [kw, kh] {
         if k == 0 || k.is_multiple_of(2) {
-            let reason = if k == 0 {
-                "0 needs a positive sigma"
-            } else {
-                "must be odd"
-            };
-            return Err(Error::InvalidKernelSize {
-                what: WHAT,
-                ksize: k as i64,
-                reason,
-            });
+            let reason = if k == 0 { "0 needs a positive sigma" } else { "must be odd" };
+            return Err(Error::InvalidKernelSize { what: WHAT, ksize: k as i64, reason });
         }
     }
     if !matches!(border, Border::Constant(_)) {
@@ -215,11 +185,7 @@ fn blur_kernels<T: Pixel>(
         }
     }
     let kx = gaussian_kernel(kw, sigma_x)?;
-    let ky = if kh == kw && (sigma_x - sy).abs() < f64::EPSILON {
-        kx.clone()
-    } else {
-        gaussian_kernel(kh, sy)?
-    };
+    let ky = if kh == kw && (sigma_x - sy).abs() < f64::EPSILON { kx.clone() } else { gaussian_kernel(kh, sy)? };
     Ok((kx, ky))
 }
 
@@ -284,12 +250,7 @@ mod tests {
             0x3fc6a7e1d504a91d,
             0x3fc9ac20a36ea596,
         ];
-        let want7: [u64; 4] = [
-            0x3fa2c18a51a3e5e7,
-            0x3fbc7ce552574441,
-            0x3fcbbe4f897eb627,
-            0x3fd152db38ecae3e,
-        ];
+        let want7: [u64; 4] = [0x3fa2c18a51a3e5e7, 0x3fbc7ce552574441, 0x3fcbbe4f897eb627, 0x3fd152db38ecae3e];
         for (n, s, want) in [(11, 0.0, &want11[..]), (7, 1.5, &want7[..])] {
             let k = gaussian_kernel(n, s).unwrap();
             for (i, &w) in want.iter().enumerate() {
@@ -317,33 +278,16 @@ mod tests {
         assert!(gaussian_blur(v, (3, 3), -1.0, 0.0, Border::Reflect101).is_err());
         assert!(gaussian_blur(v, (3, 3), f64::INFINITY, 0.0, Border::Reflect101).is_err());
         assert!(gaussian_blur(v, (3, 3), 1.0, f64::NAN, Border::Reflect101).is_err());
-        assert!(
-            gaussian_blur(
-                Image::<u8>::new(0, 3).view(),
-                (3, 3),
-                0.0,
-                0.0,
-                Border::Reflect101
-            )
-            .is_err()
-        );
+        assert!(gaussian_blur(Image::<u8>::new(0, 3).view(), (3, 3), 0.0, 0.0, Border::Reflect101).is_err());
     }
 
     #[test]
     fn small_u8_case_matches_opencv() {
         // cv2.GaussianBlur(img, (5, 3), 1.1) on this 7×3 image (OpenCV 5.1.0), reflect-101.
-        let rows = [
-            [10u8, 200, 30, 40, 250, 60, 70],
-            [5, 6, 7, 8, 9, 10, 11],
-            [10, 200, 30, 40, 250, 60, 70],
-        ];
+        let rows = [[10u8, 200, 30, 40, 250, 60, 70], [5, 6, 7, 8, 9, 10, 11], [10, 200, 30, 40, 250, 60, 70]];
         let img = Image::from_fn(7, 3, |x, y| rows[y][x]);
         let out = gaussian_blur(img.view(), (5, 3), 1.1, 0.0, Border::Reflect101).unwrap();
-        let want = [
-            [49u8, 47, 42, 48, 58, 52, 45],
-            [63, 60, 53, 62, 74, 66, 56],
-            [49, 47, 42, 48, 58, 52, 45],
-        ];
+        let want = [[49u8, 47, 42, 48, 58, 52, 45], [63, 60, 53, 62, 74, 66, 56], [49, 47, 42, 48, 58, 52, 45]];
         for y in 0..3 {
             assert_eq!(out.row(y), &want[y]);
         }
@@ -392,12 +336,7 @@ mod tests {
         // Tolerance: exact (integer pipeline), over widths 0..=3·16+3, heights 1..=5, strided and offset views.
         let k5 = gaussian_kernel(5, 0.0).unwrap();
         let k7 = gaussian_kernel(7, 1.3).unwrap();
-        for border in [
-            Border::Reflect101,
-            Border::Reflect,
-            Border::Replicate,
-            Border::Constant(200.0),
-        ] {
+        for border in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(200.0)] {
             for w in 0..=3 * 16 + 3 {
                 for h in 1..=5 {
                     let stride = w + 3;
@@ -406,11 +345,7 @@ mod tests {
                     let a = gauss_fixed::blur_u8(SimdLevel::Scalar, v, &k5, &k7, border);
                     let b = gauss_fixed::blur_u8(SimdLevel::Wide, v, &k5, &k7, border);
                     assert_eq!(a, b, "{w}×{h} {border:?}");
-                    assert_eq!(
-                        a.as_slice(),
-                        model_u8(v, &k5, &k7, border).as_slice(),
-                        "{w}×{h} {border:?}"
-                    );
+                    assert_eq!(a.as_slice(), model_u8(v, &k5, &k7, border).as_slice(), "{w}×{h} {border:?}");
                 }
             }
         }
@@ -443,9 +378,6 @@ mod tests {
         let a = gaussian_blur(img.view(), (5, 5), 0.0, 0.0, Border::Reflect101).unwrap();
         let b = gaussian_blur(img.view(), (5, 1), 0.0, 0.0, Border::Reflect101).unwrap();
         assert_eq!(a, b);
-        assert_eq!(
-            gaussian_blur(img.view(), (1, 1), 3.0, 0.0, Border::Reflect101).unwrap(),
-            img
-        );
+        assert_eq!(gaussian_blur(img.view(), (1, 1), 3.0, 0.0, Border::Reflect101).unwrap(), img);
     }
 }

@@ -38,11 +38,7 @@ pub fn sep_filter_2d(
     src.require_non_empty(WHAT)?;
     for (name, k) in [("kernel_x", kernel_x), ("kernel_y", kernel_y)] {
         if k.is_empty() {
-            return Err(Error::InvalidKernelSize {
-                what: WHAT,
-                ksize: 0,
-                reason: "kernel is empty",
-            });
+            return Err(Error::InvalidKernelSize { what: WHAT, ksize: 0, reason: "kernel is empty" });
         }
         for (i, &v) in k.iter().enumerate() {
             check_finite(WHAT, &format!("{name}[{i}]"), f64::from(v))?;
@@ -50,14 +46,7 @@ pub fn sep_filter_2d(
     }
     check_finite(WHAT, "delta", f64::from(delta))?;
     check_finite(WHAT, "border value", border.value())?;
-    Ok(separable::filter_f32(
-        simd::level(),
-        src,
-        kernel_x,
-        kernel_y,
-        delta,
-        border,
-    ))
+    Ok(separable::filter_f32(simd::level(), src, kernel_x, kernel_y, delta, border))
 }
 
 #[cfg(test)]
@@ -77,13 +66,7 @@ mod tests {
     }
 
     /// Direct 2-D sum in f64 through `Border::index` (an independent model).
-    fn model(
-        v: ImageView<'_, f32>,
-        kx: &[f32],
-        ky: &[f32],
-        delta: f32,
-        border: Border,
-    ) -> Vec<f64> {
+    fn model(v: ImageView<'_, f32>, kx: &[f32], ky: &[f32], delta: f32, border: Border) -> Vec<f64> {
         let (w, h) = v.size();
         let mut out = Vec::new();
         for y in 0..h {
@@ -117,12 +100,7 @@ mod tests {
             (&[0.2, -0.1, 0.5, 0.3, 0.1], &[1.0]),
         ];
         for (kx, ky) in kernels {
-            for border in [
-                Border::Reflect101,
-                Border::Reflect,
-                Border::Replicate,
-                Border::Constant(3.5),
-            ] {
+            for border in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(3.5)] {
                 for w in (0..=3 * 8 + 3).step_by(3) {
                     for h in 1..=5 {
                         let stride = w + 5;
@@ -138,10 +116,7 @@ mod tests {
                         assert_eq!(a, b, "{w}×{h} {border:?}");
                         let m = model(v, kx, ky, 0.25, border);
                         for (g, e) in a.as_slice().iter().zip(&m) {
-                            assert!(
-                                (f64::from(*g) - e).abs() < 1e-3,
-                                "{w}×{h} {border:?}: {g} vs {e}"
-                            );
+                            assert!((f64::from(*g) - e).abs() < 1e-3, "{w}×{h} {border:?}: {g} vs {e}");
                         }
                     }
                 }
@@ -155,12 +130,8 @@ mod tests {
         let buf = noise(w, h, w);
         let v = ImageView::from_slice(&buf, w, h).unwrap();
         let k = [0.1, 0.2, 0.4, 0.2, 0.1];
-        let a = par::with_threads(1, || {
-            sep_filter_2d(v, &k, &k, 0.0, Border::Reflect101).unwrap()
-        });
-        let b = par::with_threads(3, || {
-            sep_filter_2d(v, &k, &k, 0.0, Border::Reflect101).unwrap()
-        });
+        let a = par::with_threads(1, || sep_filter_2d(v, &k, &k, 0.0, Border::Reflect101).unwrap());
+        let b = par::with_threads(3, || sep_filter_2d(v, &k, &k, 0.0, Border::Reflect101).unwrap());
         assert_eq!(a, b);
     }
 
@@ -169,18 +140,7 @@ mod tests {
         let img = Image::<f32>::new(4, 4);
         assert!(sep_filter_2d(img.view(), &[], &[1.0], 0.0, Border::Reflect101).is_err());
         assert!(sep_filter_2d(img.view(), &[f32::NAN], &[1.0], 0.0, Border::Reflect101).is_err());
-        assert!(
-            sep_filter_2d(
-                img.view(),
-                &[1.0],
-                &[1.0],
-                f32::INFINITY,
-                Border::Reflect101
-            )
-            .is_err()
-        );
-        assert!(
-            sep_filter_2d(img.view(), &[1.0], &[1.0], 0.0, Border::Constant(f64::NAN)).is_err()
-        );
+        assert!(sep_filter_2d(img.view(), &[1.0], &[1.0], f32::INFINITY, Border::Reflect101).is_err());
+        assert!(sep_filter_2d(img.view(), &[1.0], &[1.0], 0.0, Border::Constant(f64::NAN)).is_err());
     }
 }

@@ -9,7 +9,7 @@
 //! Both passes fold symmetric and antisymmetric kernels in OpenCV's order (`SymmRowSmallFilter`,
 //! `SymmColumnFilter`): symmetric `s = k[c]·S[c] (+ delta); s += k[c+i]·(S[c+i] + S[c−i])`, antisymmetric
 //! `s = (0 | delta); s += k[c+i]·(S[c+i] − S[c−i])`, general `s = (0 | delta); s += k[i]·S[i]`. Every operation is a
-//! separate f32 multiply or add (no FMA), so the `wide` path (f32x8) equals the scalar oracle bit for bit.
+//! separate f32 multiply or add (no FMA), so the `wide` path (f32x16) equals the scalar oracle bit for bit.
 //! Against OpenCV (whose vector code may fuse multiply-adds) the difference is a few f32 ulp of the sum of
 //! |k|·|x|, well inside the rtol 1e-6 of the callers.
 
@@ -17,14 +17,15 @@ use super::engine::{self, Rows, Symmetry, symmetry};
 use crate::border::Border;
 use crate::image::{Image, ImageView, Pixel};
 use crate::simd::SimdLevel;
-use wide::f32x8;
+use wide::f32x16;
 
-const L: usize = 8;
+/// Lanes of the `wide` path (AVX-512 registers with `target-cpu=native` here).
+const L: usize = 16;
 
 #[inline(always)]
-fn ld(s: &[f32], i: usize) -> f32x8 {
-    let a: [f32; L] = s[i..i + L].try_into().expect("slice of 8");
-    f32x8::new(a)
+fn ld(s: &[f32], i: usize) -> f32x16 {
+    let a: [f32; L] = s[i..i + L].try_into().expect("slice of 16");
+    f32x16::new(a)
 }
 
 /// One 1-D pass over `n` outputs: `out[x] = init + Σ_i k[i]·src(i)[x]`, with `src(i)` the i-th input line, folded
@@ -68,37 +69,23 @@ fn pass_scalar<'a>(
     }
 }
 
-/// The f32x8 version of [`pass_scalar`]; returns the number of outputs done (a multiple of 8), the caller
+/// The f32x16 version of [`pass_scalar`]; returns the number of outputs done (a multiple of 16), the caller
 /// finishes the tail with the scalar code.
 #[inline(always)]
-fn pass_wide<'a>(
-    k: &[f32],
-    sym: Symmetry,
-    init: f32,
-    src: &dyn Fn(usize) -> &'a [f32],
-    out: &mut [f32],
-) -> usize {
+fn pass_wide<'a>(k: &[f32], sym: Symmetry, init: f32, src: &dyn Fn(usize) -> &'a [f32], out: &mut [f32]) -> usize {
     let done = out.len() / L * L;
-    engine::with_lines(k.len(), src, |lines| {
-        engine::specialize!(pass_wide_n, k, sym, init, lines, &mut out[..done])
-    });
+    engine::with_lines(k.len(), src, |lines| engine::specialize!(pass_wide_n, k, sym, init, lines, &mut out[..done]));
     done
 }
 
 #[inline(always)]
-fn pass_wide_n<const N: usize>(
-    k: &[f32],
-    sym: Symmetry,
-    init: f32,
-    lines: &[&[f32]],
-    out: &mut [f32],
-) {
+fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f32]], out: &mut [f32]) {
     let k = engine::fixed::<_, N>(k);
     let lines = engine::fixed::<_, N>(lines);
     let n = k.len();
     let c = n / 2;
-    let vinit = f32x8::splat(init);
-    let kv = |i: usize| f32x8::splat(k[i]);
+    let vinit = f32x16::splat(init);
+    let kv = |i: usize| f32x16::splat(k[i]);
     for x in (0..out.len()).step_by(L) {
         let s = match sym {
             Symmetry::Symmetric => {
@@ -129,14 +116,7 @@ fn pass_wide_n<const N: usize>(
 
 /// Runs one pass at `level`.
 #[inline]
-fn pass<'a>(
-    level: SimdLevel,
-    k: &[f32],
-    sym: Symmetry,
-    init: f32,
-    src: &dyn Fn(usize) -> &'a [f32],
-    out: &mut [f32],
-) {
+fn pass<'a>(level: SimdLevel, k: &[f32], sym: Symmetry, init: f32, src: &dyn Fn(usize) -> &'a [f32], out: &mut [f32]) {
     let from = match level {
         SimdLevel::Scalar => 0,
         SimdLevel::Wide => pass_wide(k, sym, init, src, out),
@@ -151,14 +131,7 @@ pub(crate) fn row_pass(level: SimdLevel, k: &[f32], sym: Symmetry, pad: &[f32], 
 }
 
 /// Vertical pass over a window of ring rows.
-pub(crate) fn col_pass(
-    level: SimdLevel,
-    k: &[f32],
-    sym: Symmetry,
-    delta: f32,
-    rows: &Rows<'_, f32>,
-    out: &mut [f32],
-) {
+pub(crate) fn col_pass(level: SimdLevel, k: &[f32], sym: Symmetry, delta: f32, rows: &Rows<'_, f32>, out: &mut [f32]) {
     debug_assert_eq!(rows.len(), k.len());
     pass(level, k, sym, delta, &|j| rows.get(j), out);
 }
@@ -188,16 +161,7 @@ pub(crate) fn filter<T: Pixel, U: Pixel>(
     let cval = border.value() as f32;
     let store = &store;
     let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| {
-        engine::pad_row(
-            &mut s.pad,
-            y.map(|y| src.row(y)),
-            w,
-            lo,
-            hi,
-            border,
-            cval,
-            |v: T| v.to_f32(),
-        );
+        engine::pad_row(&mut s.pad, y.map(|y| src.row(y)), w, lo, hi, border, cval, |v: T| v.to_f32());
         row_pass(level, kx, sx, &s.pad, buf);
     };
     let col = |rows: &Rows<'_, f32>, dst: &mut [U]| {
@@ -222,27 +186,71 @@ pub(crate) fn filter_f32<T: Pixel>(
     delta: f32,
     border: Border,
 ) -> Image<f32> {
+    if level == SimdLevel::Wide {
+        return filter_f32_wide(src, kx, ky, delta, border, |_| None);
+    }
     let (w, h) = src.size();
     let mut out = Image::<f32>::new(w, h);
     let (sx, sy) = (symmetry(kx), symmetry(ky));
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value() as f32;
     let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| {
-        engine::pad_row(
-            &mut s.pad,
-            y.map(|y| src.row(y)),
-            w,
-            lo,
-            hi,
-            border,
-            cval,
-            |v: T| v.to_f32(),
-        );
+        engine::pad_row(&mut s.pad, y.map(|y| src.row(y)), w, lo, hi, border, cval, |v: T| v.to_f32());
         row_pass(level, kx, sx, &s.pad, buf);
     };
     let col = |rows: &Rows<'_, f32>, dst: &mut [f32]| col_pass(level, ky, sy, delta, rows, dst);
     engine::run::<f32, f32, Scratch, _, _>(out.as_mut_slice(), w, h, ky.len(), border, row, col);
     out
+}
+
+/// [`filter_f32`] of an f32 image: the `wide` row pass reads interior pixels straight from the source rows.
+pub(crate) fn filter_f32_src(
+    level: SimdLevel,
+    src: ImageView<'_, f32>,
+    kx: &[f32],
+    ky: &[f32],
+    delta: f32,
+    border: Border,
+) -> Image<f32> {
+    match level {
+        SimdLevel::Scalar => filter_f32(level, src, kx, ky, delta, border),
+        SimdLevel::Wide => filter_f32_wide(src, kx, ky, delta, border, |y| Some(src.row(y))),
+    }
+}
+
+/// The `wide` f32 engine: row passes into the ring (in place from `f32_row(y)` when it gives the source row as
+/// f32, else through a converted padded copy), column passes into an output that is never zero-filled.
+fn filter_f32_wide<'a, T: Pixel>(
+    src: ImageView<'a, T>,
+    kx: &[f32],
+    ky: &[f32],
+    delta: f32,
+    border: Border,
+    f32_row: impl Fn(usize) -> Option<&'a [f32]> + Sync + Send,
+) -> Image<f32> {
+    let (w, h) = src.size();
+    let (sx, sy) = (symmetry(kx), symmetry(ky));
+    let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
+    let cval = border.value() as f32;
+    let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| match y.and_then(&f32_row) {
+        Some(r) if w >= kx.len() + L => {
+            row_pass(SimdLevel::Wide, kx, sx, r, &mut buf[lo..w - hi]);
+            // The lo + hi border outputs from small padded windows (positions −lo..lo+hi and w−hi−lo..w+hi).
+            let at = |p: isize| border.index(p, w).map_or(cval, |i| r[i]);
+            s.pad.clear();
+            s.pad.extend((0..2 * lo + hi).map(|i| at(i as isize - lo as isize)));
+            row_pass(SimdLevel::Scalar, kx, sx, &s.pad, &mut buf[..lo]);
+            s.pad.clear();
+            s.pad.extend((0..lo + 2 * hi).map(|i| at((w - hi - lo + i) as isize)));
+            row_pass(SimdLevel::Scalar, kx, sx, &s.pad, &mut buf[w - hi..]);
+        }
+        _ => {
+            engine::pad_row(&mut s.pad, y.map(|y| src.row(y)), w, lo, hi, border, cval, |v: T| v.to_f32());
+            row_pass(SimdLevel::Wide, kx, sx, &s.pad, buf);
+        }
+    };
+    let col = |rows: &Rows<'_, f32>, dst: &mut [f32]| col_pass(SimdLevel::Wide, ky, sy, delta, rows, dst);
+    engine::run_image::<f32, f32, Scratch, _, _>(w, h, ky.len(), border, row, col)
 }
 
 #[cfg(test)]
@@ -266,13 +274,8 @@ mod tests {
     #[test]
     fn wide_pass_equals_scalar_bit_for_bit() {
         // Tolerance: exact. Both paths do the same f32 multiplies and adds in the same order (no FMA).
-        let kernels: [&[f32]; 5] = [
-            &[1.0],
-            &[0.25, 0.5, 0.25],
-            &[-1.0, 0.0, 1.0],
-            &[0.1, 0.7, -0.3, 0.2],
-            &[0.05, 0.2, 0.5, 0.2, 0.05],
-        ];
+        let kernels: [&[f32]; 5] =
+            [&[1.0], &[0.25, 0.5, 0.25], &[-1.0, 0.0, 1.0], &[0.1, 0.7, -0.3, 0.2], &[0.05, 0.2, 0.5, 0.2, 0.05]];
         for k in kernels {
             let sym = symmetry(k);
             for w in 0..=3 * L + 3 {
@@ -288,6 +291,47 @@ mod tests {
                 assert_eq!(a, b, "col k={k:?} w={w}");
             }
         }
+    }
+
+    #[test]
+    fn wide_engine_equals_scalar_oracle() {
+        // Tolerance: exact (same f32 operations per output in both engines). Widths 1..=3·16+3 and a few wide
+        // ones, heights 1..=5, a strided offset view, every border, 1-, 3-, 4- and 5-tap kernels; the in-place
+        // f32 source path and the converted (u8) path; 3 threads equal 1 thread.
+        let kernels: [(&[f32], &[f32]); 4] = [
+            (&[0.0625, 0.25, 0.375, 0.25, 0.0625], &[0.0625, 0.25, 0.375, 0.25, 0.0625]),
+            (&[-1.0, 0.0, 1.0], &[0.25, 0.5, 0.25]),
+            (&[0.1, 0.7, -0.3, 0.2], &[1.0]),
+            (&[1.0], &[0.05, 0.2, 0.5, 0.2, 0.05]),
+        ];
+        let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(0.7)];
+        let widths: Vec<usize> = (1..=3 * L + 3).chain([100, 129]).collect();
+        for (kx, ky) in kernels {
+            for &w in &widths {
+                for h in 1..=5 {
+                    let stride = w + 3;
+                    let data = lines(1, stride * h + 1, (w * 7 + h) as u32).remove(0);
+                    let v = ImageView::new(&data[1..], w, h, stride).expect("view");
+                    let bytes: Vec<u8> = data.iter().map(|&x| (x * 300.0).clamp(0.0, 255.0) as u8).collect();
+                    let v8 = ImageView::new(&bytes[1..], w, h, stride).expect("view");
+                    for b in borders {
+                        let a = filter_f32(SimdLevel::Scalar, v, kx, ky, 0.25, b);
+                        let c = filter_f32_src(SimdLevel::Wide, v, kx, ky, 0.25, b);
+                        assert_eq!(a.as_slice(), c.as_slice(), "f32 {w}x{h} {b:?} {kx:?}");
+                        let a = filter_f32(SimdLevel::Scalar, v8, kx, ky, 0.0, b);
+                        let c = filter_f32(SimdLevel::Wide, v8, kx, ky, 0.0, b);
+                        assert_eq!(a.as_slice(), c.as_slice(), "u8 {w}x{h} {b:?} {kx:?}");
+                    }
+                }
+            }
+        }
+        let big = lines(1, 333 * 200, 5).remove(0);
+        let v = ImageView::from_slice(&big, 333, 200).expect("view");
+        let (k, _) = kernels[0];
+        let f = || filter_f32_src(SimdLevel::Wide, v, k, k, 0.0, Border::Reflect101);
+        let one = crate::par::with_threads(1, f);
+        let three = crate::par::with_threads(3, f);
+        assert_eq!(one.as_slice(), three.as_slice());
     }
 
     #[test]

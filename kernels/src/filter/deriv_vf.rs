@@ -1,0 +1,120 @@
+//! The fast path of the exact integer Sobel/Scharr (`u8 → i16`): vertical first, i16x32 lanes (AVX-512 here).
+//!
+//! ```text
+//! V[x]  = Σ_j ky[j]·src_{y+j−ay}[x]          (i16, folded per the symmetry of ky)
+//! D[x]  = delta + Σ_i kx[i]·V[x+i−ax]        (i16, folded per the symmetry of kx)
+//! post: dst = saturate_i16(round_half_even(f32(D)·scale + delta))   (as super::deriv_int)
+//! ```
+//!
+//! Used when `255·Σ|kx|·Σ|ky| + |delta| ≤ 32767` (every Sobel of ksize ≤ 5 and every Scharr), which bounds every
+//! partial sum of either order, so the result equals the row-first oracle of [`super::deriv_int`] exactly. The
+//! source rows are read in place and each output row is written once (see [`super::vfirst`]).
+
+use super::deriv_int::{fold, scale_round};
+use super::engine::{self, Symmetry, symmetry};
+use super::vfirst;
+use crate::border::Border;
+use crate::image::{Image, ImageView};
+use wide::i16x32;
+
+const L: usize = 32;
+
+#[inline(always)]
+fn ld8(s: &[u8], i: usize) -> i16x32 {
+    let a: &[u8; L] = s[i..i + L].try_into().expect("32 bytes");
+    i16x32::new(std::array::from_fn(|k| i16::from(a[k])))
+}
+
+#[inline(always)]
+fn ld16(s: &[i16], i: usize) -> i16x32 {
+    let a: [i16; L] = s[i..i + L].try_into().expect("32 i16");
+    i16x32::new(a)
+}
+
+/// The kernel as splatted vectors (at most 32 taps are specialised; longer kernels never fit i16).
+#[inline(always)]
+fn splat_all(k: &[i16]) -> [i16x32; 32] {
+    let mut kv = [i16x32::ZERO; 32];
+    for (d, &v) in kv.iter_mut().zip(k) {
+        *d = i16x32::splat(v);
+    }
+    kv
+}
+
+#[inline(always)]
+fn vpass_wide_n<const N: usize>(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: &mut [i16]) {
+    let k = engine::fixed::<_, N>(k);
+    let lines = engine::fixed::<_, N>(lines);
+    let kv = splat_all(k);
+    let kv = engine::fixed::<_, N>(&kv[..k.len()]);
+    for x in (0..out.len()).step_by(L) {
+        let s = fold(kv, sym, i16x32::ZERO, |j| ld8(lines[j], x));
+        out[x..x + L].copy_from_slice(&s.to_array());
+    }
+}
+
+#[inline(always)]
+fn hpass_wide_n<const N: usize>(k: &[i16], sym: Symmetry, delta: i16, t: &[i16], out: &mut [i16]) {
+    let k = engine::fixed::<_, N>(k);
+    let kv = splat_all(k);
+    let kv = engine::fixed::<_, N>(&kv[..k.len()]);
+    for x in (0..out.len()).step_by(L) {
+        let s = fold(kv, sym, i16x32::splat(delta), |i| ld16(t, x + i));
+        out[x..x + L].copy_from_slice(&s.to_array());
+    }
+}
+
+/// Vertical pass: wide part, then scalar tail.
+fn vpass(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: &mut [i16]) {
+    let done = if k.len() <= 32 { out.len() / L * L } else { 0 };
+    if done > 0 {
+        engine::specialize!(vpass_wide_n, k, sym, lines, &mut out[..done]);
+    }
+    for x in done..out.len() {
+        out[x] = fold(k, sym, 0, |j| i16::from(lines[j][x]));
+    }
+}
+
+/// Horizontal pass (`t` padded by the kernel reach): wide part, then scalar tail.
+fn hpass(k: &[i16], sym: Symmetry, delta: i16, t: &[i16], out: &mut [i16]) {
+    let done = if k.len() <= 32 { out.len() / L * L } else { 0 };
+    if done > 0 {
+        engine::specialize!(hpass_wide_n, k, sym, delta, t, &mut out[..done]);
+    }
+    for x in done..out.len() {
+        out[x] = fold(k, sym, delta, |i| t[x + i]);
+    }
+}
+
+/// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
+pub(crate) fn filter_u8_i16(
+    src: ImageView<'_, u8>,
+    kx: &[i16],
+    ky: &[i16],
+    delta: i16,
+    post: Option<(f32, f32)>,
+    border: Border,
+) -> Image<i16> {
+    let (sx, sy) = (symmetry(kx), symmetry(ky));
+    let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
+    let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
+    let vconst = fold(ky, sy, 0, |_| i16::from(cval));
+    vfirst::run(
+        src,
+        ky.len(),
+        lo,
+        hi,
+        border,
+        cval,
+        vconst,
+        |lines: &[&[u8]], out: &mut [i16]| vpass(ky, sy, lines, out),
+        |t: &[i16], out: &mut [i16]| {
+            hpass(kx, sx, delta, t, out);
+            if let Some((sc, de)) = post {
+                for v in out.iter_mut() {
+                    *v = scale_round(i64::from(*v), sc, de);
+                }
+            }
+        },
+    )
+}

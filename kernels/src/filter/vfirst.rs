@@ -1,0 +1,167 @@
+//! The vertical-first band driver of the exact integer filters, and the output builder that skips zeroing.
+//!
+//! ```text
+//! for each output row y (bands from par::row_bands):
+//!     lines[j] = source row border.index(y + j − ay, h)   (a row of cval when the border is constant), j < ky
+//!     tmp[lo + x] = vpass(lines)[x]                         x < w      (read straight from the source rows)
+//!     tmp[i] = tmp[lo + border.index(i − lo, w)]           the lo + hi border columns (`vconst` where constant)
+//!     out[y] = hpass(tmp)                                   written once into the uninitialised output
+//! ```
+//!
+//! For integer arithmetic the vertical-then-horizontal order gives exactly the sum of OpenCV's
+//! horizontal-then-vertical order (the double sum is the same set of exact products), so callers that keep all
+//! partial sums inside their lane type stay bit-exact. Compared with the row-first [`super::engine`] it reads each
+//! source row in place (no padded copy), keeps one row of intermediates in L1 and writes each output row once.
+//! A constant border column in the vertical domain is the vertical pass of an all-`cval` column (`vconst`).
+
+use crate::border::Border;
+use crate::image::{Image, ImageView, Pixel};
+use crate::par;
+use std::mem::MaybeUninit;
+
+/// Builds a `width × height` image row by row: `row(scratch, y, buf)` must fill all of `buf` (`width` elements)
+/// with output row `y`. The output is never zero-filled: each row is copied once from `buf` into the image.
+pub(crate) fn build_rows<U, P, F>(width: usize, height: usize, row: F) -> Image<U>
+where
+    U: Pixel,
+    P: Default,
+    F: Fn(&mut P, usize, &mut [U]) + Sync + Send,
+{
+    let n = width * height;
+    let mut v: Vec<U> = Vec::with_capacity(n);
+    par::row_bands(&mut v.spare_capacity_mut()[..n], width, |rows, band| {
+        let mut scratch = P::default();
+        let mut buf = vec![U::default(); width];
+        for (i, y) in rows.enumerate() {
+            row(&mut scratch, y, &mut buf);
+            for (d, &s) in band[i * width..(i + 1) * width].iter_mut().zip(&buf) {
+                *d = MaybeUninit::new(s);
+            }
+        }
+    });
+    if n > 0 {
+        // SAFETY: `row_bands` calls the closure once for every row 0..height (each band is
+        // `band.len() / width` whole rows; checked by `par::tests::bands_cover_every_row_once`), and the closure
+        // writes every element of each of its rows, so the first `n` elements of `v` are initialised.
+        unsafe { v.set_len(n) };
+    }
+    Image::from_vec(width, height, v).expect("buffer holds width × height elements")
+}
+
+/// Runs a vertical-first separable filter over `src` (non-empty).
+///
+/// * `ky_len`: vertical kernel length, anchor `ky_len / 2`; `lo`, `hi`: horizontal kernel reach left and right.
+/// * `cval`: the source value of a constant border; `vconst`: the vertical pass of an all-`cval` column.
+/// * `vpass(lines, out)`: `out[x]` (`out.len() == w`) from the `ky_len` source lines (each `w` long).
+/// * `hpass(tmp, out)`: `out[x]` from `tmp[x..x + lo + hi + 1]` (`tmp.len() == w + lo + hi`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run<S, B, U, V, H>(
+    src: ImageView<'_, S>,
+    ky_len: usize,
+    lo: usize,
+    hi: usize,
+    border: Border,
+    cval: S,
+    vconst: B,
+    vpass: V,
+    hpass: H,
+) -> Image<U>
+where
+    S: Pixel,
+    B: Copy + Default + Send + Sync,
+    U: Pixel,
+    V: Fn(&[&[S]], &mut [B]) + Sync + Send,
+    H: Fn(&[B], &mut [U]) + Sync + Send,
+{
+    let (w, h) = src.size();
+    let anchor = (ky_len / 2) as isize;
+    let crow = vec![cval; w];
+    let crow = &crow[..];
+    build_rows(w, h, |tmp: &mut Vec<B>, y, out: &mut [U]| {
+        tmp.resize(w + lo + hi, B::default());
+        engine_lines(
+            ky_len,
+            |j| {
+                let p = y as isize + j as isize - anchor;
+                border.index(p, h).map_or(crow, |r| src.row(r))
+            },
+            |lines| vpass(lines, &mut tmp[lo..lo + w]),
+        );
+        for i in 0..lo {
+            tmp[i] = border.index(i as isize - lo as isize, w).map_or(vconst, |s| tmp[lo + s]);
+        }
+        for i in 0..hi {
+            tmp[lo + w + i] = border.index((w + i) as isize, w).map_or(vconst, |s| tmp[lo + s]);
+        }
+        hpass(tmp, out);
+    })
+}
+
+/// [`super::engine::with_lines`] under a local name (the gathered source lines of one output row).
+#[inline(always)]
+fn engine_lines<'a, T: 'a, R>(n: usize, get: impl Fn(usize) -> &'a [T], f: impl FnOnce(&[&'a [T]]) -> R) -> R {
+    super::engine::with_lines(n, get, f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn build_rows_fills_every_row_for_any_thread_count() {
+        // Tolerance: exact (each element is its own coordinate).
+        for (w, h) in [(0, 0), (1, 1), (7, 3), (300, 257)] {
+            let f = |_: &mut (), y: usize, buf: &mut [f64]| {
+                for (x, v) in buf.iter_mut().enumerate() {
+                    *v = (y * 1000 + x) as f64;
+                }
+            };
+            let want = Image::from_fn(w, h, |x, y| (y * 1000 + x) as f64);
+            for t in [1, 3] {
+                let got = par::with_threads(t, || build_rows(w, h, f));
+                assert_eq!(got.as_slice(), want.as_slice(), "{w}x{h} threads {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn run_is_a_box_sum_with_every_border() {
+        // Tolerance: exact. A 3×3 sum through the driver equals the sum over border-indexed pixels.
+        let img = Image::from_fn(5, 4, |x, y| (x * 7 + y * 3) as i16);
+        for b in [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(9.0)] {
+            let got = run(
+                img.view(),
+                3,
+                1,
+                1,
+                b,
+                9,
+                27,
+                |l: &[&[i16]], o: &mut [i16]| {
+                    for (x, v) in o.iter_mut().enumerate() {
+                        *v = l[0][x] + l[1][x] + l[2][x];
+                    }
+                },
+                |t: &[i16], o: &mut [i16]| {
+                    for (x, v) in o.iter_mut().enumerate() {
+                        *v = t[x] + t[x + 1] + t[x + 2];
+                    }
+                },
+            );
+            for y in 0..4 {
+                for x in 0..5 {
+                    let mut s = 0;
+                    for dy in -1..=1 {
+                        for dx in -1..=1 {
+                            s += match (b.index(y + dy, 4), b.index(x + dx, 5)) {
+                                (Some(r), Some(c)) => img.row(r)[c],
+                                _ => 9,
+                            };
+                        }
+                    }
+                    assert_eq!(got.row(y as usize)[x as usize], s, "{b:?} ({x},{y})");
+                }
+            }
+        }
+    }
+}
