@@ -12,9 +12,10 @@
 
 use super::deriv_int::{fold, scale_round};
 use super::engine::{self, Symmetry, symmetry};
-use super::vfirst;
+use super::vfirst::{self, put};
 use crate::border::Border;
 use crate::image::{Image, ImageView};
+use std::mem::MaybeUninit;
 use wide::i16x32;
 
 const L: usize = 32;
@@ -54,13 +55,22 @@ fn vpass_wide_n<const N: usize>(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: 
 }
 
 #[inline(always)]
-fn hpass_wide_n<const N: usize>(k: &[i16], sym: Symmetry, delta: i16, t: &[i16], out: &mut [i16]) {
+fn hpass_wide_n<const N: usize>(
+    k: &[i16],
+    sym: Symmetry,
+    (delta, post): (i16, Option<(f32, f32)>),
+    t: &[i16],
+    out: &mut [MaybeUninit<i16>],
+) {
     let k = engine::fixed::<_, N>(k);
     let kv = splat_all(k);
     let kv = engine::fixed::<_, N>(&kv[..k.len()]);
     for x in (0..out.len()).step_by(L) {
-        let s = fold(kv, sym, i16x32::splat(delta), |i| ld16(t, x + i));
-        out[x..x + L].copy_from_slice(&s.to_array());
+        let s = fold(kv, sym, i16x32::splat(delta), |i| ld16(t, x + i)).to_array();
+        match post {
+            None => put(out, x, s),
+            Some((sc, de)) => put(out, x, s.map(|v| scale_round(i64::from(v), sc, de))),
+        }
     }
 }
 
@@ -76,13 +86,17 @@ fn vpass(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: &mut [i16]) {
 }
 
 /// Horizontal pass (`t` padded by the kernel reach): wide part, then scalar tail.
-fn hpass(k: &[i16], sym: Symmetry, delta: i16, t: &[i16], out: &mut [i16]) {
+fn hpass(k: &[i16], sym: Symmetry, delta: i16, post: Option<(f32, f32)>, t: &[i16], out: &mut [MaybeUninit<i16>]) {
     let done = if k.len() <= 32 { out.len() / L * L } else { 0 };
     if done > 0 {
-        engine::specialize!(hpass_wide_n, k, sym, delta, t, &mut out[..done]);
+        engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, &mut out[..done]);
     }
     for x in done..out.len() {
-        out[x] = fold(k, sym, delta, |i| t[x + i]);
+        let v = fold(k, sym, delta, |i| t[x + i]);
+        out[x] = MaybeUninit::new(match post {
+            None => v,
+            Some((sc, de)) => scale_round(i64::from(v), sc, de),
+        });
     }
 }
 
@@ -108,13 +122,6 @@ pub(crate) fn filter_u8_i16(
         cval,
         vconst,
         |lines: &[&[u8]], out: &mut [i16]| vpass(ky, sy, lines, out),
-        |t: &[i16], out: &mut [i16]| {
-            hpass(kx, sx, delta, t, out);
-            if let Some((sc, de)) = post {
-                for v in out.iter_mut() {
-                    *v = scale_round(i64::from(*v), sc, de);
-                }
-            }
-        },
+        |t: &[i16], out: &mut [MaybeUninit<i16>]| hpass(kx, sx, delta, post, t, out),
     )
 }

@@ -16,9 +16,10 @@
 //! [`super::gauss_fixed`] row-first path is the oracle; tests compare both over sizes, borders and strides.
 
 use super::engine::{self, Symmetry};
-use super::vfirst;
+use super::vfirst::{self, put};
 use crate::border::Border;
 use crate::image::{Image, ImageView};
+use std::mem::MaybeUninit;
 use wide::{u16x32, u32x16};
 
 const L: usize = 32;
@@ -81,7 +82,7 @@ fn vpass(r: &[u16], lines: &[&[u8]], out: &mut [u16]) {
 }
 
 /// Horizontal pass in u16 (t ≥ 8), scalar from `from`: `out[x] = (S + half) >> s`.
-fn hpass16_scalar(r: &[u16], s: u32, t: &[u16], out: &mut [u8], from: usize) {
+fn hpass16_scalar(r: &[u16], s: u32, t: &[u16], out: &mut [MaybeUninit<u8>], from: usize) {
     let c = r.len() / 2;
     let half = (1u16 << s) >> 1;
     for x in from..out.len() {
@@ -89,12 +90,12 @@ fn hpass16_scalar(r: &[u16], s: u32, t: &[u16], out: &mut [u8], from: usize) {
         for i in 1..=c {
             v = v.wrapping_add(r[c + i].wrapping_mul(t[x + c + i].wrapping_add(t[x + c - i])));
         }
-        out[x] = (v.wrapping_add(half) >> s) as u8;
+        out[x] = MaybeUninit::new((v.wrapping_add(half) >> s) as u8);
     }
 }
 
 #[inline(always)]
-fn hpass16_wide_n<const N: usize>(r: &[u16], _: Symmetry, s: u32, t: &[u16], out: &mut [u8]) {
+fn hpass16_wide_n<const N: usize>(r: &[u16], _: Symmetry, s: u32, t: &[u16], out: &mut [MaybeUninit<u8>]) {
     let r = engine::fixed::<_, N>(r);
     let c = r.len() / 2;
     let half = u16x32::splat((1u16 << s) >> 1);
@@ -104,14 +105,12 @@ fn hpass16_wide_n<const N: usize>(r: &[u16], _: Symmetry, s: u32, t: &[u16], out
             v += u16x32::splat(r[c + i]) * (ld16(t, x + c + i) + ld16(t, x + c - i));
         }
         let v = (v + half).unbounded_shr_scalar(s).to_array();
-        for (d, v) in out[x..x + L].iter_mut().zip(v) {
-            *d = v as u8;
-        }
+        put(out, x, v.map(|v| v as u8));
     }
 }
 
 /// Horizontal pass in u32 (any t), scalar from `from`.
-fn hpass32_scalar(r: &[u32], s: u32, t: &[u16], out: &mut [u8], from: usize) {
+fn hpass32_scalar(r: &[u32], s: u32, t: &[u16], out: &mut [MaybeUninit<u8>], from: usize) {
     let c = r.len() / 2;
     let half = (1u32 << s) >> 1;
     for x in from..out.len() {
@@ -119,12 +118,12 @@ fn hpass32_scalar(r: &[u32], s: u32, t: &[u16], out: &mut [u8], from: usize) {
         for i in 1..=c {
             v += r[c + i] * (u32::from(t[x + c + i]) + u32::from(t[x + c - i]));
         }
-        out[x] = ((v + half) >> s).min(255) as u8;
+        out[x] = MaybeUninit::new(((v + half) >> s).min(255) as u8);
     }
 }
 
 #[inline(always)]
-fn hpass32_wide_n<const N: usize>(r: &[u32], _: Symmetry, s: u32, t: &[u16], out: &mut [u8]) {
+fn hpass32_wide_n<const N: usize>(r: &[u32], _: Symmetry, s: u32, t: &[u16], out: &mut [MaybeUninit<u8>]) {
     let r = engine::fixed::<_, N>(r);
     let c = r.len() / 2;
     let half = u32x16::splat((1u32 << s) >> 1);
@@ -134,9 +133,7 @@ fn hpass32_wide_n<const N: usize>(r: &[u32], _: Symmetry, s: u32, t: &[u16], out
             v += u32x16::splat(r[c + i]) * (ld16w(t, x + c + i) + ld16w(t, x + c - i));
         }
         let v = (v + half).unbounded_shr_scalar(s).min(u32x16::splat(255)).to_array();
-        for (d, v) in out[x..x + 16].iter_mut().zip(v) {
-            *d = v as u8;
-        }
+        put(out, x, v.map(|v| v as u8));
     }
 }
 
@@ -146,7 +143,7 @@ enum HKernel {
     U32(Vec<u32>),
 }
 
-fn hpass(k: &HKernel, s: u32, t: &[u16], out: &mut [u8]) {
+fn hpass(k: &HKernel, s: u32, t: &[u16], out: &mut [MaybeUninit<u8>]) {
     match k {
         HKernel::U16(r) => {
             let done = out.len() / L * L;
@@ -183,7 +180,7 @@ pub(crate) fn blur_u8(src: ImageView<'_, u8>, qx: &[u64], qy: &[u64], border: Bo
         cval,
         vconst,
         |lines: &[&[u8]], out: &mut [u16]| vpass(&ry, lines, out),
-        |t: &[u16], out: &mut [u8]| hpass(&hk, s, t, out),
+        |t: &[u16], out: &mut [MaybeUninit<u8>]| hpass(&hk, s, t, out),
     )
 }
 

@@ -27,25 +27,46 @@ where
     P: Default,
     F: Fn(&mut P, usize, &mut [U]) + Sync + Send,
 {
+    build_rows_uninit(width, height, |st: &mut (P, Vec<U>), y, out: &mut [MaybeUninit<U>]| {
+        st.1.resize(width, U::default());
+        row(&mut st.0, y, &mut st.1);
+        for (d, &s) in out.iter_mut().zip(&st.1) {
+            *d = MaybeUninit::new(s);
+        }
+    })
+}
+
+/// [`build_rows`] where `row(scratch, y, out)` writes every element of the uninitialised output row `out` itself.
+pub(crate) fn build_rows_uninit<U, P, F>(width: usize, height: usize, row: F) -> Image<U>
+where
+    U: Pixel,
+    P: Default,
+    F: Fn(&mut P, usize, &mut [MaybeUninit<U>]) + Sync + Send,
+{
     let n = width * height;
     let mut v: Vec<U> = Vec::with_capacity(n);
     par::row_bands(&mut v.spare_capacity_mut()[..n], width, |rows, band| {
         let mut scratch = P::default();
-        let mut buf = vec![U::default(); width];
         for (i, y) in rows.enumerate() {
-            row(&mut scratch, y, &mut buf);
-            for (d, &s) in band[i * width..(i + 1) * width].iter_mut().zip(&buf) {
-                *d = MaybeUninit::new(s);
-            }
+            row(&mut scratch, y, &mut band[i * width..(i + 1) * width]);
         }
     });
     if n > 0 {
         // SAFETY: `row_bands` calls the closure once for every row 0..height (each band is
-        // `band.len() / width` whole rows; checked by `par::tests::bands_cover_every_row_once`), and the closure
-        // writes every element of each of its rows, so the first `n` elements of `v` are initialised.
+        // `band.len() / width` whole rows; checked by `par::tests::bands_cover_every_row_once`), and `row` writes
+        // every element of each of its rows (the callers' contract, checked by their tests against the oracles),
+        // so the first `n` elements of `v` are initialised.
         unsafe { v.set_len(n) };
     }
     Image::from_vec(width, height, v).expect("buffer holds width × height elements")
+}
+
+/// Writes `vals` into `out[x..x + N]`.
+#[inline(always)]
+pub(crate) fn put<U: Copy, const N: usize>(out: &mut [MaybeUninit<U>], x: usize, vals: [U; N]) {
+    for (d, v) in out[x..x + N].iter_mut().zip(vals) {
+        *d = MaybeUninit::new(v);
+    }
 }
 
 /// Runs a vertical-first separable filter over `src` (non-empty).
@@ -53,7 +74,7 @@ where
 /// * `ky_len`: vertical kernel length, anchor `ky_len / 2`; `lo`, `hi`: horizontal kernel reach left and right.
 /// * `cval`: the source value of a constant border; `vconst`: the vertical pass of an all-`cval` column.
 /// * `vpass(lines, out)`: `out[x]` (`out.len() == w`) from the `ky_len` source lines (each `w` long).
-/// * `hpass(tmp, out)`: `out[x]` from `tmp[x..x + lo + hi + 1]` (`tmp.len() == w + lo + hi`).
+/// * `hpass(tmp, out)`: writes every `out[x]` from `tmp[x..x + lo + hi + 1]` (`tmp.len() == w + lo + hi`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run<S, B, U, V, H>(
     src: ImageView<'_, S>,
@@ -71,22 +92,21 @@ where
     B: Copy + Default + Send + Sync,
     U: Pixel,
     V: Fn(&[&[S]], &mut [B]) + Sync + Send,
-    H: Fn(&[B], &mut [U]) + Sync + Send,
+    H: Fn(&[B], &mut [MaybeUninit<U>]) + Sync + Send,
 {
     let (w, h) = src.size();
     let anchor = (ky_len / 2) as isize;
     let crow = vec![cval; w];
     let crow = &crow[..];
-    build_rows(w, h, |tmp: &mut Vec<B>, y, out: &mut [U]| {
+    build_rows_uninit(w, h, |st: &mut (Vec<B>, Vec<&[S]>), y, out: &mut [MaybeUninit<U>]| {
+        let (tmp, lines) = st;
         tmp.resize(w + lo + hi, B::default());
-        engine_lines(
-            ky_len,
-            |j| {
-                let p = y as isize + j as isize - anchor;
-                border.index(p, h).map_or(crow, |r| src.row(r))
-            },
-            |lines| vpass(lines, &mut tmp[lo..lo + w]),
-        );
+        lines.clear();
+        lines.extend((0..ky_len).map(|j| {
+            let p = y as isize + j as isize - anchor;
+            border.index(p, h).map_or(crow, |r| src.row(r))
+        }));
+        vpass(lines, &mut tmp[lo..lo + w]);
         for i in 0..lo {
             tmp[i] = border.index(i as isize - lo as isize, w).map_or(vconst, |s| tmp[lo + s]);
         }
@@ -95,12 +115,6 @@ where
         }
         hpass(tmp, out);
     })
-}
-
-/// [`super::engine::with_lines`] under a local name (the gathered source lines of one output row).
-#[inline(always)]
-fn engine_lines<'a, T: 'a, R>(n: usize, get: impl Fn(usize) -> &'a [T], f: impl FnOnce(&[&'a [T]]) -> R) -> R {
-    super::engine::with_lines(n, get, f)
 }
 
 #[cfg(test)]
@@ -142,9 +156,9 @@ mod tests {
                         *v = l[0][x] + l[1][x] + l[2][x];
                     }
                 },
-                |t: &[i16], o: &mut [i16]| {
+                |t: &[i16], o: &mut [MaybeUninit<i16>]| {
                     for (x, v) in o.iter_mut().enumerate() {
-                        *v = t[x] + t[x + 1] + t[x + 2];
+                        *v = MaybeUninit::new(t[x] + t[x + 1] + t[x + 2]);
                     }
                 },
             );
