@@ -69,13 +69,16 @@ fn pass_scalar<'a>(
     }
 }
 
-/// The f32x16 version of [`pass_scalar`]; returns the number of outputs done (a multiple of 16), the caller
-/// finishes the tail with the scalar code.
+/// The f32x16 version of [`pass_scalar`]; returns the number of outputs done: all of them when there are at
+/// least 16 (the last vector overlaps the previous one and recomputes a few outputs to the same values), else 0
+/// and the caller runs the scalar code.
 #[inline(always)]
 fn pass_wide<'a>(k: &[f32], sym: Symmetry, init: f32, src: &dyn Fn(usize) -> &'a [f32], out: &mut [f32]) -> usize {
-    let done = out.len() / L * L;
-    engine::with_lines(k.len(), src, |lines| engine::specialize!(pass_wide_n, k, sym, init, lines, &mut out[..done]));
-    done
+    if out.len() < L {
+        return 0;
+    }
+    engine::with_lines(k.len(), src, |lines| engine::specialize!(pass_wide_n, k, sym, init, lines, out));
+    out.len()
 }
 
 #[inline(always)]
@@ -86,7 +89,8 @@ fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f
     let c = n / 2;
     let vinit = f32x16::splat(init);
     let kv = |i: usize| f32x16::splat(k[i]);
-    for x in (0..out.len()).step_by(L) {
+    let n_out = out.len();
+    for x in (0..n_out).step_by(L).map(|x| x.min(n_out - L)) {
         let s = match sym {
             Symmetry::Symmetric => {
                 let mut s = kv(c) * ld(lines[c], x) + vinit;
