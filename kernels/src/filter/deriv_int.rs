@@ -10,7 +10,8 @@
 //! pixels, where a float pipeline differs on ~0.5% of pixels).
 //!
 //! Folded per kernel symmetry (exact for integers). When `255·Σ|kx|·Σ|ky| + |delta| ≤ 32767` no sum can leave the
-//! i16 range and the `wide` path runs in i16x16 lanes (every Sobel of ksize ≤ 5 and every Scharr); otherwise it
+//! i16 range and the `wide` level runs the vertical-first [`super::deriv_vf`] in i16x32 lanes, with this
+//! row-first code as its oracle (every Sobel of ksize ≤ 5 and every Scharr); otherwise it
 //! runs in i64 (ksize 7 and up), where OpenCV uses i32 and may wrap for ksize ≥ 21: results can differ there.
 //! Tolerance against OpenCV: exact.
 

@@ -9,8 +9,9 @@
 //! ```
 //!
 //! Both kernels are symmetric, so the passes fold `q[c+i]·(a + b)`: integer arithmetic, so folding is exact.
-//! The u8 path has a `wide` version (u16x16 rows, u32x8 columns) that equals the scalar oracle exactly; the u16
-//! path is scalar (plain loops the compiler vectorizes). Tolerance against OpenCV: exact.
+//! This row-first code is the scalar oracle of the u8 path (its older u16x16/u32x8 row and column passes are kept
+//! and tested); the u8 `wide` level runs the vertical-first [`super::gauss_vf`] (u16x32), which equals it exactly.
+//! The u16 path is scalar (plain loops the compiler vectorizes). Tolerance against OpenCV: exact.
 
 use super::engine::{self, Rows, Symmetry};
 use crate::border::Border;

@@ -1,8 +1,10 @@
 //! Linear filters: Gaussian, general separable, box, and derivative (Sobel/Scharr) filters.
 //!
-//! File tree: `engine` (the band driver and border padding shared by all), `separable` (the f32 row/column
-//! passes), `gauss_fixed` (the bit-exact u8/u16 Gaussian), `deriv_int` (the integer Sobel/Scharr), and one file
-//! per public family.
+//! File tree: `engine` (the row-first band driver and border padding shared by all), `vfirst` (the
+//! vertical-first driver of the exact integer fast paths, and the output builder that skips zero-filling),
+//! `separable` (the f32 row/column passes), `gauss_fixed` (the bit-exact u8/u16 Gaussian, scalar oracle) and
+//! `gauss_vf` (its u8 fast path), `deriv_int` (the integer Sobel/Scharr, scalar oracle) and `deriv_vf` (its fast
+//! path), and one file per public family.
 
 pub mod box_filter;
 pub mod deriv;
