@@ -82,11 +82,7 @@ fn golden_cases_match_opencv() {
         "{} of {} golden cases fail:\n{}",
         failures.len(),
         cases.len(),
-        failures
-            .iter()
-            .map(|f| f.split(':').next().unwrap_or(f))
-            .collect::<Vec<_>>()
-            .join("\n")
+        failures.iter().map(|f| f.split(':').next().unwrap_or(f)).collect::<Vec<_>>().join("\n")
     );
 }
 
@@ -104,6 +100,8 @@ fn manifest_is_well_formed() {
         "abs_vs_max_output",
         "corner_list",
         "subpix_px",
+        "pyramid",
+        "lk_points",
     ];
     let mut problems = Vec::new();
     for c in &cases {
@@ -111,10 +109,7 @@ fn manifest_is_well_formed() {
             problems.push(format!("{}: duplicate name", c.name));
         }
         if !known.contains(&c.tolerance.kind.as_str()) {
-            problems.push(format!(
-                "{}: unknown tolerance kind {}",
-                c.name, c.tolerance.kind
-            ));
+            problems.push(format!("{}: unknown tolerance kind {}", c.name, c.tolerance.kind));
         }
         if c.tolerance.reason.trim().is_empty() {
             problems.push(format!("{}: tolerance without a reason", c.name));
@@ -127,6 +122,10 @@ fn manifest_is_well_formed() {
             .iter()
             .chain([&c.output])
             .chain(c.output_quality.as_ref())
+            .chain(c.output_deriv.as_ref())
+            .chain(c.output_sizes.as_ref())
+            .chain(c.output_status.as_ref())
+            .chain(c.output_err.as_ref())
         {
             if !fixtures.join(f).is_file() {
                 problems.push(format!("{}: missing file {f}", c.name));
@@ -147,14 +146,14 @@ fn manifest_is_well_formed() {
         "corner_min_eigen_val",
         "good_features_to_track",
         "corner_sub_pix",
+        "pyr_down",
+        "pyr_up",
+        "build_optical_flow_pyramid",
+        "calc_optical_flow_pyr_lk",
     ] {
         if !kernels.contains(k) {
             problems.push(format!("no case for kernel {k}"));
         }
     }
-    assert!(
-        problems.is_empty(),
-        "manifest problems:\n{}",
-        problems.join("\n")
-    );
+    assert!(problems.is_empty(), "manifest problems:\n{}", problems.join("\n"));
 }

@@ -9,6 +9,7 @@
 //! corner_list        rank by rank: same position, or a near-tie swap (|r_want − r_got| < value·max r);
 //!                    every rank's responses within value·max r; same length; set overlap ≥ min_overlap
 //! subpix_px          max ‖got − want‖ ≤ value px and median ‖got − want‖ ≤ median px
+//! pyramid, lk_points (see `flow.rs`)
 //! ```
 //! The measured worst is reported in the same units as `value`. NaN against a number is an infinite error.
 
@@ -20,7 +21,7 @@ use serde::Deserialize;
 use super::run::Dense;
 
 /// A case's tolerance, as written in the manifest.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize)]
 pub struct Tolerance {
     pub kind: String,
     pub value: f64,
@@ -29,6 +30,18 @@ pub struct Tolerance {
     pub min_overlap: Option<f64>,
     #[serde(default)]
     pub median: Option<f64>,
+    /// `lk_points`: least fraction of the common points within `value` px.
+    #[serde(default)]
+    pub frac: Option<f64>,
+    /// `lk_points`: largest distance allowed on any common point, px.
+    #[serde(default)]
+    pub max_px: Option<f64>,
+    /// `lk_points`: least fraction of points whose status equals OpenCV's.
+    #[serde(default)]
+    pub status_agree: Option<f64>,
+    /// `lk_points`: largest |err − err_cv| on the common points.
+    #[serde(default)]
+    pub err_abs: Option<f64>,
 }
 
 /// What was measured, in the tolerance's units.
@@ -37,13 +50,11 @@ pub enum Measure {
     /// Worst element error (raw for exact, ulps for ulp, scaled for the others).
     Dense(f64),
     /// Ranks that break the rule, near-tie swaps, set overlap.
-    Corners {
-        bad_ranks: usize,
-        swaps: usize,
-        overlap: f64,
-    },
+    Corners { bad_ranks: usize, swaps: usize, overlap: f64 },
     /// Max and median point distance in pixels.
     SubPix { max: f64, median: f64 },
+    /// LK: status agreement, fraction of common points within `value` px, worst px, worst err difference.
+    Flow { status_agree: f64, within: f64, max_px: f64, max_err: f64, common: usize },
     /// Nothing could be measured (the kernel failed or the shapes differ).
     None,
 }
@@ -58,11 +69,7 @@ pub struct Verdict {
 
 impl Verdict {
     pub fn fail(detail: String) -> Self {
-        Verdict {
-            pass: false,
-            measure: Measure::None,
-            detail,
-        }
+        Verdict { pass: false, measure: Measure::None, detail }
     }
 }
 
@@ -79,20 +86,12 @@ fn ordered_bits(v: f64) -> i64 {
 
 fn elem_err(kind: &str, got: f64, want: f64) -> f64 {
     if got.is_nan() || want.is_nan() {
-        return if got.is_nan() && want.is_nan() {
-            0.0
-        } else {
-            f64::INFINITY
-        };
+        return if got.is_nan() && want.is_nan() { 0.0 } else { f64::INFINITY };
     }
     if got == want {
         return 0.0;
     }
-    if kind == "ulp" {
-        ordered_bits(got).abs_diff(ordered_bits(want)) as f64
-    } else {
-        (got - want).abs()
-    }
+    if kind == "ulp" { ordered_bits(got).abs_diff(ordered_bits(want)) as f64 } else { (got - want).abs() }
 }
 
 /// Compares a dense output with its golden. `max_input` is max|x| of the first input, for `abs_vs_max_input`.
@@ -107,10 +106,7 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
     if got.depth != want.depth {
         return Verdict::fail(format!("dtype: got {:?}, want {:?}", got.depth, want.depth));
     }
-    let max_want = want.data.iter().fold(
-        0.0f64,
-        |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
-    );
+    let max_want = want.data.iter().fold(0.0f64, |m, v| if v.is_finite() { m.max(v.abs()) } else { m });
     let scale = match tol.kind.as_str() {
         "exact" | "ulp" => 1.0,
         "abs_vs_max_input" => match max_input {
@@ -120,9 +116,7 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
         "rel" => max_want.max(1.0),
         "abs_vs_max_output" => max_want,
         k => {
-            return Verdict::fail(format!(
-                "manifest: tolerance kind {k:?} does not apply to an array"
-            ));
+            return Verdict::fail(format!("manifest: tolerance kind {k:?} does not apply to an array"));
         }
     };
     let (mut worst, mut at) = (0.0f64, 0usize);
@@ -130,11 +124,7 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
     for (i, (&g, &wv)) in got.data.iter().zip(&want.data).enumerate() {
         let e = elem_err(&tol.kind, g, wv);
         let e = if e == 0.0 { 0.0 } else { e / scale }; // scale 0 with e > 0 gives +inf: a failure
-        let over = if tol.kind == "exact" {
-            e > 0.0
-        } else {
-            e > tol.value || e.is_nan()
-        };
+        let over = if tol.kind == "exact" { e > 0.0 } else { e > tol.value || e.is_nan() };
         bad += usize::from(over);
         if e > worst || (e.is_nan() && !worst.is_nan()) {
             worst = e;
@@ -156,56 +146,32 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
             tol.value
         )
     };
-    Verdict {
-        pass,
-        measure: Measure::Dense(worst),
-        detail,
-    }
+    Verdict { pass, measure: Measure::Dense(worst), detail }
 }
 
 /// Reads an OpenCV corner list (N×1×2 float32) as integer positions.
 fn positions(want: &NpyArray) -> Vec<(i64, i64)> {
-    want.data
-        .chunks_exact(2)
-        .map(|p| (p[0].round() as i64, p[1].round() as i64))
-        .collect()
+    want.data.chunks_exact(2).map(|p| (p[0].round() as i64, p[1].round() as i64)).collect()
 }
 
 /// Compares a good-features-to-track list with OpenCV's list and its per-corner responses.
 pub fn corners(got: &[Corner], want: &NpyArray, quality: &NpyArray, tol: &Tolerance) -> Verdict {
     let want_pos = positions(want);
     if quality.data.len() != want_pos.len() {
-        return Verdict::fail(format!(
-            "golden: {} corners but {} qualities",
-            want_pos.len(),
-            quality.data.len()
-        ));
+        return Verdict::fail(format!("golden: {} corners but {} qualities", want_pos.len(), quality.data.len()));
     }
-    if let Some(c) = got
-        .iter()
-        .find(|c| c.x.fract() != 0.0 || c.y.fract() != 0.0)
-    {
-        return Verdict::fail(format!(
-            "corner ({}, {}) is not at an integer position",
-            c.x, c.y
-        ));
+    if let Some(c) = got.iter().find(|c| c.x.fract() != 0.0 || c.y.fract() != 0.0) {
+        return Verdict::fail(format!("corner ({}, {}) is not at an integer position", c.x, c.y));
     }
     let got_pos: Vec<(i64, i64)> = got.iter().map(|c| (c.x as i64, c.y as i64)).collect();
-    let q_of: std::collections::HashMap<(i64, i64), f64> = want_pos
-        .iter()
-        .copied()
-        .zip(quality.data.iter().copied())
-        .collect();
+    let q_of: std::collections::HashMap<(i64, i64), f64> =
+        want_pos.iter().copied().zip(quality.data.iter().copied()).collect();
     let max_r = quality.data.iter().fold(0.0f64, |m, &v| m.max(v.abs()));
     let tie = tol.value * max_r;
     let want_set: std::collections::HashSet<_> = want_pos.iter().copied().collect();
     let common = got_pos.iter().filter(|p| want_set.contains(p)).count();
     let denom = want_pos.len().max(got_pos.len());
-    let overlap = if denom == 0 {
-        1.0
-    } else {
-        common as f64 / denom as f64
-    };
+    let overlap = if denom == 0 { 1.0 } else { common as f64 / denom as f64 };
     let min_overlap = tol.min_overlap.unwrap_or(1.0);
     let (mut bad, mut swaps) = (Vec::new(), Vec::new());
     for i in 0..denom {
@@ -218,21 +184,11 @@ pub fn corners(got: &[Corner], want: &NpyArray, quality: &NpyArray, tol: &Tolera
                 let gap = (rw - rg).abs();
                 let own_err = listed.map_or(0.0, |r| (f64::from(g.response) - r).abs());
                 if wp != got_pos[i] && gap >= tie {
-                    bad.push(format!(
-                        "rank {i}: got {:?} (r {rg:.7e}), want {wp:?} (r {rw:.7e})",
-                        got_pos[i]
-                    ));
+                    bad.push(format!("rank {i}: got {:?} (r {rg:.7e}), want {wp:?} (r {rw:.7e})", got_pos[i]));
                 } else if own_err > tie {
-                    bad.push(format!(
-                        "rank {i} {:?}: response {} vs OpenCV {rg:.7e}",
-                        got_pos[i], g.response
-                    ));
+                    bad.push(format!("rank {i} {:?}: response {} vs OpenCV {rg:.7e}", got_pos[i], g.response));
                 } else if wp != got_pos[i] {
-                    swaps.push(format!(
-                        "rank {i}: got {:?}, want {wp:?}, |Δr| = {:.2e}·max",
-                        got_pos[i],
-                        gap / max_r
-                    ));
+                    swaps.push(format!("rank {i}: got {:?}, want {wp:?}, |Δr| = {:.2e}·max", got_pos[i], gap / max_r));
                 }
             }
             (Some(&wp), None) => bad.push(format!("rank {i}: missing OpenCV corner {wp:?}")),
@@ -260,15 +216,7 @@ pub fn corners(got: &[Corner], want: &NpyArray, quality: &NpyArray, tol: &Tolera
     if !swaps.is_empty() {
         detail.push_str(&format!(" near-tie swaps: {}", swaps.join("; ")));
     }
-    Verdict {
-        pass,
-        measure: Measure::Corners {
-            bad_ranks: bad.len(),
-            swaps: swaps.len(),
-            overlap,
-        },
-        detail,
-    }
+    Verdict { pass, measure: Measure::Corners { bad_ranks: bad.len(), swaps: swaps.len(), overlap }, detail }
 }
 
 /// Compares refined corners with OpenCV's (Euclidean distance per point).
@@ -308,11 +256,7 @@ pub fn subpix(got: &[glam::Vec2], want: &NpyArray, tol: &Tolerance) -> Verdict {
             tol.value, g.x, g.y, w.0, w.1
         )
     };
-    Verdict {
-        pass,
-        measure: Measure::SubPix { max, median },
-        detail,
-    }
+    Verdict { pass, measure: Measure::SubPix { max, median }, detail }
 }
 
 /// The rules themselves: each must reject what it should (a harness that cannot fail proves nothing).
@@ -327,18 +271,14 @@ mod tests {
             reason: "test".into(),
             min_overlap: Some(0.99),
             median: Some(1e-4),
+            ..Default::default()
         }
     }
     fn arr(shape: Vec<usize>, depth: Depth, data: Vec<f64>) -> NpyArray {
         NpyArray { shape, depth, data }
     }
     fn dn(w: usize, h: usize, depth: Depth, data: Vec<f64>) -> Dense {
-        Dense {
-            width: w,
-            height: h,
-            depth,
-            data,
-        }
+        Dense { width: w, height: h, depth, data }
     }
 
     #[test]
@@ -351,26 +291,8 @@ mod tests {
         assert!(!v.pass);
         assert!(v.detail.contains("(x 1, y 1)"), "{}", v.detail);
         got.data[4] = 5.0;
-        assert!(
-            !dense(
-                &dn(3, 2, Depth::I16, got.data.clone()),
-                &want,
-                &tol("exact", 0.0),
-                None
-            )
-            .pass,
-            "dtype"
-        );
-        assert!(
-            !dense(
-                &dn(2, 3, Depth::U8, got.data),
-                &want,
-                &tol("exact", 0.0),
-                None
-            )
-            .pass,
-            "shape"
-        );
+        assert!(!dense(&dn(3, 2, Depth::I16, got.data.clone()), &want, &tol("exact", 0.0), None).pass, "dtype");
+        assert!(!dense(&dn(2, 3, Depth::U8, got.data), &want, &tol("exact", 0.0), None).pass, "shape");
     }
 
     #[test]
@@ -381,15 +303,7 @@ mod tests {
         let got = dn(1, 3, Depth::F64, vec![up2, -w, -0.0]);
         assert!(dense(&got, &want, &tol("ulp", 2.0), None).pass);
         let up3 = f64::from_bits(w.to_bits() + 3);
-        assert!(
-            !dense(
-                &dn(1, 3, Depth::F64, vec![up3, -w, 0.0]),
-                &want,
-                &tol("ulp", 2.0),
-                None
-            )
-            .pass
-        );
+        assert!(!dense(&dn(1, 3, Depth::F64, vec![up3, -w, 0.0]), &want, &tol("ulp", 2.0), None).pass);
     }
 
     #[test]
@@ -405,15 +319,7 @@ mod tests {
         assert!(!dense(&nan, &want, &tol("rel", 1.0), None).pass);
         // max|want| = 0: any difference fails.
         let zero = arr(vec![1, 1], Depth::F32, vec![0.0]);
-        assert!(
-            !dense(
-                &dn(1, 1, Depth::F32, vec![1e-30]),
-                &zero,
-                &tol("abs_vs_max_output", 1e-5),
-                None
-            )
-            .pass
-        );
+        assert!(!dense(&dn(1, 1, Depth::F32, vec![1e-30]), &zero, &tol("abs_vs_max_output", 1e-5), None).pass);
     }
 
     fn c(x: f32, y: f32, r: f32) -> Corner {
@@ -422,16 +328,9 @@ mod tests {
 
     #[test]
     fn corner_list_allows_only_near_tie_swaps() {
-        let want = arr(
-            vec![3, 1, 2],
-            Depth::F32,
-            vec![1.0, 1.0, 5.0, 5.0, 9.0, 9.0],
-        );
+        let want = arr(vec![3, 1, 2], Depth::F32, vec![1.0, 1.0, 5.0, 5.0, 9.0, 9.0]);
         let q = arr(vec![3, 1], Depth::F32, vec![1.0, 0.999_999_5, 0.5]);
-        let t = Tolerance {
-            min_overlap: Some(0.99),
-            ..tol("corner_list", 1e-5)
-        };
+        let t = Tolerance { min_overlap: Some(0.99), ..tol("corner_list", 1e-5) };
         let same = [c(1.0, 1.0, 1.0), c(5.0, 5.0, 0.999_999_5), c(9.0, 9.0, 0.5)];
         assert!(corners(&same, &want, &q, &t).pass);
         let swapped = [c(5.0, 5.0, 0.999_999_5), c(1.0, 1.0, 1.0), c(9.0, 9.0, 0.5)];
@@ -448,29 +347,13 @@ mod tests {
 
     #[test]
     fn subpix_checks_max_and_median() {
-        let want = arr(
-            vec![3, 1, 2],
-            Depth::F32,
-            vec![1.0, 1.0, 2.0, 2.0, 3.0, 3.0],
-        );
+        let want = arr(vec![3, 1, 2], Depth::F32, vec![1.0, 1.0, 2.0, 2.0, 3.0, 3.0]);
         let t = tol("subpix_px", 2e-3);
-        let ok = [
-            glam::Vec2::new(1.0, 1.0),
-            glam::Vec2::new(2.0, 2.0),
-            glam::Vec2::new(3.0015, 3.0),
-        ];
+        let ok = [glam::Vec2::new(1.0, 1.0), glam::Vec2::new(2.0, 2.0), glam::Vec2::new(3.0015, 3.0)];
         assert!(subpix(&ok, &want, &t).pass);
-        let far = [
-            glam::Vec2::new(1.0, 1.0),
-            glam::Vec2::new(2.0, 2.0),
-            glam::Vec2::new(3.003, 3.0),
-        ];
+        let far = [glam::Vec2::new(1.0, 1.0), glam::Vec2::new(2.0, 2.0), glam::Vec2::new(3.003, 3.0)];
         assert!(!subpix(&far, &want, &t).pass);
-        let med = [
-            glam::Vec2::new(1.0005, 1.0),
-            glam::Vec2::new(2.0005, 2.0),
-            glam::Vec2::new(3.0, 3.0),
-        ];
+        let med = [glam::Vec2::new(1.0005, 1.0), glam::Vec2::new(2.0005, 2.0), glam::Vec2::new(3.0, 3.0)];
         assert!(!subpix(&med, &want, &t).pass, "median 5e-4 > 1e-4");
         assert!(!subpix(&ok[..2], &want, &t).pass, "count");
     }

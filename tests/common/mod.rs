@@ -8,6 +8,7 @@
 //! ```
 
 pub mod compare;
+pub mod flow;
 pub mod run;
 
 use std::collections::BTreeMap;
@@ -31,6 +32,16 @@ pub struct Case {
     pub output_quality: Option<String>,
     /// Set on a case that is known not to meet its tolerance yet: the measured figure and why. The case still runs;
     /// the test reports it and fails if it starts passing (so the mark cannot go stale).
+    /// `build_optical_flow_pyramid`: the derivatives and the level sizes.
+    #[serde(default)]
+    pub output_deriv: Option<String>,
+    #[serde(default)]
+    pub output_sizes: Option<String>,
+    /// `calc_optical_flow_pyr_lk`: OpenCV's status and err.
+    #[serde(default)]
+    pub output_status: Option<String>,
+    #[serde(default)]
+    pub output_err: Option<String>,
     #[serde(default)]
     pub known_failure: Option<String>,
 }
@@ -82,6 +93,16 @@ fn evaluate(fixtures: &Path, case: &Case) -> Verdict {
             }
         }
         run::Output::Points(p) => compare::subpix(&p, &want, &case.tolerance),
+        run::Output::Pyramid(g) => {
+            let (Some(d), Some(s)) = (&case.output_deriv, &case.output_sizes) else {
+                return Verdict::fail("manifest: pyramid case without output_deriv/output_sizes".into());
+            };
+            match (read_golden(fixtures, d), read_golden(fixtures, s)) {
+                (Ok(d), Ok(s)) => flow::compare_pyramid(&g, &want, &d, &s),
+                (Err(e), _) | (_, Err(e)) => Verdict::fail(e),
+            }
+        }
+        run::Output::Flow(f) => flow::compare_lk(fixtures, &f, &want, case),
     }
 }
 
@@ -109,6 +130,8 @@ pub struct Row {
     dense_worst: Option<f64>,
     corners: Option<(usize, usize, f64)>,
     subpix: Option<(f64, f64)>,
+    /// min status agreement, min fraction within value, max px, max err diff, common points, total points.
+    flow: Option<(f64, f64, f64, f64, usize)>,
 }
 
 impl Row {
@@ -116,14 +139,8 @@ impl Row {
         self.cases += 1;
         self.passed += usize::from(v.pass);
         match v.measure {
-            Measure::Dense(w) => {
-                self.dense_worst = Some(self.dense_worst.map_or(w, |o: f64| o.max(w)))
-            }
-            Measure::Corners {
-                bad_ranks,
-                swaps,
-                overlap,
-            } => {
+            Measure::Dense(w) => self.dense_worst = Some(self.dense_worst.map_or(w, |o: f64| o.max(w))),
+            Measure::Corners { bad_ranks, swaps, overlap } => {
                 let (b, s, o) = self.corners.unwrap_or((0, 0, 1.0));
                 self.corners = Some((b + bad_ranks, s + swaps, o.min(overlap)));
             }
@@ -131,16 +148,16 @@ impl Row {
                 let (m, d) = self.subpix.unwrap_or((0.0, 0.0));
                 self.subpix = Some((m.max(max), d.max(median)));
             }
+            Measure::Flow { status_agree, within, max_px, max_err, common } => {
+                let (a, w, m, e, c) = self.flow.unwrap_or((1.0, 1.0, 0.0, 0.0, 0));
+                self.flow = Some((a.min(status_agree), w.min(within), m.max(max_px), e.max(max_err), c + common));
+            }
             Measure::None => self.unmeasured += 1,
         }
     }
 
     fn worst(&self, kind: &str) -> String {
-        let note = if self.unmeasured > 0 {
-            format!(" ({} not measured)", self.unmeasured)
-        } else {
-            String::new()
-        };
+        let note = if self.unmeasured > 0 { format!(" ({} not measured)", self.unmeasured) } else { String::new() };
         self.measured(kind) + &note
     }
 
@@ -153,9 +170,13 @@ impl Row {
             };
         }
         if let Some((b, s, o)) = self.corners {
+            return format!("min overlap {:.2}%, {s} near-tie swaps, {b} bad ranks", o * 100.0);
+        }
+        if let Some((a, w, m, e, c)) = self.flow {
             return format!(
-                "min overlap {:.2}%, {s} near-tie swaps, {b} bad ranks",
-                o * 100.0
+                "min status agreement {:.2}%, min within {:.2}%, max {m:.2e} px, max Δerr {e:.2e} ({c} common points)",
+                a * 100.0,
+                w * 100.0
             );
         }
         if let Some((m, d)) = self.subpix {
@@ -177,10 +198,15 @@ fn limit_text(t: &Tolerance) -> String {
             t.value,
             t.min_overlap.unwrap_or(1.0) * 100.0
         ),
-        "subpix_px" => format!(
-            "max ≤ {:e} px, median ≤ {:e} px",
+        "subpix_px" => format!("max ≤ {:e} px, median ≤ {:e} px", t.value, t.median.unwrap_or(f64::INFINITY)),
+        "pyramid" => "same levels; levels and derivatives exact".into(),
+        "lk_points" => format!(
+            "status ≥ {}%; {}% ≤ {:e} px, max ≤ {:e} px; Δerr ≤ {:e}",
+            t.status_agree.unwrap_or(1.0) * 100.0,
+            t.frac.unwrap_or(1.0) * 100.0,
             t.value,
-            t.median.unwrap_or(f64::INFINITY)
+            t.max_px.unwrap_or(0.0),
+            t.err_abs.unwrap_or(0.0)
         ),
         k => k.to_string(),
     }
@@ -194,18 +220,11 @@ pub struct Summary {
 
 impl Summary {
     pub fn new() -> Self {
-        Summary {
-            keys: Vec::new(),
-            rows: BTreeMap::new(),
-        }
+        Summary { keys: Vec::new(), rows: BTreeMap::new() }
     }
 
     pub fn add(&mut self, case: &Case, v: &Verdict) {
-        let key = (
-            case.kernel.clone(),
-            case.tolerance.kind.clone(),
-            limit_text(&case.tolerance),
-        );
+        let key = (case.kernel.clone(), case.tolerance.kind.clone(), limit_text(&case.tolerance));
         if !self.rows.contains_key(&key) {
             self.keys.push(key.clone());
         }
