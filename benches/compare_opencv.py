@@ -93,6 +93,12 @@ def cv2_kernels(cv2, np):
         imgf = img.astype(np.float32)
         return lambda: timed(lambda: cv2.GaussianBlur(imgf, (5, 5), 0))
 
+    def lk(img):
+        nxt = cv2.warpAffine(img, np.float32([[1, 0, 2.5], [0, 1, 1.5]]), (img.shape[1], img.shape[0]),
+                             flags=cv2.INTER_LINEAR)
+        pts = cv2.goodFeaturesToTrack(img, 500, 0.01, 7)
+        return lambda: timed(lambda: cv2.calcOpticalFlowPyrLK(img, nxt, pts, None, winSize=(21, 21), maxLevel=3))
+
     return {
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
@@ -104,6 +110,9 @@ def cv2_kernels(cv2, np):
         "corner_min_eigen_val": lambda img: lambda: timed(lambda: cv2.cornerMinEigenVal(img, 3, ksize=3)),
         "good_features_to_track": lambda img: lambda: timed(lambda: cv2.goodFeaturesToTrack(img, 500, 0.01, 7)),
         "corner_sub_pix": subpix,
+        "pyr_down_u8": lambda img: lambda: timed(lambda: cv2.pyrDown(img)),
+        "build_optical_flow_pyramid": lambda img: lambda: timed(lambda: cv2.buildOpticalFlowPyramid(img, (21, 21), 3)),
+        "calc_optical_flow_pyr_lk": lk,
     }
 
 

@@ -59,6 +59,39 @@ impl Canvas {
         }
     }
 
+    /// A one-pixel line from (x0, y0) to (x1, y1) (DDA; parts outside the canvas are skipped). Non-finite ends draw
+    /// nothing.
+    pub fn line(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, color: [u8; 3]) {
+        if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
+            return;
+        }
+        // At most 4096 steps: a track that leaves the image by more than that is clipped in length, not drawn forever.
+        let steps = (x1 - x0).abs().max((y1 - y0).abs()).ceil().clamp(1.0, 4096.0) as i64;
+        for i in 0..=steps {
+            let t = i as f32 / steps as f32;
+            let (x, y) = (x0 + (x1 - x0) * t, y0 + (y1 - y0) * t);
+            self.put(x.round() as i64, y.round() as i64, color);
+        }
+    }
+
+    /// An arrow from (x0, y0) to (x1, y1): the line and two 30° barbs of a quarter of its length (3 to 8 px).
+    pub fn arrow(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, color: [u8; 3]) {
+        self.line(x0, y0, x1, y1, color);
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        let len = dx.hypot(dy);
+        if !(len.is_finite() && len > 0.5) {
+            return;
+        }
+        let barb = (len * 0.25).clamp(3.0, 8.0);
+        let (ux, uy) = (dx / len, dy / len);
+        let (c, s) = (0.866_025_4_f32, 0.5_f32);
+        for sign in [1.0f32, -1.0] {
+            let bx = -(ux * c - uy * s * sign);
+            let by = -(uy * c + ux * s * sign);
+            self.line(x1, y1, x1 + bx * barb, y1 + by * barb, color);
+        }
+    }
+
     /// Marks every point with a cross and a circle.
     pub fn mark_points(&mut self, points: &[(f32, f32)], color: [u8; 3]) {
         for &(x, y) in points {

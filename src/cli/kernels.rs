@@ -18,7 +18,9 @@ use peregrine::kernels::features::{
     GfttParams, SubPixParams, corner_harris, corner_min_eigen_val, corner_sub_pix, good_features_to_track,
 };
 use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, scharr_i16, sobel_i16};
+use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
+use peregrine::kernels::pyramid::pyr_down;
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -28,6 +30,8 @@ pub enum Family {
     Filters,
     /// Corner responses, selection and refinement (`benches/corners.rs`).
     Corners,
+    /// Pyramids and Lucas-Kanade tracking (`benches/flow.rs`).
+    Flow,
 }
 
 /// One timed call, returning the time it took.
@@ -63,6 +67,31 @@ pub fn bench_gftt_params() -> GfttParams {
 /// cornerSubPix parameters of the bench: half-window (5, 5), no zero zone, 30 iterations / 0.01.
 pub fn bench_subpix_params() -> SubPixParams {
     SubPixParams { win_size: (5, 5), zero_zone: (-1, -1), criteria: TermCriteria::new(30, 0.01) }
+}
+
+/// `img` translated by (+2.5, +1.5) px with bilinear interpolation, as `cv2.warpAffine(img, [[1, 0, 2.5], [0, 1, 1.5]],
+/// INTER_LINEAR)` with its default constant-0 border: every output pixel is the mean of four source pixels (OpenCV's
+/// 15-bit weights are 8192 each, so `(a + b + c + d + 2) >> 2`), a source pixel outside the image reading 0.
+/// Measured against cv2 5.1 on the bench image: equal but for 12% of pixels (sums ≡ 2 mod 4, where cv2's SIMD path
+/// sometimes rounds down), which differ by 1 grey level; the motion and the timing are the same.
+pub fn shifted_2_5_1_5(img: &Image<u8>) -> Image<u8> {
+    let (w, h) = img.size();
+    let at = |x: isize, y: isize| -> u32 {
+        if x < 0 || y < 0 || x >= w as isize || y >= h as isize {
+            0
+        } else {
+            u32::from(img.row(y as usize)[x as usize])
+        }
+    };
+    Image::from_fn(w, h, |x, y| {
+        let (x0, y0) = (x as isize - 3, y as isize - 2);
+        ((at(x0, y0) + at(x0 + 1, y0) + at(x0, y0 + 1) + at(x0 + 1, y0 + 1) + 2) >> 2) as u8
+    })
+}
+
+/// LK parameters of the bench: window 21×21, max level 3, OpenCV's other defaults.
+pub fn bench_lk_params() -> LkParams {
+    LkParams { win_size: (21, 21), max_level: 3, ..LkParams::default() }
 }
 
 /// Every bench kernel, in the order `peregrine bench` runs them.
@@ -168,6 +197,39 @@ pub const KERNELS: &[KernelSpec] = &[
                 pts.copy_from_slice(&start);
                 timed(|| corner_sub_pix(img.view(), &mut pts, &p))
             }))
+        },
+    },
+    KernelSpec {
+        name: "pyr_down_u8",
+        what: "pyrDown(u8)",
+        family: Family::Flow,
+        prepare: |img| {
+            let img = img.clone();
+            Ok(Box::new(move || timed(|| pyr_down(img.view()))))
+        },
+    },
+    KernelSpec {
+        name: "build_optical_flow_pyramid",
+        what: "buildOpticalFlowPyramid(u8, (21,21), 3)  (with derivatives)",
+        family: Family::Flow,
+        prepare: |img| {
+            let img = img.clone();
+            Ok(Box::new(move || timed(|| build_optical_flow_pyramid(img.view(), (21, 21), 3, true))))
+        },
+    },
+    KernelSpec {
+        name: "calc_optical_flow_pyr_lk",
+        what: "calcOpticalFlowPyrLK(img, img shifted (2.5,1.5), the 500 GFTT corners, (21,21), 3)  (pyramids inside)",
+        family: Family::Flow,
+        prepare: |img| {
+            let prev = img.clone();
+            let next = shifted_2_5_1_5(img);
+            let pts: Vec<glam::Vec2> = good_features_to_track(img.view(), None, &bench_gftt_params())?
+                .iter()
+                .map(|c| glam::Vec2::new(c.x, c.y))
+                .collect();
+            let p = bench_lk_params();
+            Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
         },
     },
 ];

@@ -15,6 +15,7 @@ pub mod kernels;
 pub mod ops;
 pub mod output;
 pub mod resize;
+pub mod track;
 
 use std::process::ExitCode;
 
@@ -63,6 +64,10 @@ enum Command {
     MinEig(ops::MinEigArgs),
     /// Good features to track (cv2.goodFeaturesToTrack), optionally refined with cv2.cornerSubPix.
     Corners(ops::CornersArgs),
+    /// Image pyramid step down (cv2.pyrDown), u8 / f32 input.
+    PyrDown(track::PyrDownArgs),
+    /// Track points from PREV to NEXT with pyramidal Lucas-Kanade (cv2.calcOpticalFlowPyrLK).
+    Track(track::TrackArgs),
     /// Time the kernels; prints one JSON object per line (see `peregrine bench --help`).
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
@@ -94,6 +99,8 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::Harris(a) => ops::harris(&a),
         Command::MinEig(a) => ops::min_eig(&a),
         Command::Corners(a) => ops::corners(&a),
+        Command::PyrDown(a) => track::pyr_down(&a),
+        Command::Track(a) => track::track(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
     }

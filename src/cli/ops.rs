@@ -36,13 +36,13 @@ pub struct IoArgs {
 
 impl IoArgs {
     /// Checks `--out` before loading, then loads the input.
-    fn load(&self) -> Result<AnyImage, CliError> {
+    pub(crate) fn load(&self) -> Result<AnyImage, CliError> {
         if let Some(o) = &self.out {
             out_kind(o)?;
         }
         Ok(io::load(&self.input)?)
     }
-    fn emit(&self, img: &AnyImage) -> Result<(), CliError> {
+    pub(crate) fn emit(&self, img: &AnyImage) -> Result<(), CliError> {
         emit(img, self.out.as_ref(), self.png_scale)
     }
 }
