@@ -194,7 +194,7 @@ fn bench_prints_one_json_line_per_kernel() {
         ok(&["bench", "--image", &png, "--runs", "2", "--warmup", "0", "--sizes", "64x48,32x24", "--threads", "1,2"]);
     let lines: Vec<serde_json::Value> = o.stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let n_kernels = ok(&["bench", "--list"]).stdout.lines().count();
-    assert_eq!(n_kernels, 10);
+    assert_eq!(n_kernels, 13);
     assert_eq!(lines.len(), n_kernels * 2 * 2);
     for l in &lines {
         let o = l.as_object().unwrap();
@@ -263,7 +263,10 @@ fn bad_input_is_one_line_and_no_panic() {
 
 #[test]
 fn every_subcommand_has_help_with_an_example() {
-    for sub in ["gray", "equalize", "blur", "sobel", "scharr", "harris", "min-eig", "corners", "bench", "demo"] {
+    for sub in [
+        "gray", "equalize", "blur", "sobel", "scharr", "harris", "min-eig", "corners", "track", "pyr-down", "bench",
+        "demo",
+    ] {
         let o = ok(&[sub, "--help"]);
         assert!(o.stdout.contains("EXAMPLE"), "{sub} --help has no example");
         assert!(o.stdout.contains("Usage: peregrine"), "{sub}");
@@ -284,4 +287,94 @@ fn demo_writes_its_outputs() {
     let json = std::fs::read_to_string(d.join("demo-out/corners.json")).unwrap();
     let n = corner_list(&json).len();
     assert!(n > 100 && n <= 500, "{n} corners on the demo photo");
+}
+
+/// A smooth textured 96×80 frame moved by (dx, dy) px (an analytic image, so the motion is known exactly).
+fn moved(dx: f32, dy: f32) -> Image<u8> {
+    let f = |x: f32, y: f32| (128.0 + 60.0 * (x * 0.21).sin() * (y * 0.17).cos() + 30.0 * (x * 0.07 + y * 0.11).cos());
+    Image::from_fn(96, 80, |x, y| f(x as f32 - dx, y as f32 - dy).round() as u8)
+}
+
+#[test]
+fn track_prints_prev_next_status_err_and_draws() {
+    let d = tmp("track");
+    let (a, b) = (p(&d, "a.png"), p(&d, "b.png"));
+    io::save_png(&a, &moved(0.0, 0.0)).unwrap();
+    io::save_png(&b, &moved(1.0, 2.0)).unwrap();
+    let o = ok(&["track", &a, &b, "--max-corners", "20", "--min-distance", "5", "--draw", &p(&d, "t.png")]);
+    let v: serde_json::Value = serde_json::from_str(o.stdout.trim()).unwrap();
+    let n = v["prev"].as_array().unwrap().len();
+    assert!(n > 0);
+    for k in ["next", "status", "err"] {
+        assert_eq!(v[k].as_array().unwrap().len(), n, "{k}");
+    }
+    // Interior points follow the known motion (1, 2) to within the 8-bit rounding of the frames: 0.2 px.
+    let mut moved_ok = 0;
+    for i in 0..n {
+        let (pp, q) = (&v["prev"][i], &v["next"][i]);
+        let (px, py) = (pp[0].as_f64().unwrap(), pp[1].as_f64().unwrap());
+        if v["status"][i] == 1 && (15.0..80.0).contains(&px) && (15.0..64.0).contains(&py) {
+            let (ex, ey) = (q[0].as_f64().unwrap() - px - 1.0, q[1].as_f64().unwrap() - py - 2.0);
+            assert!(ex.hypot(ey) < 0.2, "point {i}: flow error {ex}, {ey}");
+            moved_ok += 1;
+        }
+    }
+    assert!(moved_ok > 0, "no interior point tracked");
+    let drawn = image::open(p(&d, "t.png")).unwrap().to_rgb8();
+    assert_eq!(drawn.dimensions(), (96, 80));
+    assert!(drawn.pixels().any(|px| px.0 == [32, 220, 32]), "no arrow drawn");
+
+    // --points reads what `corners` prints; --use-initial-flow reads {"next": ...}; a point outside gets status 0.
+    let pts = p(&d, "pts.json");
+    std::fs::write(&pts, r#"{"corners": [[40.0, 40.0], [-50.0, 10.0]]}"#).unwrap();
+    let guess = p(&d, "guess.json");
+    std::fs::write(&guess, r#"{"next": [[41.0, 42.0], [-50.0, 10.0]]}"#).unwrap();
+    let o = ok(&[
+        "track",
+        &a,
+        &b,
+        "--points",
+        &pts,
+        "--use-initial-flow",
+        &guess,
+        "--win-size",
+        "15,9",
+        "--max-level",
+        "1",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(o.stdout.trim()).unwrap();
+    assert_eq!(v["status"], serde_json::json!([1, 0]));
+    let corners_out = ok(&["corners", &a, "--max-corners", "5"]);
+    std::fs::write(&pts, corners_out.stdout).unwrap();
+    let o = ok(&["track", &a, &b, "--points", &pts]);
+    let v: serde_json::Value = serde_json::from_str(o.stdout.trim()).unwrap();
+    assert_eq!(v["prev"].as_array().unwrap().len(), 5);
+}
+
+#[test]
+fn track_and_pyr_down_bad_input_is_one_line() {
+    let d = tmp("track_bad");
+    let (a, b, small) = (p(&d, "a.png"), p(&d, "b.png"), p(&d, "s.png"));
+    io::save_png(&a, &moved(0.0, 0.0)).unwrap();
+    io::save_png(&b, &moved(1.0, 0.0)).unwrap();
+    io::save_png(&small, &grey_image()).unwrap();
+    fails(&["track", &a, &small], 1); // different sizes
+    fails(&["track", &a, &b, "--win-size", "4"], 1); // even window
+    fails(&["track", &a, &b, "--win-size", "1"], 1); // window < 3
+    fails(&["track", &a, &b, "--max-level", "-1"], 1);
+    fails(&["track", &a, &b, "--criteria-eps", "-1"], 1);
+    fails(&["track", &a, &b, "--min-eig-threshold", "nan"], 1);
+    fails(&["track", &a, &b, "--criteria-count", "-3"], 2); // not a u32: usage error
+    let pts = p(&d, "pts.json");
+    std::fs::write(&pts, r#"{"points": [[1, 2]]}"#).unwrap();
+    fails(&["track", &a, &b, "--points", &pts], 1); // wrong shape
+    std::fs::write(&pts, "not json").unwrap();
+    fails(&["track", &a, &b, "--points", &pts], 1);
+    fails(&["track", &a, &b, "--points", &p(&d, "missing.json")], 1);
+    fails(&["track", &a, &p(&d, "missing.png")], 1);
+    fails(&["track", &a, &b, "--draw", &p(&d, "x.jpg")], 2); // checked before any work, as `corners --draw`
+    // pyr-down halves (rounding up) and keeps the dtype.
+    ok(&["pyr-down", &small, "--out", &p(&d, "h.png")]);
+    assert_eq!(io::load_gray_u8(p(&d, "h.png")).unwrap().size(), (32, 24));
+    fails(&["pyr-down", &p(&d, "missing.png")], 1);
 }
