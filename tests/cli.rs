@@ -291,7 +291,7 @@ fn demo_writes_its_outputs() {
 
 /// A smooth textured 96×80 frame moved by (dx, dy) px (an analytic image, so the motion is known exactly).
 fn moved(dx: f32, dy: f32) -> Image<u8> {
-    let f = |x: f32, y: f32| (128.0 + 60.0 * (x * 0.21).sin() * (y * 0.17).cos() + 30.0 * (x * 0.07 + y * 0.11).cos());
+    let f = |x: f32, y: f32| 128.0 + 60.0 * (x * 0.21).sin() * (y * 0.17).cos() + 30.0 * (x * 0.07 + y * 0.11).cos();
     Image::from_fn(96, 80, |x, y| f(x as f32 - dx, y as f32 - dy).round() as u8)
 }
 
