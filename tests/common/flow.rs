@@ -143,8 +143,13 @@ pub fn compare_lk(fixtures: &Path, got: &FlowOut, want: &NpyArray, case: &super:
         (Ok(s), Ok(e)) => (s, e),
         (Err(e), _) | (_, Err(e)) => return Verdict::fail(e),
     };
-    let n = status.data.len();
-    if got.next.len() != n || want.data.len() != 2 * n || err.data.len() != n {
+    lk_rule(got, &want.data, &status.data, &err.data, t)
+}
+
+/// The `lk_points` rule on OpenCV's next points (x, y interleaved), status (0/1) and err.
+pub fn lk_rule(got: &FlowOut, want: &[f64], status: &[f64], err: &[f64], t: &Tolerance) -> Verdict {
+    let n = status.len();
+    if got.next.len() != n || want.len() != 2 * n || err.len() != n {
         return Verdict::fail(format!("point count: got {}, want {n}", got.next.len()));
     }
     let (Some(agree_min), Some(frac_min), Some(max_px), Some(err_abs)) = (t.status_agree, t.frac, t.max_px, t.err_abs)
@@ -156,7 +161,7 @@ pub fn compare_lk(fixtures: &Path, got: &FlowOut, want: &NpyArray, case: &super:
     let mut dists = Vec::new();
     let (mut worst_d, mut worst_i, mut worst_e, mut worst_ei) = (0.0f64, 0usize, 0.0f64, 0usize);
     for i in 0..n {
-        let ws = status.data[i] != 0.0;
+        let ws = status[i] != 0.0;
         if ws == got.status[i] {
             agree += 1;
         } else if flips.len() < 5 {
@@ -165,14 +170,14 @@ pub fn compare_lk(fixtures: &Path, got: &FlowOut, want: &NpyArray, case: &super:
         if !(ws && got.status[i]) {
             continue;
         }
-        let (wx, wy) = (want.data[2 * i], want.data[2 * i + 1]);
+        let (wx, wy) = (want[2 * i], want[2 * i + 1]);
         let d = (f64::from(got.next[i].x) - wx).hypot(f64::from(got.next[i].y) - wy);
         let d = if d.is_nan() { f64::INFINITY } else { d };
         if d > worst_d {
             (worst_d, worst_i) = (d, i);
         }
         dists.push(d);
-        let e = (f64::from(got.err[i]) - err.data[i]).abs();
+        let e = (f64::from(got.err[i]) - err[i]).abs();
         let e = if e.is_nan() { f64::INFINITY } else { e };
         if e > worst_e {
             (worst_e, worst_ei) = (e, i);
@@ -203,14 +208,14 @@ pub fn compare_lk(fixtures: &Path, got: &FlowOut, want: &NpyArray, case: &super:
             "point #{worst_i} off by {worst_d:.3e} px > {max_px:e}: got ({}, {}), want ({}, {})",
             g.x,
             g.y,
-            want.data[2 * worst_i],
-            want.data[2 * worst_i + 1]
+            want[2 * worst_i],
+            want[2 * worst_i + 1]
         ));
     }
     if worst_e > err_abs {
         problems.push(format!(
             "err #{worst_ei}: got {}, want {}, diff {worst_e:.3e} > {err_abs:e}",
-            got.err[worst_ei], err.data[worst_ei]
+            got.err[worst_ei], err[worst_ei]
         ));
     }
     Verdict {
@@ -223,5 +228,66 @@ pub fn compare_lk(fixtures: &Path, got: &FlowOut, want: &NpyArray, case: &super:
             common: dists.len(),
         },
         detail: problems.join("; "),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tol(max_px: f64) -> Tolerance {
+        Tolerance {
+            kind: "lk_points".into(),
+            value: 1e-3,
+            reason: "test".into(),
+            frac: Some(0.99),
+            max_px: Some(max_px),
+            status_agree: Some(0.995),
+            err_abs: Some(0.01),
+            ..Default::default()
+        }
+    }
+
+    fn flow(pts: &[(f32, f32)], status: &[bool], err: &[f32]) -> FlowOut {
+        FlowOut {
+            next: pts.iter().map(|&(x, y)| glam::Vec2::new(x, y)).collect(),
+            status: status.to_vec(),
+            err: err.to_vec(),
+        }
+    }
+
+    #[test]
+    fn lk_rule_checks_status_distance_and_err() {
+        let want = [10.0, 20.0, 30.0, 40.0];
+        let (st, err) = ([1.0, 1.0], [1.0, 2.0]);
+        assert!(
+            lk_rule(&flow(&[(10.0, 20.0), (30.0, 40.0)], &[true, true], &[1.0, 2.0]), &want, &st, &err, &tol(0.05))
+                .pass
+        );
+        // A status flip on 1 of 2 points is 50% agreement.
+        let v =
+            lk_rule(&flow(&[(10.0, 20.0), (30.0, 40.0)], &[true, false], &[1.0, 2.0]), &want, &st, &err, &tol(0.05));
+        assert!(!v.pass && v.detail.contains("status"), "{}", v.detail);
+        // 0.01 px on one of two common points: the 99% rule fails (and max_px 1e-3 too), max 0.05 alone would pass.
+        let v =
+            lk_rule(&flow(&[(10.01, 20.0), (30.0, 40.0)], &[true, true], &[1.0, 2.0]), &want, &st, &err, &tol(1e-3));
+        assert!(!v.pass && v.detail.contains("within") && v.detail.contains("off by"), "{}", v.detail);
+        // err off by 0.02.
+        let v =
+            lk_rule(&flow(&[(10.0, 20.0), (30.0, 40.0)], &[true, true], &[1.02, 2.0]), &want, &st, &err, &tol(0.05));
+        assert!(!v.pass && v.detail.contains("err"), "{}", v.detail);
+        // NaN position is an infinite distance.
+        let v =
+            lk_rule(&flow(&[(f32::NAN, 20.0), (30.0, 40.0)], &[true, true], &[1.0, 2.0]), &want, &st, &err, &tol(0.05));
+        assert!(!v.pass);
+        // Points dropped by both sides are not compared.
+        let v = lk_rule(
+            &flow(&[(0.0, 0.0), (30.0, 40.0)], &[false, true], &[9.0, 2.0]),
+            &want,
+            &[0.0, 1.0],
+            &err,
+            &tol(1e-3),
+        );
+        assert!(v.pass, "{}", v.detail);
     }
 }
