@@ -141,8 +141,7 @@ fn lanczos(b: &[D], x: &[f64]) -> D {
 }
 fn rat3(b: &[D], x: &[f64]) -> D {
     let x = x[0];
-    (b[0] + b[1] * x + b[2] * (x * x) + b[3] * (x * x * x))
-        / (1.0 + b[4] * x + b[5] * (x * x) + b[6] * (x * x * x))
+    (b[0] + b[1] * x + b[2] * (x * x) + b[3] * (x * x * x)) / (1.0 + b[4] * x + b[5] * (x * x) + b[6] * (x * x * x))
 }
 fn chwirut(b: &[D], x: &[f64]) -> D {
     (-b[0] * x[0]).exp() / (b[1] + b[2] * x[0])
@@ -169,28 +168,20 @@ const PROBLEMS: [(&str, Model); 27] = [
     ("Gauss1", gauss),
     ("Gauss2", gauss),
     ("DanWood", |b, x| b[0] * D::c(x[0]).pow(b[1])),
-    ("Misra1b", |b, x| {
-        b[0] * (1.0 - (1.0 + b[1] * x[0] / 2.0).powf(-2.0))
-    }),
+    ("Misra1b", |b, x| b[0] * (1.0 - (1.0 + b[1] * x[0] / 2.0).powf(-2.0))),
     ("Kirby2", |b, x| {
         let x = x[0];
         (b[0] + b[1] * x + b[2] * (x * x)) / (1.0 + b[3] * x + b[4] * (x * x))
     }),
     ("Hahn1", rat3),
     ("Nelson", |b, x| b[0] - b[1] * x[0] * (-b[2] * x[1]).exp()),
-    ("MGH17", |b, x| {
-        b[0] + b[1] * (-b[3] * x[0]).exp() + b[2] * (-b[4] * x[0]).exp()
-    }),
+    ("MGH17", |b, x| b[0] + b[1] * (-b[3] * x[0]).exp() + b[2] * (-b[4] * x[0]).exp()),
     ("Lanczos1", lanczos),
     ("Lanczos2", lanczos),
     ("Gauss3", gauss),
-    ("Misra1c", |b, x| {
-        b[0] * (1.0 - (1.0 + 2.0 * b[1] * x[0]).powf(-0.5))
-    }),
+    ("Misra1c", |b, x| b[0] * (1.0 - (1.0 + 2.0 * b[1] * x[0]).powf(-0.5))),
     ("Misra1d", |b, x| b[0] * b[1] * x[0] / (1.0 + b[1] * x[0])),
-    ("Roszman1", |b, x| {
-        b[0] - b[1] * x[0] - (b[2] / (x[0] - b[3])).atan() / std::f64::consts::PI
-    }),
+    ("Roszman1", |b, x| b[0] - b[1] * x[0] - (b[2] / (x[0] - b[3])).atan() / std::f64::consts::PI),
     ("ENSO", enso),
     ("MGH09", |b, x| {
         let x = x[0];
@@ -204,9 +195,7 @@ const PROBLEMS: [(&str, Model); 27] = [
         let z = (x[0] - b[2]) / b[1];
         (b[0] / b[1]) * (-0.5 * (z * z)).exp()
     }),
-    ("Rat43", |b, x| {
-        b[0] / (1.0 + (b[1] - b[2] * x[0]).exp()).pow(1.0 / b[3])
-    }),
+    ("Rat43", |b, x| b[0] / (1.0 + (b[1] - b[2] * x[0]).exp()).pow(1.0 / b[3])),
     ("Bennett5", |b, x| b[0] * (b[1] + x[0]).pow(-1.0 / b[2])),
 ];
 
@@ -233,28 +222,19 @@ fn fixtures() -> PathBuf {
 }
 
 fn parse(name: &str) -> Nist {
-    let text =
-        std::fs::read_to_string(fixtures().join("nist").join(format!("{name}.dat"))).unwrap();
+    let text = std::fs::read_to_string(fixtures().join("nist").join(format!("{name}.dat"))).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let mut i = lines.iter().position(|l| l.contains("Start 1")).unwrap() + 1;
     let (mut s1, mut s2, mut cert) = (vec![], vec![], vec![]);
     while !lines[i].trim().is_empty() {
-        let tok: Vec<f64> = lines[i]
-            .split('=')
-            .nth(1)
-            .unwrap()
-            .split_whitespace()
-            .map(|t| t.parse().unwrap())
-            .collect();
+        let tok: Vec<f64> =
+            lines[i].split('=').nth(1).unwrap().split_whitespace().map(|t| t.parse().unwrap()).collect();
         s1.push(tok[0]);
         s2.push(tok[1]);
         cert.push(tok[2]);
         i += 1;
     }
-    let d = lines
-        .iter()
-        .position(|l| l.starts_with("Data:") && l.split_whitespace().nth(1) == Some("y"))
-        .unwrap();
+    let d = lines.iter().position(|l| l.starts_with("Data:") && l.split_whitespace().nth(1) == Some("y")).unwrap();
     let (mut y, mut x) = (vec![], vec![]);
     for l in &lines[d + 1..] {
         let v: Vec<f64> = l.split_whitespace().map(|t| t.parse().unwrap()).collect();
@@ -263,12 +243,7 @@ fn parse(name: &str) -> Nist {
             x.push(v[1..].to_vec());
         }
     }
-    Nist {
-        starts: [s1, s2],
-        certified: cert,
-        y,
-        x,
-    }
+    Nist { starts: [s1, s2], certified: cert, y, x }
 }
 
 struct Fit<'a> {
@@ -310,11 +285,7 @@ fn digits(got: &[f64], want: &[f64]) -> f64 {
         .zip(want)
         .map(|(g, w)| {
             let e = (g - w).abs() / w.abs();
-            if e == 0.0 {
-                11.0
-            } else {
-                (-e.log10()).min(11.0)
-            }
+            if e == 0.0 { 11.0 } else { (-e.log10()).min(11.0) }
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -324,13 +295,7 @@ fn minpack() -> Vec<(String, usize, f64, f64)> {
     let text = std::fs::read_to_string(fixtures().join("scipy_lm/nist_minpack.json")).unwrap();
     let field = |case: &str, key: &str| -> String {
         let k = case.find(&format!("\"{key}\":")).unwrap() + key.len() + 3;
-        case[k..]
-            .split([',', '\n', '}'])
-            .next()
-            .unwrap()
-            .trim()
-            .trim_matches('"')
-            .to_string()
+        case[k..].split([',', '\n', '}']).next().unwrap().trim().trim_matches('"').to_string()
     };
     text.split("\"problem\":")
         .skip(1)
@@ -356,26 +321,18 @@ fn nist_strd_all_54_fits() {
         ..Default::default()
     });
     let reference = minpack();
-    let mut table =
-        String::from("problem    start  digits  MINPACK  iterations  evaluations  termination\n");
+    let mut table = String::from("problem    start  digits  MINPACK  iterations  evaluations  termination\n");
     let mut failures = vec![];
     let mut cost_failures = vec![];
     for (name, model) in PROBLEMS {
         let data = parse(name);
         for start in 0..2 {
-            let mut fit = Fit {
-                model,
-                data: &data,
-                log_y: name == "Nelson",
-            };
+            let mut fit = Fit { model, data: &data, log_y: name == "Nelson" };
             let mut b = data.starts[start].clone();
             let rep = lm.minimize(&mut fit, &mut b).unwrap();
             let d = digits(&b, &data.certified);
-            let (_, _, mp_digits, mp_cost) = reference
-                .iter()
-                .find(|(p, s, _, _)| p == name && *s == start + 1)
-                .cloned()
-                .unwrap();
+            let (_, _, mp_digits, mp_cost) =
+                reference.iter().find(|(p, s, _, _)| p == name && *s == start + 1).cloned().unwrap();
             writeln!(
                 table,
                 "{name:10} {:5}  {d:6.2}  {mp_digits:7.2}  {:10}  {:11}  {:?}",
@@ -385,9 +342,7 @@ fn nist_strd_all_54_fits() {
                 rep.termination
             )
             .unwrap();
-            let expected = EXPECTED_FAILURES
-                .iter()
-                .find(|(p, s, _, _)| *p == name && *s == start + 1);
+            let expected = EXPECTED_FAILURES.iter().find(|(p, s, _, _)| *p == name && *s == start + 1);
             match (d >= 6.0, expected) {
                 (true, None) => {}
                 (false, Some(&(_, _, measured, _))) => {
@@ -398,20 +353,15 @@ fn nist_strd_all_54_fits() {
                         ));
                     }
                 }
-                (false, None) => failures.push(format!(
-                    "{name} start {}: {d:.2} digits, b = {b:?}",
-                    start + 1
-                )),
-                (true, Some(_)) => failures.push(format!(
-                    "{name} start {}: now reaches {d:.2}: update EXPECTED_FAILURES",
-                    start + 1
-                )),
+                (false, None) => failures.push(format!("{name} start {}: {d:.2} digits, b = {b:?}", start + 1)),
+                (true, Some(_)) => {
+                    failures.push(format!("{name} start {}: now reaches {d:.2}: update EXPECTED_FAILURES", start + 1))
+                }
             }
             // Rounding floor: each residual is computed with an error of about 4ε·|y|, which moves the cost by up
             // to ‖r‖·√m·4ε·max|y| (Lanczos1/2 fit to ~1e-13, where only this floor separates the two solvers).
             let ymax = data.y.iter().fold(0.0f64, |a, &v| a.max(v.abs()));
-            let floor =
-                (2.0 * mp_cost).sqrt() * (data.y.len() as f64).sqrt() * 4.0 * f64::EPSILON * ymax;
+            let floor = (2.0 * mp_cost).sqrt() * (data.y.len() as f64).sqrt() * 4.0 * f64::EPSILON * ymax;
             if mp_digits >= 6.0 && rep.final_cost > mp_cost * (1.0 + 1e-9) + floor {
                 cost_failures.push(format!(
                     "{name} start {}: cost {:e} > MINPACK's {mp_cost:e}",

@@ -24,20 +24,10 @@ fn f32_img(p: &Path) -> Result<Image<f32>> {
 }
 
 fn main() -> Result<()> {
-    let dir = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "/work/wt/flow-scratch/cases".into());
+    let dir = std::env::args().nth(1).unwrap_or_else(|| "/work/wt/flow-scratch/cases".into());
     let d = Path::new(&dir);
-    for e in std::fs::read_dir(d).map_err(|source| peregrine_kernels::Error::Io {
-        path: d.into(),
-        source,
-    })? {
-        let name = e
-            .map_err(|source| peregrine_kernels::Error::Io {
-                path: d.into(),
-                source,
-            })?
-            .file_name();
+    for e in std::fs::read_dir(d).map_err(|source| peregrine_kernels::Error::Io { path: d.into(), source })? {
+        let name = e.map_err(|source| peregrine_kernels::Error::Io { path: d.into(), source })?.file_name();
         let name = name.to_string_lossy().to_string();
         if let Some(s) = name
             .strip_prefix("down_")
@@ -55,54 +45,26 @@ fn main() -> Result<()> {
     for name in ["camera", "coins_odd"] {
         let img = u8_img(&d.join(format!("pyr_{name}.npy")))?;
         let p = build_optical_flow_pyramid(img.view(), (21, 21), 5, true)?;
-        write_npy_array(
-            d.join(format!("pyr_{name}_pg_n.npy")),
-            &[1],
-            &[p.max_level() as i32],
-        )?;
+        write_npy_array(d.join(format!("pyr_{name}_pg_n.npy")), &[1], &[p.max_level() as i32])?;
         for l in 0..=p.max_level() {
-            write_npy(
-                d.join(format!("pyr_{name}_pg_img{l}.npy")),
-                &p.image(l).to_image(),
-            )?;
+            write_npy(d.join(format!("pyr_{name}_pg_img{l}.npy")), &p.image(l).to_image())?;
             let der = p.deriv(l).expect("built with derivatives").to_image();
             write_npy(d.join(format!("pyr_{name}_pg_der{l}.npy")), &der)?;
         }
     }
     // Optional second argument: another manifest; its lines may add max_count and epsilon of the criteria.
-    let mname = std::env::args()
-        .nth(2)
-        .unwrap_or_else(|| "manifest.txt".into());
-    let manifest =
-        std::fs::read_to_string(d.join(&mname)).map_err(|source| peregrine_kernels::Error::Io {
-            path: d.join(&mname),
-            source,
-        })?;
+    let mname = std::env::args().nth(2).unwrap_or_else(|| "manifest.txt".into());
+    let manifest = std::fs::read_to_string(d.join(&mname))
+        .map_err(|source| peregrine_kernels::Error::Io { path: d.join(&mname), source })?;
     for line in manifest.lines().filter(|l| !l.trim().is_empty()) {
         let f: Vec<&str> = line.split_whitespace().collect();
-        let (case, img, win, lv) = (
-            f[0],
-            f[1],
-            f[2].parse::<usize>().unwrap_or(21),
-            f[3].parse::<i32>().unwrap_or(3),
-        );
+        let (case, img, win, lv) = (f[0], f[1], f[2].parse::<usize>().unwrap_or(21), f[3].parse::<i32>().unwrap_or(3));
         let a = u8_img(&d.join(format!("{img}_a.npy")))?;
         let b = u8_img(&d.join(format!("{img}_b.npy")))?;
         let pa = read_npy_array(d.join(format!("{img}_pts.npy")))?;
-        let pts: Vec<Vec2> = pa
-            .data
-            .chunks_exact(2)
-            .map(|c| Vec2::new(c[0] as f32, c[1] as f32))
-            .collect();
-        let mut params = LkParams {
-            win_size: (win, win),
-            max_level: lv,
-            ..Default::default()
-        };
-        if let (Some(c), Some(e)) = (
-            f.get(4).and_then(|s| s.parse().ok()),
-            f.get(5).and_then(|s| s.parse().ok()),
-        ) {
+        let pts: Vec<Vec2> = pa.data.chunks_exact(2).map(|c| Vec2::new(c[0] as f32, c[1] as f32)).collect();
+        let mut params = LkParams { win_size: (win, win), max_level: lv, ..Default::default() };
+        if let (Some(c), Some(e)) = (f.get(4).and_then(|s| s.parse().ok()), f.get(5).and_then(|s| s.parse().ok())) {
             params.criteria = peregrine_kernels::TermCriteria::new(c, e);
         }
         let out = calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params)?;

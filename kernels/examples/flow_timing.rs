@@ -28,43 +28,26 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn main() -> peregrine_kernels::Result<()> {
-    let dir = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "/work/wt/flow-scratch/timing".into());
-    let runs: usize = std::env::args()
-        .nth(2)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(50);
+    let dir = std::env::args().nth(1).unwrap_or_else(|| "/work/wt/flow-scratch/timing".into());
+    let runs: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(50);
     for (w, h) in [(640, 480), (1920, 1080)] {
         let a = read_npy(format!("{dir}/t{w}x{h}_a.npy"))?.to_u8_saturating();
         let b = read_npy(format!("{dir}/t{w}x{h}_b.npy"))?.to_u8_saturating();
         let pa = read_npy_array(format!("{dir}/t{w}x{h}_pts.npy"))?;
-        let pts: Vec<Vec2> = pa
-            .data
-            .chunks_exact(2)
-            .map(|c| Vec2::new(c[0] as f32, c[1] as f32))
-            .collect();
+        let pts: Vec<Vec2> = pa.data.chunks_exact(2).map(|c| Vec2::new(c[0] as f32, c[1] as f32)).collect();
         let params = LkParams::default();
         for threads in [1, 2] {
             with_threads(threads, || -> peregrine_kernels::Result<()> {
                 let lk = median_ms(runs, || {
-                    black_box(
-                        calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params)
-                            .expect("lk"),
-                    );
+                    black_box(calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).expect("lk"));
                 });
                 let pyr = median_ms(runs, || {
-                    black_box(
-                        build_optical_flow_pyramid(a.view(), (21, 21), 3, true).expect("pyr"),
-                    );
+                    black_box(build_optical_flow_pyramid(a.view(), (21, 21), 3, true).expect("pyr"));
                 });
                 let down = median_ms(runs, || {
                     black_box(pyr_down(a.view()).expect("down"));
                 });
-                println!(
-                    "{w}x{h} T={threads} pts={} lk_ms={lk:.3} pyr_ms={pyr:.3} pyrdown_ms={down:.3}",
-                    pts.len()
-                );
+                println!("{w}x{h} T={threads} pts={} lk_ms={lk:.3} pyr_ms={pyr:.3} pyrdown_ms={down:.3}", pts.len());
                 Ok(())
             })?;
         }

@@ -36,38 +36,24 @@ fn time_it<T: peregrine_kernels::features::CornerInput>(
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 3 {
-        eprintln!(
-            "usage: subpix_timing IMAGE.npy CORNERS.npy [OUT.npy] [W] [ZZ] [RUNS] [ITERS] [EPS]"
-        );
+        eprintln!("usage: subpix_timing IMAGE.npy CORNERS.npy [OUT.npy] [W] [ZZ] [RUNS] [ITERS] [EPS]");
         std::process::exit(2);
     }
     let arg = |i: usize| args.get(i).filter(|s| s.as_str() != "-");
     let img = read_npy(&args[1])?;
     let pts = read_npy_array(&args[2])?;
-    let corners: Vec<glam::Vec2> = pts
-        .data
-        .chunks_exact(2)
-        .map(|p| glam::Vec2::new(p[0] as f32, p[1] as f32))
-        .collect();
+    let corners: Vec<glam::Vec2> =
+        pts.data.chunks_exact(2).map(|p| glam::Vec2::new(p[0] as f32, p[1] as f32)).collect();
     let w: usize = arg(4).map_or(Ok(5), |s| s.parse())?;
     let zz: i32 = arg(5).map_or(Ok(-1), |s| s.parse())?;
     let runs: usize = arg(6).map_or(Ok(200), |s| s.parse())?.max(1);
     let iters: u32 = arg(7).map_or(Ok(30), |s| s.parse())?;
     let eps: f64 = arg(8).map_or(Ok(0.01), |s| s.parse())?;
-    let params = SubPixParams {
-        win_size: (w, w),
-        zero_zone: (zz, zz),
-        criteria: TermCriteria::new(iters, eps),
-    };
+    let params = SubPixParams { win_size: (w, w), zero_zone: (zz, zz), criteria: TermCriteria::new(iters, eps) };
     let (out, median) = par::with_threads(1, || match &img {
         AnyImage::U8(i) => time_it(i.view(), &corners, &params, runs),
         AnyImage::F32(i) => time_it(i.view(), &corners, &params, runs),
-        _ => Err(peregrine_kernels::Error::invalid(
-            "subpix_timing",
-            "image",
-            "dtype",
-            "must be uint8 or float32",
-        )),
+        _ => Err(peregrine_kernels::Error::invalid("subpix_timing", "image", "dtype", "must be uint8 or float32")),
     })?;
     let (iw, ih) = img.size();
     println!(

@@ -136,7 +136,8 @@ pub fn rgb16_to_gray(data: &[u16], width: usize, height: usize, order: ChannelOr
     let px = data.chunks_exact(cn).take(width * height);
     let v = px
         .map(|p| {
-            let s = u64::from(p[ro]) * u64::from(CR) + u64::from(p[go]) * u64::from(CG) + u64::from(p[bo]) * u64::from(CB);
+            let s =
+                u64::from(p[ro]) * u64::from(CR) + u64::from(p[go]) * u64::from(CG) + u64::from(p[bo]) * u64::from(CB);
             ((s + u64::from(ROUND)) >> 15) as u16
         })
         .collect();

@@ -148,9 +148,5 @@ impl Error {
 
 /// Returns [`Error::NonFinite`] unless `value` is finite.
 pub fn check_finite(what: &'static str, name: &str, value: f64) -> Result<()> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::NonFinite { what, name: name.to_string(), value })
-    }
+    if value.is_finite() { Ok(()) } else { Err(Error::NonFinite { what, name: name.to_string(), value }) }
 }

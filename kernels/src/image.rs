@@ -68,10 +68,13 @@ fn check_geometry(len: usize, width: usize, height: usize, stride: usize) -> Res
     let needed = if height == 0 || width == 0 {
         0
     } else {
-        stride
-            .checked_mul(height - 1)
-            .and_then(|n| n.checked_add(width))
-            .ok_or(Error::BufferTooSmall { len, width, height, stride, needed: usize::MAX })?
+        stride.checked_mul(height - 1).and_then(|n| n.checked_add(width)).ok_or(Error::BufferTooSmall {
+            len,
+            width,
+            height,
+            stride,
+            needed: usize::MAX,
+        })?
     };
     if len < needed {
         return Err(Error::BufferTooSmall { len, width, height, stride, needed });
@@ -267,7 +270,8 @@ impl<'a, T: Pixel> ImageView<'a, T> {
     }
     /// The rectangle `[x, x + width) × [y, y + height)` of this view.
     pub fn crop(&self, x: usize, y: usize, width: usize, height: usize) -> Result<Self> {
-        if x.checked_add(width).is_none_or(|e| e > self.width) || y.checked_add(height).is_none_or(|e| e > self.height) {
+        if x.checked_add(width).is_none_or(|e| e > self.width) || y.checked_add(height).is_none_or(|e| e > self.height)
+        {
             return Err(Error::SizeMismatch {
                 what: "crop rectangle exceeds the view",
                 expected: (self.width, self.height),
@@ -291,11 +295,7 @@ impl<'a, T: Pixel> ImageView<'a, T> {
     }
     /// Errors with [`Error::EmptyImage`] if the view has no pixels.
     pub fn require_non_empty(&self, what: &'static str) -> Result<()> {
-        if self.is_empty() {
-            Err(Error::EmptyImage { what, width: self.width, height: self.height })
-        } else {
-            Ok(())
-        }
+        if self.is_empty() { Err(Error::EmptyImage { what, width: self.width, height: self.height }) } else { Ok(()) }
     }
 }
 

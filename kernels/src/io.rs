@@ -260,12 +260,8 @@ pub fn write_npy_array<T: npyz::AutoSerialize + Copy>(path: impl AsRef<Path>, sh
     let f = std::fs::File::create(path).map_err(io_err(path))?;
     let mut buf = BufWriter::new(f);
     {
-        let mut w = npyz::WriteOptions::new()
-            .default_dtype()
-            .shape(shape)
-            .writer(&mut buf)
-            .begin_nd()
-            .map_err(io_err(path))?;
+        let mut w =
+            npyz::WriteOptions::new().default_dtype().shape(shape).writer(&mut buf).begin_nd().map_err(io_err(path))?;
         w.extend(data.iter().copied()).map_err(io_err(path))?;
         w.finish().map_err(io_err(path))?;
     }

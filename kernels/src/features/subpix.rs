@@ -69,11 +69,7 @@ pub struct SubPixParams {
 
 impl Default for SubPixParams {
     fn default() -> Self {
-        SubPixParams {
-            win_size: (5, 5),
-            zero_zone: (-1, -1),
-            criteria: TermCriteria::new(30, 0.01),
-        }
+        SubPixParams { win_size: (5, 5), zero_zone: (-1, -1), criteria: TermCriteria::new(30, 0.01) }
     }
 }
 
@@ -128,20 +124,11 @@ pub fn corner_sub_pix<T: CornerInput>(
 }
 
 /// Validates the call and returns (max_iters, eps²).
-fn check<T: CornerInput>(
-    src: ImageView<'_, T>,
-    corners: &[glam::Vec2],
-    params: &SubPixParams,
-) -> Result<(u32, f64)> {
+fn check<T: CornerInput>(src: ImageView<'_, T>, corners: &[glam::Vec2], params: &SubPixParams) -> Result<(u32, f64)> {
     src.require_non_empty(WHAT)?;
     let (w, h) = params.win_size;
     if w == 0 || h == 0 {
-        return Err(Error::invalid(
-            WHAT,
-            "win_size",
-            format!("({w}, {h})"),
-            "half-sizes must be at least 1",
-        ));
+        return Err(Error::invalid(WHAT, "win_size", format!("({w}, {h})"), "half-sizes must be at least 1"));
     }
     let min_width = w.saturating_mul(2).saturating_add(5);
     let min_height = h.saturating_mul(2).saturating_add(5);
@@ -157,12 +144,7 @@ fn check<T: CornerInput>(
     let crit = params.criteria;
     let max_iters = match crit.max_count {
         Some(0) => {
-            return Err(Error::invalid(
-                WHAT,
-                "criteria.max_count",
-                0,
-                "must be at least 1",
-            ));
+            return Err(Error::invalid(WHAT, "criteria.max_count", 0, "must be at least 1"));
         }
         Some(n) => n.min(MAX_ITERS),
         None => MAX_ITERS,
@@ -176,12 +158,7 @@ fn check<T: CornerInput>(
             e * e
         }
         None if crit.max_count.is_none() => {
-            return Err(Error::invalid(
-                WHAT,
-                "criteria",
-                "(none, none)",
-                "set max_count, epsilon or both",
-            ));
+            return Err(Error::invalid(WHAT, "criteria", "(none, none)", "set max_count, epsilon or both"));
         }
         None => 0.0,
     };
@@ -190,11 +167,7 @@ fn check<T: CornerInput>(
         for (axis, v) in [("x", p.x), ("y", p.y)] {
             if !v.is_finite() {
                 let name = format!("corners[{index}].{axis}");
-                return Err(Error::NonFinite {
-                    what: WHAT,
-                    name,
-                    value: f64::from(v),
-                });
+                return Err(Error::NonFinite { what: WHAT, name, value: f64::from(v) });
             }
         }
         if !contains(*p, cols, rows) {

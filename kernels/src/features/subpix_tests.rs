@@ -21,8 +21,7 @@ fn texture(w: usize, h: usize, seed: u32) -> Image<f32> {
         let (fx, fy) = (x as f32, y as f32);
         let mut v = 128.0 + 60.0 * (fx * 0.21 + fy * 0.07).sin() * (fy * 0.17 - fx * 0.05).cos();
         v += 40.0 * ((fx * 0.043 + fy * 0.031 + seed as f32).sin());
-        let mut k =
-            (x as u32).wrapping_mul(73_856_093) ^ (y as u32).wrapping_mul(19_349_663) ^ seed;
+        let mut k = (x as u32).wrapping_mul(73_856_093) ^ (y as u32).wrapping_mul(19_349_663) ^ seed;
         k ^= k >> 13;
         k = k.wrapping_mul(0x5bd1_e995);
         v += ((k >> 24) as f32 / 255.0 - 0.5) * 20.0;
@@ -41,10 +40,7 @@ fn grid_points(w: usize, h: usize, step: usize, jitter: f32) -> Vec<Vec2> {
         for x in (1..w - 1).step_by(step) {
             k = k.wrapping_mul(1_103_515_245).wrapping_add(12_345);
             let dx = ((k >> 16) % 1000) as f32 / 1000.0 - 0.5;
-            pts.push(Vec2::new(
-                x as f32 + jitter * dx,
-                y as f32 - jitter * dx * 0.7,
-            ));
+            pts.push(Vec2::new(x as f32 + jitter * dx, y as f32 - jitter * dx * 0.7));
         }
     }
     pts
@@ -53,11 +49,7 @@ fn grid_points(w: usize, h: usize, step: usize, jitter: f32) -> Vec<Vec2> {
 /// Tight criteria so that the test measures the estimator, not the stopping rule (with the default eps = 0.01
 /// the last accepted step may still be ~0.01 px).
 fn tight(win: usize, zz: i32) -> SubPixParams {
-    SubPixParams {
-        win_size: (win, win),
-        zero_zone: (zz, zz),
-        criteria: TermCriteria::new(100, 1e-5),
-    }
+    SubPixParams { win_size: (win, win), zero_zone: (zz, zz), criteria: TermCriteria::new(100, 1e-5) }
 }
 
 #[test]
@@ -67,19 +59,10 @@ fn recovers_synthetic_x_corners() {
     // the rays from the corner. cv2.cornerSubPix on the same images and starts (numpy render, (100, 1e-5)
     // criteria) has worst errors 0.022871543 px (f32) and 0.042027526 px (u8); we measure the same figures.
     let (mut worst32, mut worst8) = (0f32, 0f32);
-    for &(cx, cy) in &[
-        (30.25f32, 29.6f32),
-        (31.5, 30.5),
-        (29.9, 31.13),
-        (30.0, 30.0),
-    ] {
+    for &(cx, cy) in &[(30.25f32, 29.6f32), (31.5, 30.5), (29.9, 31.13), (30.0, 30.0)] {
         let img = x_corner(61, 61, cx, cy, 2.0);
         let img8 = to_u8(&img);
-        for &start in &[
-            Vec2::new(30.0, 30.0),
-            Vec2::new(31.0, 29.0),
-            Vec2::new(cx + 1.4, cy - 1.5),
-        ] {
+        for &start in &[Vec2::new(30.0, 30.0), Vec2::new(31.0, 29.0), Vec2::new(cx + 1.4, cy - 1.5)] {
             for win in [3usize, 5, 11] {
                 let mut p = [start];
                 corner_sub_pix(img.view(), &mut p, &tight(win, -1)).unwrap();
@@ -90,10 +73,7 @@ fn recovers_synthetic_x_corners() {
             }
         }
     }
-    assert!(
-        worst32 < 0.03 && worst8 < 0.05,
-        "worst error f32 {worst32} px, u8 {worst8} px"
-    );
+    assert!(worst32 < 0.03 && worst8 < 0.05, "worst error f32 {worst32} px, u8 {worst8} px");
 }
 
 #[test]
@@ -129,11 +109,7 @@ fn matches_cv2_on_x_corners() {
     // rendered images may differ by an ulp.
     for &(cx, cy, win, zz, is_u8, want) in &CV2_X_CORNERS {
         let img = x_corner(61, 61, cx, cy, 2.0);
-        let params = SubPixParams {
-            win_size: (win, win),
-            zero_zone: (zz, zz),
-            ..Default::default()
-        };
+        let params = SubPixParams { win_size: (win, win), zero_zone: (zz, zz), ..Default::default() };
         let mut p = [Vec2::new(31.0, 29.0)];
         if is_u8 {
             corner_sub_pix(to_u8(&img).view(), &mut p, &params).unwrap();
@@ -141,11 +117,7 @@ fn matches_cv2_on_x_corners() {
             corner_sub_pix(img.view(), &mut p, &params).unwrap();
         }
         let d = (p[0] - Vec2::from(want)).abs().max_element();
-        assert!(
-            d <= 1e-4,
-            "({cx}, {cy}) win {win} zz {zz} u8 {is_u8}: got {}, cv2 {want:?}, |Δ| {d}",
-            p[0]
-        );
+        assert!(d <= 1e-4, "({cx}, {cy}) win {win} zz {zz} u8 {is_u8}: got {}, cv2 {want:?}, |Δ| {d}", p[0]);
     }
 }
 
@@ -155,54 +127,24 @@ fn errors_are_reported_not_panicked() {
     let ok = SubPixParams::default();
     let mut p = [Vec2::new(10.0, 10.0)];
     let empty = ImageView::<u8>::new(&[], 0, 5, 0).unwrap();
-    assert!(matches!(
-        corner_sub_pix(empty, &mut p, &ok),
-        Err(Error::EmptyImage { .. })
-    ));
+    assert!(matches!(corner_sub_pix(empty, &mut p, &ok), Err(Error::EmptyImage { .. })));
     // 2·5 + 5 = 15 ≤ 20 fits; 2·8 + 5 = 21 does not.
-    let big = SubPixParams {
-        win_size: (8, 2),
-        ..ok
-    };
-    assert!(matches!(
-        corner_sub_pix(img.view(), &mut p, &big),
-        Err(Error::ImageTooSmall { min_width: 21, .. })
-    ));
-    let huge = SubPixParams {
-        win_size: (usize::MAX, 1),
-        ..ok
-    };
-    assert!(matches!(
-        corner_sub_pix(img.view(), &mut p, &huge),
-        Err(Error::ImageTooSmall { .. })
-    ));
+    let big = SubPixParams { win_size: (8, 2), ..ok };
+    assert!(matches!(corner_sub_pix(img.view(), &mut p, &big), Err(Error::ImageTooSmall { min_width: 21, .. })));
+    let huge = SubPixParams { win_size: (usize::MAX, 1), ..ok };
+    assert!(matches!(corner_sub_pix(img.view(), &mut p, &huge), Err(Error::ImageTooSmall { .. })));
     for ws in [(0, 3), (3, 0)] {
         let zero = SubPixParams { win_size: ws, ..ok };
-        assert!(matches!(
-            corner_sub_pix(img.view(), &mut p, &zero),
-            Err(Error::InvalidParameter { .. })
-        ));
+        assert!(matches!(corner_sub_pix(img.view(), &mut p, &zero), Err(Error::InvalidParameter { .. })));
     }
     let bad_crit = [
-        TermCriteria {
-            max_count: Some(0),
-            epsilon: Some(0.01),
-        },
-        TermCriteria {
-            max_count: Some(10),
-            epsilon: Some(-1.0),
-        },
-        TermCriteria {
-            max_count: None,
-            epsilon: None,
-        },
+        TermCriteria { max_count: Some(0), epsilon: Some(0.01) },
+        TermCriteria { max_count: Some(10), epsilon: Some(-1.0) },
+        TermCriteria { max_count: None, epsilon: None },
     ];
     for criteria in bad_crit {
         let r = corner_sub_pix(img.view(), &mut p, &SubPixParams { criteria, ..ok });
-        assert!(
-            matches!(r, Err(Error::InvalidParameter { .. })),
-            "{criteria:?}: {r:?}"
-        );
+        assert!(matches!(r, Err(Error::InvalidParameter { .. })), "{criteria:?}: {r:?}");
     }
     for e in [f64::NAN, f64::INFINITY] {
         let criteria = TermCriteria::new(10, e);
@@ -211,35 +153,17 @@ fn errors_are_reported_not_panicked() {
     }
     let before = [Vec2::new(3.0, 4.0), Vec2::new(f32::NAN, 2.0)];
     let mut pts = before;
-    assert!(matches!(
-        corner_sub_pix(img.view(), &mut pts, &ok),
-        Err(Error::NonFinite { .. })
-    ));
-    assert_eq!(
-        pts[0], before[0],
-        "nothing is moved when a corner is refused"
-    );
+    assert!(matches!(corner_sub_pix(img.view(), &mut pts, &ok), Err(Error::NonFinite { .. })));
+    assert_eq!(pts[0], before[0], "nothing is moved when a corner is refused");
     let mut pts = [Vec2::new(3.0, f32::INFINITY)];
-    assert!(matches!(
-        corner_sub_pix(img.view(), &mut pts, &ok),
-        Err(Error::NonFinite { .. })
-    ));
+    assert!(matches!(corner_sub_pix(img.view(), &mut pts, &ok), Err(Error::NonFinite { .. })));
     // Outside: as cv2, x = -0.4 and x = width are refused, x = width - 0.4 is accepted.
-    for (i, q) in [
-        Vec2::new(-0.4, 5.0),
-        Vec2::new(20.0, 5.0),
-        Vec2::new(5.0, 20.0),
-        Vec2::new(5.0, -1.0),
-    ]
-    .into_iter()
-    .enumerate()
+    for (i, q) in
+        [Vec2::new(-0.4, 5.0), Vec2::new(20.0, 5.0), Vec2::new(5.0, 20.0), Vec2::new(5.0, -1.0)].into_iter().enumerate()
     {
         let mut pts = [Vec2::new(5.0, 5.0), q];
         let r = corner_sub_pix(img.view(), &mut pts, &ok);
-        assert!(
-            matches!(r, Err(Error::PointOutside { index: 1, .. })),
-            "case {i}: {r:?}"
-        );
+        assert!(matches!(r, Err(Error::PointOutside { index: 1, .. })), "case {i}: {r:?}");
     }
     let mut pts = [Vec2::new(19.6, 19.6)];
     assert!(corner_sub_pix(img.view(), &mut pts, &ok).is_ok());
@@ -273,11 +197,7 @@ fn fast_equals_scalar() {
             if cw < 2 * win + 5 || ch < 2 * win + 5 {
                 continue;
             }
-            let params = SubPixParams {
-                win_size: (win, win),
-                zero_zone: (zz, zz),
-                ..Default::default()
-            };
+            let params = SubPixParams { win_size: (win, win), zero_zone: (zz, zz), ..Default::default() };
             let pts = grid_points(cw, ch, 3, 1.7);
             let mut bad = 0;
             for is_u8 in [false, true] {
@@ -295,16 +215,9 @@ fn fast_equals_scalar() {
                     }
                 }
                 let same = a.iter().zip(&b).filter(|(p, q)| p == q).count();
-                assert!(
-                    same * 100 >= a.len() * 99,
-                    "crop {cw}x{ch} win {win}: {same}/{} identical",
-                    a.len()
-                );
+                assert!(same * 100 >= a.len() * 99, "crop {cw}x{ch} win {win}: {same}/{} identical", a.len());
             }
-            assert!(
-                bad * 100 <= 2 * pts.len(),
-                "crop {cw}x{ch} win {win}: {bad} corners differ by > 1e-3 px"
-            );
+            assert!(bad * 100 <= 2 * pts.len(), "crop {cw}x{ch} win {win}: {bad} corners differ by > 1e-3 px");
         }
     }
 }
@@ -343,21 +256,13 @@ fn max_count_is_capped_at_100() {
     let pts = grid_points(80, 80, 9, 1.5);
     let run = |n| {
         let mut p = pts.clone();
-        let params = SubPixParams {
-            criteria: TermCriteria::new(n, 0.0),
-            ..Default::default()
-        };
+        let params = SubPixParams { criteria: TermCriteria::new(n, 0.0), ..Default::default() };
         corner_sub_pix(img.view(), &mut p, &params).unwrap();
         p
     };
     assert_eq!(run(1000), run(100));
-    let only_eps = SubPixParams {
-        criteria: TermCriteria {
-            max_count: None,
-            epsilon: Some(0.0),
-        },
-        ..Default::default()
-    };
+    let only_eps =
+        SubPixParams { criteria: TermCriteria { max_count: None, epsilon: Some(0.0) }, ..Default::default() };
     let mut p = pts.clone();
     corner_sub_pix(img.view(), &mut p, &only_eps).unwrap();
     assert_eq!(p, run(100), "no max_count means 100 iterations, as OpenCV");

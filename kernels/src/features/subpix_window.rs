@@ -63,11 +63,7 @@ impl Window {
             }
         }
         let (zw, zh) = zero_zone;
-        if zw >= 0
-            && zh >= 0
-            && (2 * zw as i64 + 1) < win_w as i64
-            && (2 * zh as i64 + 1) < win_h as i64
-        {
+        if zw >= 0 && zh >= 0 && (2 * zw as i64 + 1) < win_w as i64 && (2 * zh as i64 + 1) < win_h as i64 {
             let (zw, zh) = (zw as usize, zh as usize);
             for i in h - zh..=h + zh {
                 for j in w - zw..=w + zw {
@@ -83,16 +79,7 @@ impl Window {
             }
         }
         let patch_stride = win_wp.div_ceil(8) * 8 + 8;
-        Window {
-            w,
-            h,
-            win_w,
-            win_h,
-            mask,
-            win_wp,
-            mask_wide,
-            patch_stride,
-        }
+        Window { w, h, win_w, win_h, mask, win_wp, mask_wide, patch_stride }
     }
 
     /// Patch size (2w+3, 2h+3).
@@ -154,11 +141,7 @@ fn fused_formulas<T: CornerInput>(pw: usize) -> bool {
 #[inline]
 fn combine4(fused: bool, p: [f32; 4], w: [f32; 4]) -> f32 {
     if fused {
-        fma32(
-            p[3],
-            w[3],
-            fma32(p[2], w[2], fma32(p[1], w[1], p[0] * w[0])),
-        )
+        fma32(p[3], w[3], fma32(p[2], w[2], fma32(p[1], w[1], p[0] * w[0])))
     } else {
         (p[0] * w[0] + p[1] * w[1]) + (p[2] * w[2] + p[3] * w[3])
     }
@@ -168,11 +151,7 @@ fn combine4(fused: bool, p: [f32; 4], w: [f32; 4]) -> f32 {
 /// fused → `fma(p1, t, p0·(1−t))`.
 #[inline]
 fn combine2(fused: bool, p0: f32, p1: f32, t: f32) -> f32 {
-    if fused {
-        fma32(p1, t, p0 * (1.0 - t))
-    } else {
-        p0 * (1.0 - t) + p1 * t
-    }
+    if fused { fma32(p1, t, p0 * (1.0 - t)) } else { p0 * (1.0 - t) + p1 * t }
 }
 
 /// Scalar oracle of `getRectSubPix(src, (pw, ph), (cx, cy), CV_32F)` with replicated border: `out` holds `ph` rows
@@ -201,12 +180,7 @@ pub(crate) fn sample_scalar<T: CornerInput>(
             let col_clamped = xx < 0 || xx >= cols - 1;
             let x0 = clamp_index(xx, cols as usize);
             let x1 = clamp_index(xx + 1, cols as usize);
-            let (p00, p01, p10, p11) = (
-                r0[x0].to_f32(),
-                r0[x1].to_f32(),
-                r1[x0].to_f32(),
-                r1[x1].to_f32(),
-            );
+            let (p00, p01, p10, p11) = (r0[x0].to_f32(), r0[x1].to_f32(), r1[x0].to_f32(), r1[x1].to_f32());
             out[y * stride + x] = match (col_clamped, row_clamped) {
                 (false, false) => combine4(fused, [p00, p01, p10, p11], wts),
                 (true, false) => combine2(fused, p00, p10, b),
@@ -223,11 +197,7 @@ pub(crate) fn accumulate_scalar(win: &Window, patch: &[f32]) -> Sums {
     let mut s = Sums::default();
     for i in 0..win.win_h {
         let py = i as f64 - win.h as f64;
-        let (up, mid, dn) = (
-            &patch[i * pw..],
-            &patch[(i + 1) * pw..],
-            &patch[(i + 2) * pw..],
-        );
+        let (up, mid, dn) = (&patch[i * pw..], &patch[(i + 1) * pw..], &patch[(i + 2) * pw..]);
         for j in 0..win.win_w {
             let m = f64::from(win.mask[i * win.win_w + j]);
             let tgx = f64::from(mid[j + 2] - mid[j]);
@@ -261,11 +231,7 @@ impl Scratch {
     pub fn new(win: &Window) -> Self {
         let (_, ph) = win.patch_size();
         let stage_stride = win.patch_stride + 8;
-        Scratch {
-            stage: vec![0.0; (ph + 1) * stage_stride],
-            stage_stride,
-            patch: vec![0.0; ph * win.patch_stride],
-        }
+        Scratch { stage: vec![0.0; (ph + 1) * stage_stride], stage_stride, patch: vec![0.0; ph * win.patch_stride] }
     }
 }
 
@@ -303,12 +269,7 @@ pub(crate) fn sample_wide<T: CornerInput>(
         }
     }
     let [a11, a12, a21, a22] = weights(a, b);
-    let (w11, w12, w21, w22) = (
-        f32x8::splat(a11),
-        f32x8::splat(a12),
-        f32x8::splat(a21),
-        f32x8::splat(a22),
-    );
+    let (w11, w12, w21, w22) = (f32x8::splat(a11), f32x8::splat(a12), f32x8::splat(a21), f32x8::splat(a22));
     let load = |s: &[f32]| -> f32x8 {
         let mut v = [0f32; 8];
         v.copy_from_slice(&s[..8]);
@@ -318,18 +279,10 @@ pub(crate) fn sample_wide<T: CornerInput>(
     // from allocation (nothing else writes there on this path).
     let used = pw.div_ceil(8) * 8;
     for y in 0..ph {
-        let (r0, r1) = (
-            &scratch.stage[y * ss..(y + 1) * ss],
-            &scratch.stage[(y + 1) * ss..(y + 2) * ss],
-        );
+        let (r0, r1) = (&scratch.stage[y * ss..(y + 1) * ss], &scratch.stage[(y + 1) * ss..(y + 2) * ss]);
         let out = &mut scratch.patch[y * ps..y * ps + used];
         for x in (0..used).step_by(8) {
-            let (p00, p01, p10, p11) = (
-                load(&r0[x..]),
-                load(&r0[x + 1..]),
-                load(&r1[x..]),
-                load(&r1[x + 1..]),
-            );
+            let (p00, p01, p10, p11) = (load(&r0[x..]), load(&r0[x + 1..]), load(&r1[x..]), load(&r1[x + 1..]));
             let v = if fused {
                 p11.mul_add(w22, p10.mul_add(w21, p01.mul_add(w12, p00 * w11)))
             } else {
@@ -357,8 +310,7 @@ pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
         v.copy_from_slice(&s[..8]);
         f32x8::from(v)
     };
-    let widen =
-        |s: &[f32]| -> f64x4 { f64x4::from([s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64]) };
+    let widen = |s: &[f32]| -> f64x4 { f64x4::from([s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64]) };
     // Gradient rows, f32, padded to a multiple of 8 (the patch stride leaves room: ps ≥ wp + 2, multiple of 8).
     let mut gx = [0f32; MAXW];
     let mut gy = [0f32; MAXW];
@@ -368,11 +320,7 @@ pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
     }
     for i in 0..win.win_h {
         let py = f64x4::splat(i as f64 - win.h as f64);
-        let (up, mid, dn) = (
-            &patch[i * ps..(i + 1) * ps],
-            &patch[(i + 1) * ps..(i + 2) * ps],
-            &patch[(i + 2) * ps..],
-        );
+        let (up, mid, dn) = (&patch[i * ps..(i + 1) * ps], &patch[(i + 1) * ps..(i + 2) * ps], &patch[(i + 2) * ps..]);
         for j in (0..chunks8).step_by(8) {
             gx[j..j + 8].copy_from_slice(&(load(&mid[j + 2..]) - load(&mid[j..])).to_array());
             gy[j..j + 8].copy_from_slice(&(load(&dn[j + 1..]) - load(&up[j + 1..])).to_array());
@@ -381,12 +329,7 @@ pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
         for j in (0..wp).step_by(4) {
             let (tgx, tgy) = (widen(&gx[j..]), widen(&gy[j..]));
             let m = f64x4::from([mrow[j], mrow[j + 1], mrow[j + 2], mrow[j + 3]]);
-            let px = f64x4::from([
-                j as f64 - w,
-                (j + 1) as f64 - w,
-                (j + 2) as f64 - w,
-                (j + 3) as f64 - w,
-            ]);
+            let px = f64x4::from([j as f64 - w, (j + 1) as f64 - w, (j + 2) as f64 - w, (j + 3) as f64 - w]);
             let gxx = tgx * tgx * m;
             let gxy = tgx * tgy * m;
             let gyy = tgy * tgy * m;
@@ -397,13 +340,7 @@ pub(crate) fn accumulate_wide(win: &Window, patch: &[f32]) -> Sums {
             bb2 += gxy * px + gyy * py;
         }
     }
-    Sums {
-        a: a.reduce_add(),
-        b: b.reduce_add(),
-        c: c.reduce_add(),
-        bb1: bb1.reduce_add(),
-        bb2: bb2.reduce_add(),
-    }
+    Sums { a: a.reduce_add(), b: b.reduce_add(), c: c.reduce_add(), bb1: bb1.reduce_add(), bb2: bb2.reduce_add() }
 }
 
 /// The oracle's sums over a patch of any row stride (fallback of [`accumulate_wide`] for very wide windows).

@@ -92,23 +92,13 @@ pub(crate) struct Resolved {
 pub(crate) fn resolve(what: &'static str, p: &LkParams) -> Result<Resolved> {
     check_win(what, p.win_size)?;
     if p.max_level < 0 {
-        return Err(Error::invalid(
-            what,
-            "max_level",
-            p.max_level,
-            "must be at least 0",
-        ));
+        return Err(Error::invalid(what, "max_level", p.max_level, "must be at least 0"));
     }
     let eps = match p.criteria.epsilon {
         Some(e) => {
             check_finite(what, "criteria.epsilon", e)?;
             if e < 0.0 {
-                return Err(Error::invalid(
-                    what,
-                    "criteria.epsilon",
-                    e,
-                    "must be at least 0",
-                ));
+                return Err(Error::invalid(what, "criteria.epsilon", e, "must be at least 0"));
             }
             e.min(10.0)
         }
@@ -231,11 +221,7 @@ pub(crate) fn calc_impl(
     }
     for (name, p) in [("prev", prev), ("next", next)] {
         if p.levels.is_empty() || p.n == 0 {
-            return Err(Error::EmptyImage {
-                what: WHAT,
-                width: 0,
-                height: 0,
-            });
+            return Err(Error::EmptyImage { what: WHAT, width: 0, height: 0 });
         }
         if p.pad.0 < r.win.0 || p.pad.1 < r.win.1 {
             return Err(Error::invalid(
@@ -246,9 +232,7 @@ pub(crate) fn calc_impl(
             ));
         }
     }
-    let max_level = (params.max_level as usize)
-        .min(prev.max_level())
-        .min(next.max_level());
+    let max_level = (params.max_level as usize).min(prev.max_level()).min(next.max_level());
     for l in 0..=max_level {
         let (a, b) = (&prev.levels[l], &next.levels[l]);
         if (a.w, a.h) != (b.w, b.h) {
@@ -261,21 +245,10 @@ pub(crate) fn calc_impl(
     }
     check_points(WHAT, prev_pts, "prev_pts")?;
     if r.use_initial {
-        let g = guess.ok_or_else(|| {
-            Error::invalid(
-                WHAT,
-                "guess",
-                "None",
-                "use_initial_flow needs the initial positions",
-            )
-        })?;
+        let g = guess
+            .ok_or_else(|| Error::invalid(WHAT, "guess", "None", "use_initial_flow needs the initial positions"))?;
         if g.len() != prev_pts.len() {
-            return Err(Error::invalid(
-                WHAT,
-                "guess",
-                g.len(),
-                "must have one entry per point",
-            ));
+            return Err(Error::invalid(WHAT, "guess", g.len(), "must have one entry per point"));
         }
         check_points(WHAT, g, "guess")?;
     }
@@ -286,13 +259,7 @@ pub(crate) fn calc_impl(
     out.status.resize(n, true);
     out.err.clear();
     out.err.resize(n, 0.0);
-    let ctx = Ctx {
-        prev,
-        next,
-        r,
-        max_level,
-        level,
-    };
+    let ctx = Ctx { prev, next, r, max_level, level };
     const CHUNK: usize = 16;
     out.next_pts
         .par_chunks_mut(CHUNK)
@@ -304,11 +271,7 @@ pub(crate) fn calc_impl(
                 let patch = &mut *s.borrow_mut();
                 for k in 0..np.len() {
                     let i = c * CHUNK + k;
-                    let g = if r.use_initial {
-                        guess.map(|g| g[i])
-                    } else {
-                        None
-                    };
+                    let g = if r.use_initial { guess.map(|g| g[i]) } else { None };
                     (np[k], st[k], er[k]) = ctx.track(prev_pts[i], g, patch);
                 }
             })
@@ -358,11 +321,7 @@ impl Ctx<'_> {
         for l in (0..=self.max_level).rev() {
             let scale = (1.0 / f64::from(1u32 << l)) as f32;
             let mut p = prev_pt * scale;
-            let mut q = if l == self.max_level {
-                guess.map_or(p, |g| g * scale)
-            } else {
-                next_pt * 2.0
-            };
+            let mut q = if l == self.max_level { guess.map_or(p, |g| g * scale) } else { next_pt * 2.0 };
             next_pt = q;
             let (lp, ln) = (&self.prev.levels[l], &self.next.levels[l]);
             p -= half;
@@ -375,16 +334,8 @@ impl Ctx<'_> {
                 continue;
             }
             let wt = window::weights(p.x - ip.0 as f32, p.y - ip.1 as f32);
-            let img = Src {
-                buf: &lp.img,
-                stride: lp.stride,
-                at: Self::offset(ip, self.prev.pad, lp.stride, 1),
-            };
-            let der = Src {
-                buf: &lp.deriv,
-                stride: 2 * lp.stride,
-                at: Self::offset(ip, self.prev.pad, lp.stride, 2),
-            };
+            let img = Src { buf: &lp.img, stride: lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 1) };
+            let der = Src { buf: &lp.deriv, stride: 2 * lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 2) };
             let fast = self.level == SimdLevel::Wide;
             if fast {
                 window::extract_fast(img, der, wt, patch, ww, wh);
@@ -395,8 +346,7 @@ impl Ctx<'_> {
             const FLT_SCALE: f32 = 1.0 / (1 << 20) as f32;
             let (a11, a12, a22) = (ia[0] * FLT_SCALE, ia[1] * FLT_SCALE, ia[2] * FLT_SCALE);
             let det = a11 * a22 - a12 * a12;
-            let min_eig = (a22 + a11 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt())
-                / (2 * ww * wh) as f32;
+            let min_eig = (a22 + a11 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2 * ww * wh) as f32;
             if r.min_eig {
                 err = min_eig;
             }
@@ -418,11 +368,7 @@ impl Ctx<'_> {
                     break;
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
-                let jm = Src {
-                    buf: &ln.img,
-                    stride: ln.stride,
-                    at: Self::offset(iq, self.next.pad, ln.stride, 1),
-                };
+                let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
                 let (ib1, ib2) = match self.level {
                     SimdLevel::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
                     SimdLevel::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
@@ -452,11 +398,7 @@ impl Ctx<'_> {
                     continue;
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
-                let jm = Src {
-                    buf: &ln.img,
-                    stride: ln.stride,
-                    at: Self::offset(iq, self.next.pad, ln.stride, 1),
-                };
+                let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
                 let s = window::abs_diff_sum(jm, wt, patch, ww, wh);
                 err = s as f32 / (32 * ww * wh) as f32;
             }

@@ -54,12 +54,7 @@ pub struct FlowPyramid {
 pub(crate) fn check_win(what: &'static str, win: (usize, usize)) -> Result<()> {
     for (name, v) in [("win_size.0", win.0), ("win_size.1", win.1)] {
         if v < 3 || v % 2 == 0 {
-            return Err(Error::invalid(
-                what,
-                name,
-                v,
-                "window sides must be odd and at least 3",
-            ));
+            return Err(Error::invalid(what, name, v, "window sides must be odd and at least 3"));
         }
     }
     Ok(())
@@ -120,12 +115,7 @@ impl FlowPyramid {
         img.require_non_empty(WHAT)?;
         check_win(WHAT, win_size)?;
         if max_level < 0 {
-            return Err(Error::invalid(
-                WHAT,
-                "max_level",
-                max_level,
-                "must be at least 0",
-            ));
+            return Err(Error::invalid(WHAT, "max_level", max_level, "must be at least 0"));
         }
         let last = pyramid_max_level(img.size(), win_size, max_level as usize);
         let level = simd::level();
@@ -145,13 +135,7 @@ impl FlowPyramid {
             let rows = h + 2 * py;
             let lv = &mut self.levels[l];
             if (lv.w, lv.h, lv.stride) != (w, h, stride) || lv.img.len() != stride * rows {
-                *lv = Level {
-                    w,
-                    h,
-                    stride,
-                    img: vec![0; stride * rows],
-                    deriv: Vec::new(),
-                };
+                *lv = Level { w, h, stride, img: vec![0; stride * rows], deriv: Vec::new() };
             }
             if with_derivatives && lv.deriv.len() != 2 * stride * rows {
                 lv.deriv = vec![0; 2 * stride * rows];
@@ -181,12 +165,9 @@ impl FlowPyramid {
             pad_reflect101(&mut lv.img, w, h, stride, px, py, &mut self.scratch);
             if with_derivatives {
                 let Level { img: im, deriv, .. } = lv;
-                let src =
-                    ImageView::new(&im[py * stride + px..], w, h, stride).expect("level geometry");
+                let src = ImageView::new(&im[py * stride + px..], w, h, stride).expect("level geometry");
                 let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
-                par::row_bands(dst, 2 * stride, |rows, band| {
-                    scharr_band(src, level, rows, band, 2 * stride, 2 * px)
-                });
+                par::row_bands(dst, 2 * stride, |rows, band| scharr_band(src, level, rows, band, 2 * stride, 2 * px));
             }
         }
         Ok(())
@@ -215,13 +196,7 @@ impl FlowPyramid {
     /// Level `l` with its padding: `(w + 2·win.0) × (h + 2·win.1)`.
     pub fn padded_image(&self, l: usize) -> ImageView<'_, u8> {
         let lv = &self.levels[..self.n][l];
-        ImageView::new(
-            &lv.img,
-            lv.w + 2 * self.pad.0,
-            lv.h + 2 * self.pad.1,
-            lv.stride,
-        )
-        .expect("level geometry")
+        ImageView::new(&lv.img, lv.w + 2 * self.pad.0, lv.h + 2 * self.pad.1, lv.stride).expect("level geometry")
     }
 
     /// Interleaved `(Ix, Iy)` derivative of level `l` without padding: a view `2w` elements wide, or `None` when
@@ -232,15 +207,7 @@ impl FlowPyramid {
             return None;
         }
         let s = 2 * lv.stride;
-        Some(
-            ImageView::new(
-                &lv.deriv[self.pad.1 * s + 2 * self.pad.0..],
-                2 * lv.w,
-                lv.h,
-                s,
-            )
-            .expect("deriv geometry"),
-        )
+        Some(ImageView::new(&lv.deriv[self.pad.1 * s + 2 * self.pad.0..], 2 * lv.w, lv.h, s).expect("deriv geometry"))
     }
 }
 
@@ -250,33 +217,15 @@ impl Level {
         let px = (self.stride - SLACK - self.w) / 2;
         let rows = self.img.len() / self.stride;
         let py = (rows - self.h) / 2;
-        ImageView::new(
-            &self.img[py * self.stride + px..],
-            self.w,
-            self.h,
-            self.stride,
-        )
-        .expect("level geometry")
+        ImageView::new(&self.img[py * self.stride + px..], self.w, self.h, self.stride).expect("level geometry")
     }
 }
 
 /// Fills the `px`/`py` padding of a level stored at (`px`, `py`) in `buf` by reflect-101 of its content.
 /// `idx` is scratch for the column tables (reused between calls).
-fn pad_reflect101(
-    buf: &mut [u8],
-    w: usize,
-    h: usize,
-    stride: usize,
-    px: usize,
-    py: usize,
-    idx: &mut Vec<usize>,
-) {
+fn pad_reflect101(buf: &mut [u8], w: usize, h: usize, stride: usize, px: usize, py: usize, idx: &mut Vec<usize>) {
     idx.clear();
-    idx.extend((0..px).map(|i| {
-        Border::Reflect101
-            .index(i as isize - px as isize, w)
-            .unwrap_or(0)
-    }));
+    idx.extend((0..px).map(|i| Border::Reflect101.index(i as isize - px as isize, w).unwrap_or(0)));
     idx.extend((0..px).map(|i| Border::Reflect101.index((w + i) as isize, w).unwrap_or(0)));
     let (xi, xr) = idx.split_at(px);
     for y in py..py + h {
@@ -288,10 +237,7 @@ fn pad_reflect101(
     }
     let full = w + 2 * px;
     for i in 0..py {
-        let top = py
-            + Border::Reflect101
-                .index(i as isize - py as isize, h)
-                .unwrap_or(0);
+        let top = py + Border::Reflect101.index(i as isize - py as isize, h).unwrap_or(0);
         buf.copy_within(top * stride..top * stride + full, i * stride);
         let bot = py + Border::Reflect101.index((h + i) as isize, h).unwrap_or(0);
         buf.copy_within(bot * stride..bot * stride + full, (py + h + i) * stride);
@@ -313,16 +259,7 @@ pub(crate) fn scharr_band(
             let (t0, t1) = &mut *rows_buf;
             scharr_rows(src, level, rows.clone(), band, dstride, x_off, t0, t1);
         }
-        Err(_) => scharr_rows(
-            src,
-            level,
-            rows.clone(),
-            band,
-            dstride,
-            x_off,
-            &mut Vec::new(),
-            &mut Vec::new(),
-        ),
+        Err(_) => scharr_rows(src, level, rows.clone(), band, dstride, x_off, &mut Vec::new(), &mut Vec::new()),
     });
 }
 

@@ -13,9 +13,7 @@ fn noise(n: usize, seed: u64) -> Vec<u8> {
     let mut s = seed;
     (0..n)
         .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 56) as u8
         })
         .collect()
@@ -25,9 +23,7 @@ fn noise(n: usize, seed: u64) -> Vec<u8> {
 fn texture(w: usize, h: usize, dx: f32, dy: f32) -> Image<u8> {
     Image::from_fn(w, h, |x, y| {
         let (x, y) = (x as f32 - dx, y as f32 - dy);
-        let v = 128.0
-            + 50.0 * (x * 0.19).sin() * (y * 0.23).cos()
-            + 40.0 * ((x + 2.0 * y) * 0.071).sin();
+        let v = 128.0 + 50.0 * (x * 0.19).sin() * (y * 0.23).cos() + 40.0 * ((x + 2.0 * y) * 0.071).sin();
         v.round().clamp(0.0, 255.0) as u8
     })
 }
@@ -45,8 +41,7 @@ fn level_count_rule() {
 fn derivatives_match_cv2_table() {
     // a = (np.arange(20) * 53 % 256).astype(np.uint8).reshape(4, 5); cv2.buildOpticalFlowPyramid(a, (3, 3), 0)
     let a: Vec<u8> = (0..20u32).map(|v| (v * 53 % 256) as u8).collect();
-    let p = build_optical_flow_pyramid(ImageView::from_slice(&a, 5, 4).unwrap(), (3, 3), 0, true)
-        .unwrap();
+    let p = build_optical_flow_pyramid(ImageView::from_slice(&a, 5, 4).unwrap(), (3, 3), 0, true).unwrap();
     let d = p.deriv(0).unwrap().to_image();
     #[rustfmt::skip]
     let want: [i16; 40] = [
@@ -107,48 +102,22 @@ fn window_loops_fast_equal_scalar() {
                 .zip(noise(2 * stride * (h + 2), 77))
                 .map(|(&a, b)| (i16::from(a) - i16::from(b)) * 16)
                 .collect();
-            for (k, (a, b)) in [(0.0f32, 0.0f32), (0.3, 0.7), (0.999, 0.001), (0.5, 0.5)]
-                .into_iter()
-                .enumerate()
-            {
+            for (k, (a, b)) in [(0.0f32, 0.0f32), (0.3, 0.7), (0.999, 0.001), (0.5, 0.5)].into_iter().enumerate() {
                 let wt = window::weights(a, b);
                 let at = 1 + k;
-                let si = Src {
-                    buf: &img,
-                    stride,
-                    at,
-                };
-                let sd = Src {
-                    buf: &der,
-                    stride: 2 * stride,
-                    at: 2 * at,
-                };
+                let si = Src { buf: &img, stride, at };
+                let sd = Src { buf: &der, stride: 2 * stride, at: 2 * at };
                 pa.prepare(w, h);
                 pb.prepare(w, h);
                 window::extract_scalar(si, sd, wt, &mut pa, w, h);
                 window::extract_fast(si, sd, wt, &mut pb, w, h);
-                let (sa, sb) = (
-                    window::a_sums(&pa, w, h, false),
-                    window::a_sums(&pb, w, h, true),
-                );
+                let (sa, sb) = (window::a_sums(&pa, w, h, false), window::a_sums(&pb, w, h, true));
                 assert_eq!(sa.map(f32::to_bits), sb.map(f32::to_bits), "A sums {w}×{h}");
-                assert_eq!(
-                    (&pa.i, &pa.ix, &pa.iy),
-                    (&pb.i, &pb.ix, &pb.iy),
-                    "patch {w}×{h}"
-                );
-                let sn = Src {
-                    buf: &nxt,
-                    stride,
-                    at: at + 1,
-                };
+                assert_eq!((&pa.i, &pa.ix, &pa.iy), (&pb.i, &pb.ix, &pb.iy), "patch {w}×{h}");
+                let sn = Src { buf: &nxt, stride, at: at + 1 };
                 let (b1s, b2s) = window::mismatch_scalar(sn, wt, &pa, w, h);
                 let (b1f, b2f) = window::mismatch_fast(sn, wt, &pa, w, h);
-                assert_eq!(
-                    (b1s.to_bits(), b2s.to_bits()),
-                    (b1f.to_bits(), b2f.to_bits()),
-                    "b {w}×{h}"
-                );
+                assert_eq!((b1s.to_bits(), b2s.to_bits()), (b1f.to_bits(), b2f.to_bits()), "b {w}×{h}");
             }
         }
     }
@@ -174,15 +143,9 @@ fn recovers_a_synthetic_sub_pixel_shift() {
     let (dx, dy) = (2.37f32, -1.61f32);
     let a = texture(160, 120, 0.0, 0.0);
     let b = texture(160, 120, dx, dy);
-    let pts: Vec<Vec2> = (0..5)
-        .flat_map(|i| {
-            (0..4).map(move |j| Vec2::new(30.0 + 25.0 * i as f32, 25.0 + 22.0 * j as f32))
-        })
-        .collect();
-    let params = LkParams {
-        criteria: crate::TermCriteria::new(100, 1e-4),
-        ..Default::default()
-    };
+    let pts: Vec<Vec2> =
+        (0..5).flat_map(|i| (0..4).map(move |j| Vec2::new(30.0 + 25.0 * i as f32, 25.0 + 22.0 * j as f32))).collect();
+    let params = LkParams { criteria: crate::TermCriteria::new(100, 1e-4), ..Default::default() };
     let out = calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap();
     let mut worst = 0.0f32;
     for (i, p) in pts.iter().enumerate() {
@@ -198,13 +161,8 @@ fn recovers_a_synthetic_sub_pixel_shift() {
 #[test]
 fn points_outside_get_status_false() {
     let a = texture(100, 80, 0.0, 0.0);
-    let pts = [
-        Vec2::new(-40.0, 10.0),
-        Vec2::new(50.0, 200.0),
-        Vec2::new(50.0, 40.0),
-    ];
-    let out =
-        calc_optical_flow_pyr_lk(a.view(), a.view(), &pts, None, &LkParams::default()).unwrap();
+    let pts = [Vec2::new(-40.0, 10.0), Vec2::new(50.0, 200.0), Vec2::new(50.0, 40.0)];
+    let out = calc_optical_flow_pyr_lk(a.view(), a.view(), &pts, None, &LkParams::default()).unwrap();
     assert_eq!(out.status, [false, false, true]);
     assert_eq!(out.err[0], 0.0);
     assert!((out.next_pts[2] - pts[2]).length() < 1e-3);
@@ -220,60 +178,15 @@ fn error_cases() {
     let e = Image::<u8>::new(0, 5);
     assert!(calc_optical_flow_pyr_lk(e.view(), e.view(), &p, None, &d).is_err());
     for win in [(2, 21), (21, 20), (1, 1), (4, 5)] {
-        assert!(
-            calc_optical_flow_pyr_lk(
-                a.view(),
-                a.view(),
-                &p,
-                None,
-                &LkParams { win_size: win, ..d }
-            )
-            .is_err()
-        );
+        assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &p, None, &LkParams { win_size: win, ..d }).is_err());
     }
-    assert!(
-        calc_optical_flow_pyr_lk(
-            a.view(),
-            a.view(),
-            &p,
-            None,
-            &LkParams { max_level: -1, ..d }
-        )
-        .is_err()
-    );
-    let bad = crate::TermCriteria {
-        max_count: Some(10),
-        epsilon: Some(f64::NAN),
-    };
-    assert!(
-        calc_optical_flow_pyr_lk(
-            a.view(),
-            a.view(),
-            &p,
-            None,
-            &LkParams { criteria: bad, ..d }
-        )
-        .is_err()
-    );
+    assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &p, None, &LkParams { max_level: -1, ..d }).is_err());
+    let bad = crate::TermCriteria { max_count: Some(10), epsilon: Some(f64::NAN) };
+    assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &p, None, &LkParams { criteria: bad, ..d }).is_err());
     let neg = crate::TermCriteria::new(10, -1.0);
-    assert!(
-        calc_optical_flow_pyr_lk(
-            a.view(),
-            a.view(),
-            &p,
-            None,
-            &LkParams { criteria: neg, ..d }
-        )
-        .is_err()
-    );
-    assert!(
-        calc_optical_flow_pyr_lk(a.view(), a.view(), &[Vec2::new(f32::NAN, 1.0)], None, &d)
-            .is_err()
-    );
-    let init = LkParams {
-        use_initial_flow: true,
-        ..d
-    };
+    assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &p, None, &LkParams { criteria: neg, ..d }).is_err());
+    assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &[Vec2::new(f32::NAN, 1.0)], None, &d).is_err());
+    let init = LkParams { use_initial_flow: true, ..d };
     assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &p, None, &init).is_err());
     assert!(calc_optical_flow_pyr_lk(a.view(), a.view(), &p, Some(&[]), &init).is_err());
     assert!(build_optical_flow_pyramid(a.view(), (21, 21), -2, true).is_err());
@@ -282,18 +195,11 @@ fn error_cases() {
     assert!(t.track(a.view(), &p).is_err()); // no first frame
     t.set_frame(a.view()).unwrap();
     assert!(t.track(b.view(), &p).is_err());
-    assert!(
-        Tracker::new(d)
-            .unwrap()
-            .with_forward_backward(f32::INFINITY)
-            .is_err()
-    );
+    assert!(Tracker::new(d).unwrap().with_forward_backward(f32::INFINITY).is_err());
 }
 
 fn grid(w: usize, h: usize, n: usize) -> Vec<Vec2> {
-    (0..n)
-        .map(|i| Vec2::new(((i * 37) % w) as f32 + 0.3, ((i * 53) % h) as f32 + 0.6))
-        .collect()
+    (0..n).map(|i| Vec2::new(((i * 37) % w) as f32 + 0.3, ((i * 53) % h) as f32 + 0.6)).collect()
 }
 
 #[test]
@@ -303,10 +209,7 @@ fn wide_equals_scalar_and_parallel_equals_sequential() {
     let b = texture(211, 157, dx, dy);
     let pts = grid(211, 157, 300);
     for win in [(9, 9), (15, 11), (21, 21), (31, 31)] {
-        let params = LkParams {
-            win_size: win,
-            ..Default::default()
-        };
+        let params = LkParams { win_size: win, ..Default::default() };
         let pa = build_optical_flow_pyramid(a.view(), win, 3, true).unwrap();
         let pb = build_optical_flow_pyramid(b.view(), win, 3, false).unwrap();
         let mut s = LkOutput::default();
@@ -314,12 +217,10 @@ fn wide_equals_scalar_and_parallel_equals_sequential() {
         calc_impl(&pa, &pb, &pts, None, &params, &mut s, SimdLevel::Scalar).unwrap();
         calc_impl(&pa, &pb, &pts, None, &params, &mut f, SimdLevel::Wide).unwrap();
         assert_eq!(s, f, "win {win:?}");
-        let one = crate::par::with_threads(1, || {
-            calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap()
-        });
-        let three = crate::par::with_threads(3, || {
-            calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap()
-        });
+        let one =
+            crate::par::with_threads(1, || calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap());
+        let three =
+            crate::par::with_threads(3, || calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap());
         assert_eq!(one, three, "win {win:?}");
         assert_eq!(one, f);
     }
@@ -327,37 +228,22 @@ fn wide_equals_scalar_and_parallel_equals_sequential() {
 
 #[test]
 fn tracker_equals_direct_calls_and_checks_round_trip() {
-    let frames: Vec<Image<u8>> = (0..4)
-        .map(|k| texture(160, 120, 0.8 * k as f32, -0.3 * k as f32))
-        .collect();
+    let frames: Vec<Image<u8>> = (0..4).map(|k| texture(160, 120, 0.8 * k as f32, -0.3 * k as f32)).collect();
     let pts = grid(160, 120, 50);
     let d = LkParams::default();
     let mut t = Tracker::new(d).unwrap();
     t.set_frame(frames[0].view()).unwrap();
     for k in 1..4 {
         let got = t.track(frames[k].view(), &pts).unwrap().clone();
-        let want = calc_optical_flow_pyr_lk(frames[k - 1].view(), frames[k].view(), &pts, None, &d)
-            .unwrap();
+        let want = calc_optical_flow_pyr_lk(frames[k - 1].view(), frames[k].view(), &pts, None, &d).unwrap();
         assert_eq!(got, want, "frame {k}");
     }
     // Forward-backward: a frame unrelated to the previous one breaks the round trip for most points.
     let mut t = Tracker::new(d).unwrap().with_forward_backward(0.1).unwrap();
     t.set_frame(frames[0].view()).unwrap();
-    let good = t
-        .track(frames[1].view(), &pts)
-        .unwrap()
-        .status
-        .iter()
-        .filter(|&&s| s)
-        .count();
+    let good = t.track(frames[1].view(), &pts).unwrap().status.iter().filter(|&&s| s).count();
     let noise_img = Image::from_vec(160, 120, noise(160 * 120, 9)).unwrap();
-    let bad = t
-        .track(noise_img.view(), &pts)
-        .unwrap()
-        .status
-        .iter()
-        .filter(|&&s| s)
-        .count();
+    let bad = t.track(noise_img.view(), &pts).unwrap().status.iter().filter(|&&s| s).count();
     assert!(good > 35 && bad < good / 2, "good {good}, bad {bad}");
 }
 
@@ -368,15 +254,8 @@ fn tiny_images_and_extreme_points_do_not_panic() {
         let img = Image::from_vec(w, h, noise(w * h, 4)).unwrap();
         let p = build_optical_flow_pyramid(img.view(), (31, 21), 3, true).unwrap();
         assert_eq!(p.max_level(), 0);
-        let pts = [
-            Vec2::new(0.0, 0.0),
-            Vec2::new(1e30, -1e30),
-            Vec2::new(-3e9, 2.0),
-            Vec2::new(0.5, 0.5),
-        ];
-        let out =
-            calc_optical_flow_pyr_lk(img.view(), img.view(), &pts, None, &LkParams::default())
-                .unwrap();
+        let pts = [Vec2::new(0.0, 0.0), Vec2::new(1e30, -1e30), Vec2::new(-3e9, 2.0), Vec2::new(0.5, 0.5)];
+        let out = calc_optical_flow_pyr_lk(img.view(), img.view(), &pts, None, &LkParams::default()).unwrap();
         assert!(!out.status[1] && !out.status[2]);
     }
 }

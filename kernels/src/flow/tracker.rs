@@ -62,11 +62,7 @@ impl Tracker {
     /// Enables the forward-backward check: a point whose backward track lands more than `max_round_trip` pixels
     /// from where it started gets status false.
     pub fn with_forward_backward(mut self, max_round_trip: f32) -> Result<Self> {
-        check_finite(
-            "Tracker::with_forward_backward",
-            "max_round_trip",
-            f64::from(max_round_trip),
-        )?;
+        check_finite("Tracker::with_forward_backward", "max_round_trip", f64::from(max_round_trip))?;
         if max_round_trip < 0.0 {
             return Err(Error::invalid(
                 "Tracker::with_forward_backward",
@@ -86,8 +82,7 @@ impl Tracker {
 
     /// Sets the previous frame without tracking (the first frame of a sequence).
     pub fn set_frame(&mut self, frame: ImageView<'_, u8>) -> Result<()> {
-        self.prev
-            .rebuild(frame, self.params.win_size, self.params.max_level, true)?;
+        self.prev.rebuild(frame, self.params.win_size, self.params.max_level, true)?;
         self.has_prev = true;
         Ok(())
     }
@@ -98,51 +93,25 @@ impl Tracker {
     }
 
     /// [`Tracker::track`] starting from initial guesses (OpenCV's `OPTFLOW_USE_INITIAL_FLOW`).
-    pub fn track_with_guess(
-        &mut self,
-        frame: ImageView<'_, u8>,
-        pts: &[Vec2],
-        guess: &[Vec2],
-    ) -> Result<&LkOutput> {
+    pub fn track_with_guess(&mut self, frame: ImageView<'_, u8>, pts: &[Vec2], guess: &[Vec2]) -> Result<&LkOutput> {
         self.track_inner(frame, pts, Some(guess))
     }
 
-    fn track_inner(
-        &mut self,
-        frame: ImageView<'_, u8>,
-        pts: &[Vec2],
-        guess: Option<&[Vec2]>,
-    ) -> Result<&LkOutput> {
+    fn track_inner(&mut self, frame: ImageView<'_, u8>, pts: &[Vec2], guess: Option<&[Vec2]>) -> Result<&LkOutput> {
         const WHAT: &str = "Tracker::track";
         if !self.has_prev {
-            return Err(Error::invalid(
-                WHAT,
-                "frame",
-                "none yet",
-                "call set_frame with the first frame",
-            ));
+            return Err(Error::invalid(WHAT, "frame", "none yet", "call set_frame with the first frame"));
         }
         frame.require_non_empty(WHAT)?;
         let prev_size = self.prev.image(0).size();
         if frame.size() != prev_size {
-            return Err(Error::SizeMismatch {
-                what: "Tracker::track: frame",
-                expected: prev_size,
-                got: frame.size(),
-            });
+            return Err(Error::SizeMismatch { what: "Tracker::track: frame", expected: prev_size, got: frame.size() });
         }
-        self.next
-            .rebuild(frame, self.params.win_size, self.params.max_level, true)?;
-        let fwd = LkParams {
-            use_initial_flow: guess.is_some(),
-            ..self.params
-        };
+        self.next.rebuild(frame, self.params.win_size, self.params.max_level, true)?;
+        let fwd = LkParams { use_initial_flow: guess.is_some(), ..self.params };
         calc_optical_flow_pyr_lk_pyramids(&self.prev, &self.next, pts, guess, &fwd, &mut self.out)?;
         if let Some(thr) = self.fb_threshold {
-            let bwd = LkParams {
-                use_initial_flow: true,
-                ..self.params
-            };
+            let bwd = LkParams { use_initial_flow: true, ..self.params };
             calc_optical_flow_pyr_lk_pyramids(
                 &self.next,
                 &self.prev,

@@ -113,14 +113,7 @@ pub(crate) fn a_sums(p: &Patch, w: usize, h: usize, fast: bool) -> [f32; 3] {
 }
 
 /// Extracts the patch at `img`/`der` with weights `wt` (then [`a_sums`] gives the matrix).
-pub(crate) fn extract_scalar(
-    img: Src<'_, u8>,
-    der: Src<'_, i16>,
-    wt: [i32; 4],
-    p: &mut Patch,
-    w: usize,
-    h: usize,
-) {
+pub(crate) fn extract_scalar(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Patch, w: usize, h: usize) {
     for y in 0..h {
         let r0 = img.at + y * img.stride;
         let d0 = der.at + y * der.stride;
@@ -142,10 +135,7 @@ pub(crate) fn extract_scalar(
 #[inline(always)]
 fn load9(s: &[u8]) -> (i32x8, i32x8) {
     let s: &[u8; 9] = s.try_into().expect("9 bytes");
-    (
-        i32x8::new(std::array::from_fn(|k| i32::from(s[k]))),
-        i32x8::new(std::array::from_fn(|k| i32::from(s[k + 1]))),
-    )
+    (i32x8::new(std::array::from_fn(|k| i32::from(s[k]))), i32x8::new(std::array::from_fn(|k| i32::from(s[k + 1]))))
 }
 
 #[inline(always)]
@@ -163,14 +153,7 @@ fn load_pairs(buf: &[i16], at: usize) -> (i32x8, i32x8) {
 
 /// [`extract_scalar`] in `i32x8` lanes: whole vectors per row (the last one masked to the window), derivatives
 /// de-interleaved in registers.
-pub(crate) fn extract_fast(
-    img: Src<'_, u8>,
-    der: Src<'_, i16>,
-    wt: [i32; 4],
-    p: &mut Patch,
-    w: usize,
-    h: usize,
-) {
+pub(crate) fn extract_fast(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Patch, w: usize, h: usize) {
     let [w0, w1, w2, w3] = wt.map(i32x8::splat);
     let (r9, r14) = (i32x8::splat(1 << 8), i32x8::splat(1 << 13));
     let (is, ds) = (img.stride, der.stride);
@@ -185,11 +168,7 @@ pub(crate) fn extract_fast(
         let i1 = &img.buf[r0 + is..r0 + is + ws + 8];
         let g0 = &der.buf[d0..d0 + 2 * ws + 16];
         let g1 = &der.buf[d0 + ds..d0 + ds + 2 * ws + 16];
-        let (pi, pix, piy) = (
-            &mut p.i[row..row + ws],
-            &mut p.ix[row..row + ws],
-            &mut p.iy[row..row + ws],
-        );
+        let (pi, pix, piy) = (&mut p.i[row..row + ws], &mut p.ix[row..row + ws], &mut p.iy[row..row + ws]);
         for x in (0..ws).step_by(8) {
             // All-ones lanes inside the window, zero beyond it.
             let keep = lane.simd_lt(i32x8::splat((w - x) as i32));
@@ -214,13 +193,7 @@ pub(crate) fn extract_fast(
 /// group of eight pixels, lane `k` of an f32×4 accumulator adds `f32(dₖ·Ixₖ + dₖ₊₄·Ixₖ₊₄)` (the pair sum is an exact
 /// i32, then rounded); the remaining pixels of each row go into one f32 in row-major order; the result is
 /// `tail + ((l0 + l2) + (l1 + l3))`.
-pub(crate) fn mismatch_scalar(
-    img: Src<'_, u8>,
-    wt: [i32; 4],
-    p: &Patch,
-    w: usize,
-    h: usize,
-) -> (f32, f32) {
+pub(crate) fn mismatch_scalar(img: Src<'_, u8>, wt: [i32; 4], p: &Patch, w: usize, h: usize) -> (f32, f32) {
     let full = w / 8 * 8;
     let (mut qx, mut qy) = ([0.0f32; 4], [0.0f32; 4]);
     let (mut t1, mut t2) = (0.0f32, 0.0f32);
@@ -249,20 +222,11 @@ pub(crate) fn mismatch_scalar(
             t2 += (dv * p.iy[row + x]) as f32;
         }
     }
-    (
-        t1 + ((qx[0] + qx[2]) + (qx[1] + qx[3])),
-        t2 + ((qy[0] + qy[2]) + (qy[1] + qy[3])),
-    )
+    (t1 + ((qx[0] + qx[2]) + (qx[1] + qx[3])), t2 + ((qy[0] + qy[2]) + (qy[1] + qy[3])))
 }
 
 /// [`mismatch_scalar`] with the interpolation and products in `i32x8` lanes and the f32×4 accumulation in `f32x4`.
-pub(crate) fn mismatch_fast(
-    img: Src<'_, u8>,
-    wt: [i32; 4],
-    p: &Patch,
-    w: usize,
-    h: usize,
-) -> (f32, f32) {
+pub(crate) fn mismatch_fast(img: Src<'_, u8>, wt: [i32; 4], p: &Patch, w: usize, h: usize) -> (f32, f32) {
     let [w0, w1, w2, w3] = wt.map(i32x8::splat);
     let r9 = i32x8::splat(1 << 8);
     let is = img.stride;
@@ -276,11 +240,7 @@ pub(crate) fn mismatch_fast(
         // Row slices sized once, so the loads below need one bounds check each.
         let j0 = &img.buf[r0..r0 + ws + 8];
         let j1 = &img.buf[r0 + is..r0 + is + ws + 8];
-        let (pi, pix, piy) = (
-            &p.i[row..row + ws],
-            &p.ix[row..row + ws],
-            &p.iy[row..row + ws],
-        );
+        let (pi, pix, piy) = (&p.i[row..row + ws], &p.ix[row..row + ws], &p.iy[row..row + ws]);
         for x in (0..ws).step_by(8) {
             let (a0, a1) = load9(&j0[x..x + 9]);
             let (b0, b1) = load9(&j1[x..x + 9]);
@@ -304,10 +264,7 @@ pub(crate) fn mismatch_fast(
         }
     }
     let (qx, qy) = (qx.to_array(), qy.to_array());
-    (
-        t1 + ((qx[0] + qx[2]) + (qx[1] + qx[3])),
-        t2 + ((qy[0] + qy[2]) + (qy[1] + qy[3])),
-    )
+    (t1 + ((qx[0] + qx[2]) + (qx[1] + qx[3])), t2 + ((qy[0] + qy[2]) + (qy[1] + qy[3])))
 }
 
 /// `Σ |diff|` over the window (the LK error numerator).
@@ -317,8 +274,7 @@ pub(crate) fn abs_diff_sum(img: Src<'_, u8>, wt: [i32; 4], p: &Patch, w: usize, 
         let r0 = img.at + y * img.stride;
         for x in 0..w {
             let px = |o: usize| i32::from(img.buf[r0 + x + o]);
-            let v =
-                px(0) * wt[0] + px(1) * wt[1] + px(img.stride) * wt[2] + px(img.stride + 1) * wt[3];
+            let v = px(0) * wt[0] + px(1) * wt[1] + px(img.stride) * wt[2] + px(img.stride + 1) * wt[3];
             s += i64::from((((v + (1 << 8)) >> 9) - p.i[y * p.ws + x]).abs());
         }
     }

@@ -1,9 +1,7 @@
 //! The Levenberg-Marquardt iteration (see the module doc of [`crate::optim`] for the algorithm).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::qr::no_pivoting::factor::{
-    qr_in_place, qr_in_place_scratch, recommended_block_size,
-};
+use faer::linalg::qr::no_pivoting::factor::{qr_in_place, qr_in_place_scratch, recommended_block_size};
 use faer::linalg::triangular_solve::solve_upper_triangular_in_place;
 use faer::{Mat, Par};
 
@@ -52,31 +50,17 @@ impl LevenbergMarquardt {
     /// [`Error::InvalidParameter`] for `n = 0`, `m < n`, `x.len() ≠ n`, a negative or non-finite tolerance, a
     /// non-positive initial damping, a bad loss scale, or [`JacobianMode::Analytic`] on a problem without an
     /// analytic Jacobian; [`Error::NonFinite`] for a non-finite start point or start cost.
-    pub fn minimize<P: LeastSquaresProblem + ?Sized>(
-        &self,
-        problem: &mut P,
-        x: &mut [f64],
-    ) -> Result<LmReport> {
+    pub fn minimize<P: LeastSquaresProblem + ?Sized>(&self, problem: &mut P, x: &mut [f64]) -> Result<LmReport> {
         let p = &self.params;
         let (m, n) = (problem.num_residuals(), problem.num_params());
         if n == 0 {
             return Err(Error::invalid(WHAT, "num_params", n, "must be at least 1"));
         }
         if m < n {
-            return Err(Error::invalid(
-                WHAT,
-                "num_residuals",
-                m,
-                "must be at least the number of parameters",
-            ));
+            return Err(Error::invalid(WHAT, "num_residuals", m, "must be at least the number of parameters"));
         }
         if x.len() != n {
-            return Err(Error::invalid(
-                WHAT,
-                "x.len()",
-                x.len(),
-                "must equal num_params",
-            ));
+            return Err(Error::invalid(WHAT, "x.len()", x.len(), "must equal num_params"));
         }
         for (name, v) in [
             ("gradient_tolerance", p.gradient_tolerance),
@@ -88,39 +72,22 @@ impl LevenbergMarquardt {
             }
         }
         if !(p.initial_damping.is_finite() && p.initial_damping > 0.0) {
-            return Err(Error::invalid(
-                WHAT,
-                "initial_damping",
-                p.initial_damping,
-                "must be finite and > 0",
-            ));
+            return Err(Error::invalid(WHAT, "initial_damping", p.initial_damping, "must be finite and > 0"));
         }
         p.loss.validate()?;
         for (j, &v) in x.iter().enumerate() {
             if !v.is_finite() {
-                return Err(Error::NonFinite {
-                    what: WHAT,
-                    name: format!("x[{j}]"),
-                    value: v,
-                });
+                return Err(Error::NonFinite { what: WHAT, name: format!("x[{j}]"), value: v });
             }
         }
-        let max_iterations = if p.max_iterations == 0 {
-            100 * (n + 1)
-        } else {
-            p.max_iterations
-        };
+        let max_iterations = if p.max_iterations == 0 { 100 * (n + 1) } else { p.max_iterations };
 
         let mut w = Work::new(m, n);
         problem.residuals(x, &mut w.r);
         w.evaluations += 1;
         let mut cost = p.loss.cost(&w.r);
         if !cost.is_finite() {
-            return Err(Error::NonFinite {
-                what: WHAT,
-                name: "cost at the start point".into(),
-                value: cost,
-            });
+            return Err(Error::NonFinite { what: WHAT, name: "cost at the start point".into(), value: cost });
         }
         let initial_cost = cost;
         let mut lambda = p.initial_damping;
@@ -171,21 +138,13 @@ impl LevenbergMarquardt {
                     w.evaluations += 1;
                     let trial_cost = p.loss.cost(&w.r_trial);
                     // Predicted decrease of the (reweighted) quadratic model: ½‖Rδ‖² + λ‖Dδ‖².
-                    let r_delta = norm(
-                        (0..n)
-                            .map(|i| (i..n).map(|j| w.aug[(i, j)] * w.delta[(j, 0)]).sum::<f64>()),
-                    );
+                    let r_delta = norm((0..n).map(|i| (i..n).map(|j| w.aug[(i, j)] * w.delta[(j, 0)]).sum::<f64>()));
                     let pred = 0.5 * r_delta * r_delta + lambda * dx_norm * dx_norm;
                     let actual = cost - trial_cost;
-                    let gain = if trial_cost.is_finite() && pred > 0.0 {
-                        actual / pred
-                    } else {
-                        -1.0
-                    };
+                    let gain = if trial_cost.is_finite() && pred > 0.0 { actual / pred } else { -1.0 };
                     if gain > 0.0 {
                         accepted = true;
-                        small_change =
-                            actual <= p.cost_tolerance * cost && pred <= p.cost_tolerance * cost;
+                        small_change = actual <= p.cost_tolerance * cost && pred <= p.cost_tolerance * cost;
                         x.copy_from_slice(&w.x_trial);
                         std::mem::swap(&mut w.r, &mut w.r_trial);
                         cost = trial_cost;
@@ -214,10 +173,7 @@ impl LevenbergMarquardt {
                 }
             }
         };
-        if !jac_fresh
-            && termination != Termination::NonFiniteJacobian
-            && w.jacobian(problem, x, p.jacobian)?
-        {
+        if !jac_fresh && termination != Termination::NonFiniteJacobian && w.jacobian(problem, x, p.jacobian)? {
             w.factor_weighted(p.loss);
             jac_fresh = true;
         }
@@ -300,11 +256,7 @@ impl Work {
             }
             JacobianMode::Forward | JacobianMode::Central => {
                 let central = mode == JacobianMode::Central;
-                let rel = if central {
-                    f64::EPSILON.cbrt()
-                } else {
-                    f64::EPSILON.sqrt()
-                };
+                let rel = if central { f64::EPSILON.cbrt() } else { f64::EPSILON.sqrt() };
                 self.x_trial.copy_from_slice(x);
                 for j in 0..n {
                     let xj = x[j];
@@ -336,11 +288,7 @@ impl Work {
     fn factor_weighted(&mut self, loss: Loss) {
         let (m, n) = (self.m, self.n);
         for i in 0..m {
-            self.weight[i] = if loss == Loss::Linear {
-                1.0
-            } else {
-                loss.weight(self.r[i] * self.r[i]).sqrt()
-            };
+            self.weight[i] = if loss == Loss::Linear { 1.0 } else { loss.weight(self.r[i] * self.r[i]).sqrt() };
         }
         for j in 0..n {
             for i in 0..m {
@@ -351,13 +299,7 @@ impl Work {
             self.aug[(i, n)] = self.r[i] * self.weight[i];
         }
         let stack = MemStack::new(&mut self.mem);
-        qr_in_place(
-            self.aug.as_mut(),
-            self.aug_coeff.as_mut(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
+        qr_in_place(self.aug.as_mut(), self.aug_coeff.as_mut(), Par::Seq, stack, Default::default());
     }
 
     /// Solves `(J̃ᵀJ̃ + λD²) δ = −J̃ᵀr̃` through the QR of `[R | q ; √λ·D | 0]`; δ lands in `self.delta`.
@@ -371,21 +313,11 @@ impl Work {
             }
         }
         let stack = MemStack::new(&mut self.mem);
-        qr_in_place(
-            self.small.as_mut(),
-            self.small_coeff.as_mut(),
-            Par::Seq,
-            stack,
-            Default::default(),
-        );
+        qr_in_place(self.small.as_mut(), self.small_coeff.as_mut(), Par::Seq, stack, Default::default());
         for i in 0..n {
             self.delta[(i, 0)] = -self.small[(i, n)];
         }
-        solve_upper_triangular_in_place(
-            self.small.as_ref().get(..n, ..n),
-            self.delta.as_mut(),
-            Par::Seq,
-        );
+        solve_upper_triangular_in_place(self.small.as_ref().get(..n, ..n), self.delta.as_mut(), Par::Seq);
     }
 
     /// Numerical rank of R (= of the weighted Jacobian): singular values above `σ_max·max(m, n)·ε`.

@@ -60,10 +60,7 @@ fn rosenbrock_analytic_converges() {
     // Zero-residual problem: expect the exact minimum to ~1e-10 (the iteration stops on the gradient or step).
     let mut x = [-1.2, 1.0];
     let rep = solve(&mut Rosenbrock, &mut x, LmParams::default());
-    assert!(
-        (x[0] - 1.0).abs() < 1e-10 && (x[1] - 1.0).abs() < 1e-10,
-        "{x:?} {rep:?}"
-    );
+    assert!((x[0] - 1.0).abs() < 1e-10 && (x[1] - 1.0).abs() < 1e-10, "{x:?} {rep:?}");
     assert!(rep.final_cost < 1e-20 && rep.jacobian_rank == 2, "{rep:?}");
     assert!(rep.iterations < 100);
 }
@@ -74,22 +71,9 @@ fn numeric_jacobians_fit_exact_data() {
     // exact because the residual vanishes there), central differences as well or better.
     for mode in [JacobianMode::Forward, JacobianMode::Central] {
         let mut x = [1.0, 0.0];
-        let rep = solve(
-            &mut ExpFit::new(false),
-            &mut x,
-            LmParams {
-                jacobian: mode,
-                ..Default::default()
-            },
-        );
-        assert!(
-            (x[0] - 3.0).abs() < 1e-7 && (x[1] + 0.7).abs() < 1e-7,
-            "{mode:?} {x:?} {rep:?}"
-        );
-        assert!(
-            rep.residual_evaluations
-                > rep.iterations * if mode == JacobianMode::Central { 4 } else { 2 }
-        );
+        let rep = solve(&mut ExpFit::new(false), &mut x, LmParams { jacobian: mode, ..Default::default() });
+        assert!((x[0] - 3.0).abs() < 1e-7 && (x[1] + 0.7).abs() < 1e-7, "{mode:?} {x:?} {rep:?}");
+        assert!(rep.residual_evaluations > rep.iterations * if mode == JacobianMode::Central { 4 } else { 2 });
     }
 }
 
@@ -98,40 +82,16 @@ fn robust_losses_resist_outliers() {
     // 6 of 40 points carry +5 outliers: plain LS is pulled far off (> 0.1 on a), Huber/Cauchy stay close.
     // Bounds: plain error measured 0.9; Cauchy with c = 0.1 lands within 1e-3 (outlier weight ~4e-4), Huber with
     // c = 0.1 within 0.05 (outliers still count linearly).
-    let params = LmParams {
-        jacobian: JacobianMode::Central,
-        max_iterations: 500,
-        ..Default::default()
-    };
+    let params = LmParams { jacobian: JacobianMode::Central, max_iterations: 500, ..Default::default() };
     let mut x = [1.0, 0.0];
     solve(&mut ExpFit::new(true), &mut x, params);
     assert!((x[0] - 3.0).abs() > 0.1, "{x:?}");
     let mut x = [1.0, 0.0];
-    solve(
-        &mut ExpFit::new(true),
-        &mut x,
-        LmParams {
-            loss: Loss::Cauchy(0.1),
-            ..params
-        },
-    );
-    assert!(
-        (x[0] - 3.0).abs() < 1e-3 && (x[1] + 0.7).abs() < 1e-3,
-        "cauchy {x:?}"
-    );
+    solve(&mut ExpFit::new(true), &mut x, LmParams { loss: Loss::Cauchy(0.1), ..params });
+    assert!((x[0] - 3.0).abs() < 1e-3 && (x[1] + 0.7).abs() < 1e-3, "cauchy {x:?}");
     let mut x = [1.0, 0.0];
-    solve(
-        &mut ExpFit::new(true),
-        &mut x,
-        LmParams {
-            loss: Loss::Huber(0.1),
-            ..params
-        },
-    );
-    assert!(
-        (x[0] - 3.0).abs() < 0.05 && (x[1] + 0.7).abs() < 0.05,
-        "huber {x:?}"
-    );
+    solve(&mut ExpFit::new(true), &mut x, LmParams { loss: Loss::Huber(0.1), ..params });
+    assert!((x[0] - 3.0).abs() < 0.05 && (x[1] + 0.7).abs() < 0.05, "huber {x:?}");
 }
 
 /// r = (x₀ + x₁ − 3, 2(x₀ + x₁) − 6, …): only x₀ + x₁ is determined.
@@ -186,14 +146,7 @@ impl LeastSquaresProblem for SqrtProblem {
 #[test]
 fn non_finite_trials_are_rejected() {
     let mut x = [100.0];
-    let rep = solve(
-        &mut SqrtProblem,
-        &mut x,
-        LmParams {
-            initial_damping: 1e-12,
-            ..Default::default()
-        },
-    );
+    let rep = solve(&mut SqrtProblem, &mut x, LmParams { initial_damping: 1e-12, ..Default::default() });
     assert!((x[0] - 4.0).abs() < 1e-8, "{x:?} {rep:?}");
 }
 
@@ -202,39 +155,15 @@ fn bad_input_is_an_error() {
     let lm = LevenbergMarquardt::default();
     assert!(lm.minimize(&mut Rosenbrock, &mut [1.0]).is_err());
     assert!(lm.minimize(&mut Rosenbrock, &mut [f64::NAN, 1.0]).is_err());
-    assert!(
-        lm.minimize(&mut ExpFit::new(false), &mut [1.0, 0.0])
-            .is_err(),
-        "analytic requested, none given"
-    );
-    assert!(
-        lm.minimize(&mut SqrtProblem, &mut [-1.0]).is_err(),
-        "NaN start cost"
-    );
+    assert!(lm.minimize(&mut ExpFit::new(false), &mut [1.0, 0.0]).is_err(), "analytic requested, none given");
+    assert!(lm.minimize(&mut SqrtProblem, &mut [-1.0]).is_err(), "NaN start cost");
     for params in [
-        LmParams {
-            gradient_tolerance: -1.0,
-            ..Default::default()
-        },
-        LmParams {
-            step_tolerance: f64::NAN,
-            ..Default::default()
-        },
-        LmParams {
-            initial_damping: 0.0,
-            ..Default::default()
-        },
-        LmParams {
-            loss: Loss::Huber(0.0),
-            ..Default::default()
-        },
+        LmParams { gradient_tolerance: -1.0, ..Default::default() },
+        LmParams { step_tolerance: f64::NAN, ..Default::default() },
+        LmParams { initial_damping: 0.0, ..Default::default() },
+        LmParams { loss: Loss::Huber(0.0), ..Default::default() },
     ] {
-        assert!(
-            LevenbergMarquardt::new(params)
-                .minimize(&mut Rosenbrock, &mut [0.0, 0.0])
-                .is_err(),
-            "{params:?}"
-        );
+        assert!(LevenbergMarquardt::new(params).minimize(&mut Rosenbrock, &mut [0.0, 0.0]).is_err(), "{params:?}");
     }
     /// m < n.
     struct Under;
@@ -255,14 +184,7 @@ fn bad_input_is_an_error() {
 #[test]
 fn iteration_limit_is_reported() {
     let mut x = [-1.2, 1.0];
-    let rep = solve(
-        &mut Rosenbrock,
-        &mut x,
-        LmParams {
-            max_iterations: 2,
-            ..Default::default()
-        },
-    );
+    let rep = solve(&mut Rosenbrock, &mut x, LmParams { max_iterations: 2, ..Default::default() });
     assert_eq!(rep.termination, Termination::MaxIterations);
     assert_eq!(rep.iterations, 2);
     assert!(rep.final_cost < rep.initial_cost);

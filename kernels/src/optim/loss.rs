@@ -31,12 +31,7 @@ impl Loss {
                 if c.is_finite() && c > 0.0 {
                     Ok(())
                 } else {
-                    Err(Error::invalid(
-                        "levenberg_marquardt",
-                        "loss scale",
-                        c,
-                        "must be finite and > 0",
-                    ))
+                    Err(Error::invalid("levenberg_marquardt", "loss scale", c, "must be finite and > 0"))
                 }
             }
         }

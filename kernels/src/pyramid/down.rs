@@ -48,15 +48,7 @@ fn band_fast_u8(
     // vp[i] = vertical sum of source column i − 2; 32 spare entries keep whole-vector loads in bounds.
     VP.with(|c| match c.try_borrow_mut() {
         Ok(mut vp) => band_rows_u8(src, border, rows.clone(), band, stride, x_off, &mut vp),
-        Err(_) => band_rows_u8(
-            src,
-            border,
-            rows.clone(),
-            band,
-            stride,
-            x_off,
-            &mut Vec::new(),
-        ),
+        Err(_) => band_rows_u8(src, border, rows.clone(), band, stride, x_off, &mut Vec::new()),
     });
 }
 
@@ -79,16 +71,10 @@ fn band_rows_u8(
     vp.clear();
     vp.resize(w + 4 + 32, 0);
     let (six, four) = (u16x16::splat(6), u16x16::splat(4));
-    let (lo16, rnd, four32, six32) = (
-        u32x8::splat(0xFFFF),
-        u32x8::splat(128),
-        u32x8::splat(4),
-        u32x8::splat(6),
-    );
+    let (lo16, rnd, four32, six32) = (u32x8::splat(0xFFFF), u32x8::splat(128), u32x8::splat(4), u32x8::splat(6));
     let idx = |p: isize, n: usize| border.index(p, n).unwrap_or(0);
     for (i, y) in rows.enumerate() {
-        let r: [&[u8]; 5] =
-            std::array::from_fn(|k| src.row(idx(2 * y as isize + k as isize - 2, h)));
+        let r: [&[u8]; 5] = std::array::from_fn(|k| src.row(idx(2 * y as isize + k as isize - 2, h)));
         let n = w / 16 * 16;
         for x in (0..n).step_by(16) {
             let l = |k: usize| u16x16::from(u8x16::from(&r[k][x..x + 16]));
@@ -105,15 +91,9 @@ fn band_rows_u8(
         let out = &mut band[i * stride + x_off..i * stride + x_off + dw];
         let n = dw / 8 * 8;
         for x in (0..n).step_by(8) {
-            let pairs = |o: usize| {
-                u32x8::from_ne_bytes(u16x16::from(&vp[2 * x + o..2 * x + o + 16]).to_ne_bytes())
-            };
+            let pairs = |o: usize| u32x8::from_ne_bytes(u16x16::from(&vp[2 * x + o..2 * x + o + 16]).to_ne_bytes());
             let (p0, p1, p2) = (pairs(0), pairs(2), pairs(4));
-            let s = (p0 & lo16)
-                + (p2 & lo16)
-                + ((p0 >> 16) + (p1 >> 16)) * four32
-                + (p1 & lo16) * six32
-                + rnd;
+            let s = (p0 & lo16) + (p2 & lo16) + ((p0 >> 16) + (p1 >> 16)) * four32 + (p1 & lo16) * six32 + rnd;
             let s: u32x8 = s >> 8;
             for (o, v) in out[x..x + 8].iter_mut().zip(s.to_array()) {
                 *o = v as u8;
@@ -246,11 +226,7 @@ impl DownPixel for f32 {
 
     fn vrow_fast(r: [&[f32]; 5], out: &mut [f32]) {
         let n = out.len() / 8 * 8;
-        let (six, four, sc) = (
-            f32x8::splat(6.0),
-            f32x8::splat(4.0),
-            f32x8::splat(1.0 / 256.0),
-        );
+        let (six, four, sc) = (f32x8::splat(6.0), f32x8::splat(4.0), f32x8::splat(1.0 / 256.0));
         for x in (0..n).step_by(8) {
             let l = |k: usize| f32x8::from(&r[k][x..x + 8]);
             let v = (l(2) * six + (l(1) + l(3)) * four + l(0) + l(4)) * sc;

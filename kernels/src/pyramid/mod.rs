@@ -54,12 +54,7 @@ pub fn pyr_down_size(width: usize, height: usize) -> (usize, usize) {
 
 fn check_border(what: &'static str, border: Border) -> Result<()> {
     if let Border::Constant(_) = border {
-        return Err(Error::invalid(
-            what,
-            "border",
-            format!("{border:?}"),
-            "OpenCV's pyrDown has no constant border",
-        ));
+        return Err(Error::invalid(what, "border", format!("{border:?}"), "OpenCV's pyrDown has no constant border"));
     }
     Ok(())
 }
@@ -99,9 +94,7 @@ pub(crate) fn down_into<T: PyrPixel>(
 ) {
     let (dw, dh) = pyr_down_size(src.width(), src.height());
     debug_assert!(out.len() == dh * stride && x_off + dw <= stride);
-    par::row_bands(out, stride, |rows, band| {
-        down_band(src, border, level, rows, band, stride, x_off)
-    });
+    par::row_bands(out, stride, |rows, band| down_band(src, border, level, rows, band, stride, x_off));
 }
 
 /// Output rows `rows` of `pyr_down(src)` into `band` (row `y` at `(y − rows.start) · stride + x_off`).
@@ -123,11 +116,7 @@ fn down_band<T: PyrPixel>(
     let mut bufs: Vec<Vec<T::Acc>> = (0..5).map(|_| vec![T::Acc::default(); dw]).collect();
     let mut tags: [Option<usize>; 5] = [None; 5];
     for (i, y) in rows.enumerate() {
-        let need: [usize; 5] = std::array::from_fn(|k| {
-            border
-                .index(2 * y as isize + k as isize - 2, h)
-                .unwrap_or(0)
-        });
+        let need: [usize; 5] = std::array::from_fn(|k| border.index(2 * y as isize + k as isize - 2, h).unwrap_or(0));
         let mut map = [usize::MAX; 5];
         for k in 0..5 {
             if let Some(j) = tags.iter().position(|&t| t == Some(need[k])) {
@@ -178,9 +167,7 @@ pub fn pyr_up<T: PyrPixel>(src: ImageView<'_, T>) -> Result<Image<T>> {
     let (w, h) = src.size();
     let mut out = Image::<T>::new(2 * w, 2 * h);
     let level = simd::level();
-    par::row_bands(out.as_mut_slice(), 2 * w, |rows, band| {
-        up::up_band(src, level, rows, band)
-    });
+    par::row_bands(out.as_mut_slice(), 2 * w, |rows, band| up::up_band(src, level, rows, band));
     Ok(out)
 }
 

@@ -9,9 +9,7 @@ fn noise(n: usize, seed: u64) -> Vec<u8> {
     let mut s = seed;
     (0..n)
         .map(|_| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 56) as u8
         })
         .collect()
@@ -22,30 +20,15 @@ fn pyr_down_matches_cv2_tables() {
     // a = np.arange(15, dtype=np.uint8).reshape(3, 5) * 17
     let a: Vec<u8> = (0..15).map(|v| v * 17).collect();
     let v = ImageView::from_slice(&a, 5, 3).unwrap();
-    assert_eq!(
-        pyr_down(v).unwrap().as_slice(),
-        &[77, 98, 119, 119, 140, 162]
-    );
-    assert_eq!(
-        pyr_down_border(v, Border::Reflect).unwrap().as_slice(),
-        &[45, 71, 98, 140, 167, 193]
-    );
-    assert_eq!(
-        pyr_down_border(v, Border::Replicate).unwrap().as_slice(),
-        &[38, 66, 94, 145, 172, 200]
-    );
+    assert_eq!(pyr_down(v).unwrap().as_slice(), &[77, 98, 119, 119, 140, 162]);
+    assert_eq!(pyr_down_border(v, Border::Reflect).unwrap().as_slice(), &[45, 71, 98, 140, 167, 193]);
+    assert_eq!(pyr_down_border(v, Border::Replicate).unwrap().as_slice(), &[38, 66, 94, 145, 172, 200]);
     // b = np.arange(7) * 37 as a 1×7 row and as a 7×1 column
     let b: Vec<u8> = (0..7).map(|v| v * 37).collect();
     let row = pyr_down(ImageView::from_slice(&b, 7, 1).unwrap()).unwrap();
-    assert_eq!(
-        (row.size(), row.as_slice()),
-        ((4, 1), &[28u8, 74, 148, 194][..])
-    );
+    assert_eq!((row.size(), row.as_slice()), ((4, 1), &[28u8, 74, 148, 194][..]));
     let col = pyr_down(ImageView::from_slice(&b, 1, 7).unwrap()).unwrap();
-    assert_eq!(
-        (col.size(), col.as_slice()),
-        ((1, 4), &[28u8, 74, 148, 194][..])
-    );
+    assert_eq!((col.size(), col.as_slice()), ((1, 4), &[28u8, 74, 148, 194][..]));
     assert!(pyr_down_border(v, Border::Constant(0.0)).is_err());
 }
 
@@ -116,20 +99,12 @@ fn scalar_equals_direct_definition() {
                 let mut s = 0u32;
                 for j in 0..5 {
                     for i in 0..5 {
-                        let sy = Border::Reflect101
-                            .index(2 * y as isize + j as isize - 2, h)
-                            .unwrap();
-                        let sx = Border::Reflect101
-                            .index(2 * x as isize + i as isize - 2, w)
-                            .unwrap();
+                        let sy = Border::Reflect101.index(2 * y as isize + j as isize - 2, h).unwrap();
+                        let sx = Border::Reflect101.index(2 * x as isize + i as isize - 2, w).unwrap();
                         s += k[i] * k[j] * u32::from(buf[sy * w + sx]);
                     }
                 }
-                assert_eq!(
-                    u32::from(a[y * dw + x]),
-                    (s + 128) >> 8,
-                    "{w}×{h} at ({x}, {y})"
-                );
+                assert_eq!(u32::from(a[y * dw + x]), (s + 128) >> 8, "{w}×{h} at ({x}, {y})");
             }
         }
     }

@@ -62,11 +62,7 @@ impl UpPixel for f32 {
 /// Index −1 reflects to 1 (0 for a single pixel), index `n` replicates `n − 1` (OpenCV's `pyrUp` edges).
 #[inline]
 fn up_index(p: isize, n: usize) -> usize {
-    if p < 0 {
-        usize::from(n > 1)
-    } else {
-        (p as usize).min(n - 1)
-    }
+    if p < 0 { usize::from(n > 1) } else { (p as usize).min(n - 1) }
 }
 
 fn up_row<T: UpPixel>(s: &[T], out: &mut [T::UpAcc]) {
@@ -79,12 +75,7 @@ fn up_row<T: UpPixel>(s: &[T], out: &mut [T::UpAcc]) {
 }
 
 /// Output rows `rows` of `pyr_up(src)` into the packed `band` (`2w` per row).
-pub(crate) fn up_band<T: UpPixel>(
-    src: crate::ImageView<'_, T>,
-    _level: SimdLevel,
-    rows: Range<usize>,
-    band: &mut [T],
-) {
+pub(crate) fn up_band<T: UpPixel>(src: crate::ImageView<'_, T>, _level: SimdLevel, rows: Range<usize>, band: &mut [T]) {
     let (w, h) = src.size();
     let dw = 2 * w;
     let mut r: [Vec<T::UpAcc>; 3] = std::array::from_fn(|_| vec![T::UpAcc::default(); dw]);
