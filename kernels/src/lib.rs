@@ -31,6 +31,8 @@ pub mod optim;
 pub mod par;
 pub mod pyramid;
 pub mod simd;
+#[cfg(test)]
+mod test_util;
 
 pub use border::Border;
 pub use criteria::TermCriteria;

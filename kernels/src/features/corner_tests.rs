@@ -3,16 +3,7 @@
 use super::*;
 use crate::features::corner_fused;
 use crate::par;
-
-fn noise(len: usize, seed: u64) -> Vec<u8> {
-    let mut s = seed;
-    (0..len)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 56) as u8
-        })
-        .collect()
-}
+use crate::test_util::noise;
 
 /// Fast vs oracle. The bound is 4 f32 ulps of the largest value the terms of the response can take on this input:
 /// with `G = scale · Σ|smooth| · Σ|deriv| · max|src|` (the largest possible |Dx|) and `M = 2·block²·G²` (the

@@ -291,6 +291,7 @@ pub fn scharr_f32<T: DerivInput>(src: ImageView<'_, T>, params: &ScharrParams) -
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_util::noise32 as noise;
 
     #[test]
     fn kernels_match_opencv_tables() {
@@ -315,16 +316,6 @@ mod tests {
         let p = SobelParams { scale: f64::NAN, ..Default::default() };
         assert!(sobel_i16(img.view(), &p).is_err());
         assert!(sobel_i16(crate::Image::<u8>::new(0, 4).view(), &SobelParams::default()).is_err());
-    }
-
-    fn noise(n: usize, seed: u32) -> Vec<u8> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| {
-                s = s.wrapping_mul(1664525).wrapping_add(1013904223);
-                (s >> 24) as u8
-            })
-            .collect()
     }
 
     #[test]

@@ -233,6 +233,7 @@ mod tests {
     use crate::image::ImageView;
     use crate::par;
     use crate::simd::SimdLevel;
+    use crate::test_util::noise32 as noise;
 
     fn ulps(a: f64, b: f64) -> u64 {
         (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
@@ -291,16 +292,6 @@ mod tests {
         for y in 0..3 {
             assert_eq!(out.row(y), &want[y]);
         }
-    }
-
-    fn noise(n: usize, seed: u32) -> Vec<u8> {
-        let mut s = seed;
-        (0..n)
-            .map(|_| {
-                s = s.wrapping_mul(1664525).wrapping_add(1013904223);
-                (s >> 24) as u8
-            })
-            .collect()
     }
 
     /// Direct 2-D fixed-point model through Border::index: Σ qy·(Σ qx·src), then (v + 2^15) >> 16.

@@ -7,17 +7,8 @@ use super::window::{self, Patch, Src};
 use super::*;
 use crate::image::{Image, ImageView};
 use crate::simd::SimdLevel;
+use crate::test_util::noise;
 use glam::Vec2;
-
-fn noise(n: usize, seed: u64) -> Vec<u8> {
-    let mut s = seed;
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 56) as u8
-        })
-        .collect()
-}
 
 /// A smooth textured test image, sampled at `(x − dx, y − dy)` (so features move by `+(dx, dy)`).
 fn texture(w: usize, h: usize, dx: f32, dy: f32) -> Image<u8> {
