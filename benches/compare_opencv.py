@@ -99,6 +99,35 @@ def cv2_kernels(cv2, np):
         pts = cv2.goodFeaturesToTrack(img, 500, 0.01, 7)
         return lambda: timed(lambda: cv2.calcOpticalFlowPyrLK(img, nxt, pts, None, winSize=(21, 21), maxLevel=3))
 
+    def pnp_problem(n, w, h, outliers):
+        # Mirrors pnp_bench_problem in src/cli/kernels.rs: the same LCG uniforms, in the same order.
+        state = [5]
+        mask = (1 << 64) - 1
+
+        def uni():
+            state[0] = (state[0] * 6364136223846793005 + 1442695040888963407) & mask
+            return (state[0] >> 11) / float(1 << 53)
+
+        K = np.array([[0.9 * w, 0, w / 2.0], [0, 0.9 * w, h / 2.0], [0, 0, 1.0]])
+        obj = np.array([[2 * uni() - 1, 2 * uni() - 1, 2 * uni() - 1] for _ in range(n)])
+        img = cv2.projectPoints(obj, np.array([0.2, -0.3, 0.1]), np.array([0.1, -0.1, 6.0]), K, None)[0].reshape(-1, 2)
+        for i in range(n):
+            u1, u2 = uni(), uni()
+            r = np.sqrt(-2.0 * np.log(1.0 - u1))
+            img[i] += [r * np.cos(2 * np.pi * u2), r * np.sin(2 * np.pi * u2)]
+            if outliers and i % 10 < 3:
+                img[i] = [uni() * w, uni() * h]
+        return obj, img, K
+
+    def pnp(n, ransac):
+        def setup(img):
+            obj, pts, K = pnp_problem(n, img.shape[1], img.shape[0], ransac)
+            if ransac:
+                return lambda: timed(lambda: cv2.solvePnPRansac(obj, pts, K, None))
+            return lambda: timed(lambda: cv2.solvePnP(obj, pts, K, None, flags=cv2.SOLVEPNP_ITERATIVE))
+
+        return setup
+
     return {
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
@@ -113,6 +142,10 @@ def cv2_kernels(cv2, np):
         "pyr_down_u8": lambda img: lambda: timed(lambda: cv2.pyrDown(img)),
         "build_optical_flow_pyramid": lambda img: lambda: timed(lambda: cv2.buildOpticalFlowPyramid(img, (21, 21), 3)),
         "calc_optical_flow_pyr_lk": lk,
+        "solve_pnp_100": pnp(100, False),
+        "solve_pnp_1000": pnp(1000, False),
+        "solve_pnp_ransac_100": pnp(100, True),
+        "solve_pnp_ransac_1000": pnp(1000, True),
     }
 
 

@@ -24,6 +24,7 @@ pub mod error;
 pub mod features;
 pub mod filter;
 pub mod flow;
+pub mod geometry;
 pub mod hist;
 pub mod image;
 pub mod io;

@@ -19,6 +19,9 @@ use peregrine::kernels::features::{
 };
 use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, scharr_i16, sobel_i16};
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
+use peregrine::kernels::geometry::{
+    Camera, Distortion, PnpParams, RansacParams, project_points, solve_pnp, solve_pnp_ransac,
+};
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::pyramid::pyr_down;
 use peregrine::{Border, Image, Result};
@@ -32,6 +35,8 @@ pub enum Family {
     Corners,
     /// Pyramids and Lucas-Kanade tracking (`benches/flow.rs`).
     Flow,
+    /// Camera geometry: PnP (`benches/geometry.rs`).
+    Geometry,
 }
 
 /// One timed call, returning the time it took.
@@ -92,6 +97,51 @@ pub fn shifted_2_5_1_5(img: &Image<u8>) -> Image<u8> {
 /// LK parameters of the bench: window 21×21, max level 3, OpenCV's other defaults.
 pub fn bench_lk_params() -> LkParams {
     LkParams { win_size: (21, 21), max_level: 3, ..LkParams::default() }
+}
+
+/// The seeded synthetic PnP problem of the bench (mirrored in `benches/compare_opencv.py`): a camera made from
+/// the bench size (`fx = fy = 0.9·w`, principal point at the centre, no distortion), `n` object points uniform in
+/// [−1, 1]³, pose r = (0.2, −0.3, 0.1), t = (0.1, −0.1, 6), 1 px Gaussian noise (Box-Muller), and with `outliers`
+/// every point with `i % 10 < 3` (30 %) replaced by a uniform pixel. Uniforms come from a 64-bit LCG (Knuth's
+/// MMIX constants, seed 5, top 53 bits), so the Python side draws the same numbers.
+pub fn pnp_bench_problem(
+    n: usize,
+    w: usize,
+    h: usize,
+    outliers: bool,
+) -> Result<(Vec<glam::DVec3>, Vec<glam::DVec2>, Camera)> {
+    let mut s: u64 = 5;
+    let mut uni = move || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let cam = Camera { fx: 0.9 * w as f64, fy: 0.9 * w as f64, cx: w as f64 / 2.0, cy: h as f64 / 2.0 };
+    let obj: Vec<glam::DVec3> =
+        (0..n).map(|_| glam::DVec3::new(2.0 * uni() - 1.0, 2.0 * uni() - 1.0, 2.0 * uni() - 1.0)).collect();
+    let mut img = project_points(&obj, [0.2, -0.3, 0.1], [0.1, -0.1, 6.0], &cam, &Distortion::none())?;
+    for (i, p) in img.iter_mut().enumerate() {
+        let (u1, u2) = (uni(), uni());
+        let r = (-2.0 * (1.0 - u1).ln()).sqrt();
+        let a = 2.0 * std::f64::consts::PI * u2;
+        p.x += r * a.cos();
+        p.y += r * a.sin();
+        if outliers && i % 10 < 3 {
+            *p = glam::DVec2::new(uni() * w as f64, uni() * h as f64);
+        }
+    }
+    Ok((obj, img, cam))
+}
+
+fn pnp_entry(n: usize, ransac: bool, img: &Image<u8>) -> Result<Runner> {
+    let (obj, pts, cam) = pnp_bench_problem(n, img.width(), img.height(), ransac)?;
+    let d = Distortion::none();
+    Ok(if ransac {
+        let p = RansacParams::default();
+        Box::new(move || timed(|| solve_pnp_ransac(&obj, &pts, &cam, &d, &p)))
+    } else {
+        let p = PnpParams::default();
+        Box::new(move || timed(|| solve_pnp(&obj, &pts, &cam, &d, &p)))
+    })
 }
 
 /// Every bench kernel, in the order `peregrine bench` runs them.
@@ -231,6 +281,30 @@ pub const KERNELS: &[KernelSpec] = &[
             let p = bench_lk_params();
             Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
         },
+    },
+    KernelSpec {
+        name: "solve_pnp_100",
+        what: "solvePnP(ITERATIVE) on the synthetic problem, 100 points, 1 px noise  (camera from the bench size)",
+        family: Family::Geometry,
+        prepare: |img| pnp_entry(100, false, img),
+    },
+    KernelSpec {
+        name: "solve_pnp_1000",
+        what: "solvePnP(ITERATIVE) on the synthetic problem, 1000 points, 1 px noise",
+        family: Family::Geometry,
+        prepare: |img| pnp_entry(1000, false, img),
+    },
+    KernelSpec {
+        name: "solve_pnp_ransac_100",
+        what: "solvePnPRansac(defaults) on the synthetic problem, 100 points, 30% outliers",
+        family: Family::Geometry,
+        prepare: |img| pnp_entry(100, true, img),
+    },
+    KernelSpec {
+        name: "solve_pnp_ransac_1000",
+        what: "solvePnPRansac(defaults) on the synthetic problem, 1000 points, 30% outliers",
+        family: Family::Geometry,
+        prepare: |img| pnp_entry(1000, true, img),
     },
 ];
 

@@ -14,6 +14,7 @@ pub mod draw;
 pub mod kernels;
 pub mod ops;
 pub mod output;
+pub mod pnp;
 pub mod resize;
 pub mod track;
 
@@ -68,6 +69,8 @@ enum Command {
     PyrDown(track::PyrDownArgs),
     /// Track points from PREV to NEXT with pyramidal Lucas-Kanade (cv2.calcOpticalFlowPyrLK).
     Track(track::TrackArgs),
+    /// Camera pose from 3-D/2-D correspondences (cv2.solvePnP, or cv2.solvePnPRansac with --ransac).
+    Pnp(pnp::PnpArgs),
     /// Time the kernels; prints one JSON object per line (see `peregrine bench --help`).
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
@@ -101,6 +104,7 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::Corners(a) => ops::corners(&a),
         Command::PyrDown(a) => track::pyr_down(&a),
         Command::Track(a) => track::track(&a),
+        Command::Pnp(a) => pnp::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
     }

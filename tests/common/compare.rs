@@ -106,9 +106,12 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
     if got.depth != want.depth {
         return Verdict::fail(format!("dtype: got {:?}, want {:?}", got.depth, want.depth));
     }
+    if let Some(v) = super::compare_pnp::dense(got, want, tol) {
+        return v;
+    }
     let max_want = want.data.iter().fold(0.0f64, |m, v| if v.is_finite() { m.max(v.abs()) } else { m });
     let scale = match tol.kind.as_str() {
-        "exact" | "ulp" => 1.0,
+        "exact" | "ulp" | "abs" => 1.0,
         "abs_vs_max_input" => match max_input {
             Some(m) => m,
             None => return Verdict::fail("abs_vs_max_input: no input to scale by".into()),

@@ -8,8 +8,10 @@
 //! ```
 
 pub mod compare;
+pub mod compare_pnp;
 pub mod flow;
 pub mod run;
+pub mod run_pnp;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
