@@ -115,7 +115,7 @@ fn scatter(object: &[DVec3]) -> ([f64; 3], M3, DVec3) {
 /// Refuses coincident or collinear object points and degenerate image points; returns whether the object is planar.
 pub(crate) fn check_geometry(what: &'static str, object: &[DVec3], image: &[DVec2]) -> Result<bool> {
     let (w, _, _) = scatter(object);
-    if w[0] <= 0.0 || !w[0].is_finite() {
+    if object.iter().all(|p| *p == object[0]) || !w[0].is_finite() {
         return Err(Error::invalid(what, "object_points", "all equal", "coincident object points give no pose"));
     }
     if w[1] <= 1e-12 * w[0] {

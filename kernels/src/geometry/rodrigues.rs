@@ -234,7 +234,8 @@ mod tests {
         let tiny = rodrigues_inverse(&rodrigues([9.9e-6, 0.0, 0.0]).unwrap().matrix).unwrap();
         assert_eq!(tiny.rvec, [0.0; 3]);
         let small = rodrigues_inverse(&rodrigues([1.1e-5, 0.0, 0.0]).unwrap().matrix).unwrap();
-        assert!((small.rvec[0] - 1.1e-5).abs() < 1e-15);
+        // θ = acos((tr − 1)/2) near 1 carries ~1e-16/θ relative error (OpenCV uses the same formula).
+        assert!((small.rvec[0] - 1.1e-5).abs() < 1e-10 * 1.1e-5 * 1e5);
         let pi = rodrigues_inverse(&rodrigues([std::f64::consts::PI, 0.0, 0.0]).unwrap().matrix).unwrap();
         assert!((pi.rvec[0].abs() - std::f64::consts::PI).abs() < 1e-12);
     }
