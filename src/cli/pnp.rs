@@ -67,8 +67,7 @@ fn points(path: &Path, cols: usize) -> Result<Vec<f64>, CliError> {
 }
 
 fn camera(path: &Path) -> Result<(Camera, Option<Vec<f64>>), CliError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| CliError::Runtime(format!("{}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| CliError::Runtime(format!("{}: {e}", path.display())))?;
     let v: Value = serde_json::from_str(&text).map_err(|e| CliError::Runtime(format!("{}: {e}", path.display())))?;
     let num = |k: &str| {
         v.get(k)
@@ -80,7 +79,10 @@ fn camera(path: &Path) -> Result<(Camera, Option<Vec<f64>>), CliError> {
         None | Some(Value::Null) => None,
         Some(Value::Array(a)) => Some(
             a.iter()
-                .map(|x| x.as_f64().ok_or_else(|| CliError::Runtime(format!("{}: \"dist\" holds a non-number", path.display()))))
+                .map(|x| {
+                    x.as_f64()
+                        .ok_or_else(|| CliError::Runtime(format!("{}: \"dist\" holds a non-number", path.display())))
+                })
                 .collect::<Result<Vec<f64>, CliError>>()?,
         ),
         Some(_) => return Err(CliError::Runtime(format!("{}: \"dist\" is not a list", path.display()))),
@@ -95,7 +97,8 @@ pub fn run(a: &PnpArgs) -> Result<(), CliError> {
     let (cam, file_dist) = camera(&a.camera)?;
     let dist = Distortion::from_slice(a.dist.as_deref().or(file_dist.as_deref()).unwrap_or(&[]))?;
     let (sol, inliers) = if a.ransac {
-        let p = RansacParams { iterations: a.iterations, reprojection_error: a.reprojection_error, ..Default::default() };
+        let p =
+            RansacParams { iterations: a.iterations, reprojection_error: a.reprojection_error, ..Default::default() };
         let r = solve_pnp_ransac(&obj, &img, &cam, &dist, &p)?;
         (r.solution, r.inliers)
     } else {

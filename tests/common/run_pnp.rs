@@ -89,7 +89,9 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> Optio
                 Ok(table(px.iter().flat_map(|q| [q.x, q.y]).collect(), 2))
             } else {
                 let (_, j) = geometry::project_points_jacobian(&obj, r, t, &cam, &d).map_err(kerr)?;
-                Ok(table(j, 10 + d.count))
+                let rows = 2 * obj.len();
+                let width = if rows == 0 { 0 } else { j.len() / rows };
+                Ok(table(j, width))
             }
         })(),
         "undistort_points" => (|| {

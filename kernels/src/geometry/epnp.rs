@@ -223,10 +223,8 @@ fn pose_from_betas(
             ccs[j][c] = (0..4).map(|k| beta[k] * vk[k][3 * j + c]).sum();
         }
     }
-    let mut pcs: Vec<[f64; 3]> = alphas
-        .iter()
-        .map(|a| std::array::from_fn(|c| (0..4).map(|j| a[j] * ccs[j][c]).sum()))
-        .collect();
+    let mut pcs: Vec<[f64; 3]> =
+        alphas.iter().map(|a| std::array::from_fn(|c| (0..4).map(|j| a[j] * ccs[j][c]).sum())).collect();
     if pcs[0][2] < 0.0 {
         for p in pcs.iter_mut() {
             *p = p.map(|x| -x);
@@ -283,10 +281,17 @@ mod tests {
     fn exact_on_noise_free_points() {
         let r = rodrigues([0.2, -0.3, 0.1]).unwrap().matrix;
         let t = [0.1, -0.2, 4.0];
-        let pw: Vec<DVec3> = [[0.1, 0.2, 0.3], [-0.5, 0.4, 0.2], [0.6, -0.3, -0.4], [0.0, 0.5, -0.6], [-0.4, -0.5, 0.5], [0.3, 0.3, 0.0]]
-            .iter()
-            .map(|p| DVec3::new(p[0], p[1], p[2]))
-            .collect();
+        let pw: Vec<DVec3> = [
+            [0.1, 0.2, 0.3],
+            [-0.5, 0.4, 0.2],
+            [0.6, -0.3, -0.4],
+            [0.0, 0.5, -0.6],
+            [-0.4, -0.5, 0.5],
+            [0.3, 0.3, 0.0],
+        ]
+        .iter()
+        .map(|p| DVec3::new(p[0], p[1], p[2]))
+        .collect();
         for n in [5, 6] {
             let uv: Vec<DVec2> = pw[..n]
                 .iter()

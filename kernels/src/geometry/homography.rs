@@ -69,7 +69,8 @@ mod tests {
     #[test]
     fn recovers_an_exact_homography() {
         let h = [[1.1, 0.05, 0.2], [-0.03, 0.95, -0.1], [0.02, -0.01, 1.0]];
-        let src: Vec<DVec2> = (0..12).map(|i| DVec2::new((i % 4) as f64 * 0.3 - 0.4, (i / 4) as f64 * 0.25 - 0.2)).collect();
+        let src: Vec<DVec2> =
+            (0..12).map(|i| DVec2::new((i % 4) as f64 * 0.3 - 0.4, (i / 4) as f64 * 0.25 - 0.2)).collect();
         let dst: Vec<DVec2> = src
             .iter()
             .map(|p| {

@@ -29,7 +29,9 @@ use glam::{DVec2, DVec3};
 
 use super::homography::find_homography;
 use super::linalg::{M3, cholesky_solve, det3, mat_vec3, mul3, orthonormalize, sym_eigen};
-use super::project::{Camera, Distortion, check_points2, check_points3, check_vec, pose_jacobian, project_one, undistort_into};
+use super::project::{
+    Camera, Distortion, check_points2, check_points3, check_vec, pose_jacobian, project_one, undistort_into,
+};
 use super::rodrigues::{rodrigues_inverse_unchecked, rodrigues_unchecked};
 use crate::error::{Error, Result};
 

@@ -234,15 +234,16 @@ pub fn project_points(
         .collect())
 }
 
-/// Projections and their Jacobian, row-major `2N × (10 + dist.count)`: rows `u₀, v₀, u₁, v₁…`, columns
-/// `[∂/∂r (3), ∂/∂t (3), ∂/∂(fx, fy), ∂/∂(cx, cy), ∂/∂dist (count)]`, as the `jacobian` of `cv2.projectPoints`.
+/// Projections and their Jacobian, row-major `2N × (10 + n)`: rows `u₀, v₀, u₁, v₁…`, columns
+/// `[∂/∂r (3), ∂/∂t (3), ∂/∂(fx, fy), ∂/∂(cx, cy), ∂/∂dist (n)]`, as the `jacobian` of `cv2.projectPoints`;
+/// `n = dist.count`, or 5 without distortion (OpenCV's empty list means five zero coefficients).
 ///
 /// ```
 /// use glam::DVec3;
 /// use peregrine_kernels::geometry::{Camera, Distortion, project_points_jacobian};
 /// let cam = Camera { fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0 };
 /// let (_, j) = project_points_jacobian(&[DVec3::new(0.1, 0.0, 1.0)], [0.0; 3], [0.0; 3], &cam, &Distortion::none())?;
-/// assert_eq!(j.len(), 2 * 10);
+/// assert_eq!(j.len(), 2 * 15);
 /// assert!((j[3] - 500.0).abs() < 1e-12); // ∂u/∂t_x = fx/z
 /// # Ok::<(), peregrine_kernels::Error>(())
 /// ```
@@ -259,7 +260,9 @@ pub fn project_points_jacobian(
     cam.validate(WHAT)?;
     check_points3(WHAT, object)?;
     let rot = rodrigues_unchecked(rvec);
-    let cols = 10 + dist.count;
+    // OpenCV treats an empty coefficient list as five zeros, so the Jacobian then has 5 distortion columns.
+    let nd = if dist.count == 0 { 5 } else { dist.count };
+    let cols = 10 + nd;
     let k = &dist.k;
     let mut jac = vec![0.0; 2 * object.len() * cols];
     let mut pts = Vec::with_capacity(object.len());
@@ -296,7 +299,7 @@ pub fn project_points_jacobian(
             (-x * cdist * icdist2 * icdist2 * r4, -y * cdist * icdist2 * icdist2 * r4),
             (-x * cdist * icdist2 * icdist2 * r6, -y * cdist * icdist2 * icdist2 * r6),
         ];
-        for (c, (tx, ty)) in terms.iter().take(dist.count).enumerate() {
+        for (c, (tx, ty)) in terms.iter().take(nd).enumerate() {
             ru[10 + c] = cam.fx * tx;
             rv[10 + c] = cam.fy * ty;
         }
@@ -336,7 +339,8 @@ pub(crate) fn undistort_into(image: &[DVec2], cam: &Camera, dist: &Distortion, o
         if !zero {
             for _ in 0..5 {
                 let r2 = x * x + y * y;
-                let icdist = (1.0 + ((k[7] * r2 + k[6]) * r2 + k[5]) * r2) / (1.0 + ((k[4] * r2 + k[1]) * r2 + k[0]) * r2);
+                let icdist =
+                    (1.0 + ((k[7] * r2 + k[6]) * r2 + k[5]) * r2) / (1.0 + ((k[4] * r2 + k[1]) * r2 + k[0]) * r2);
                 if icdist < 0.0 {
                     x = x0;
                     y = y0;
@@ -362,7 +366,7 @@ mod tests {
         let obj = [DVec3::new(0.1, -0.2, 0.3), DVec3::new(-0.3, 0.25, -0.1)];
         let (r, t) = ([0.2, -0.1, 0.3], [0.05, -0.02, 2.0]);
         let (_, j) = project_points_jacobian(&obj, r, t, &cam, &d).unwrap();
-        let cols = 10 + d.count;
+        let cols = 10 + if d.count == 0 { 5 } else { d.count };
         let h = 1e-6;
         for c in 0..cols {
             let eval = |s: f64| {
@@ -411,7 +415,9 @@ mod tests {
         let cam = Camera { fx: 0.0, fy: 500.0, cx: 0.0, cy: 0.0 };
         assert!(project_points(&[DVec3::ONE], [0.0; 3], [0.0; 3], &cam, &Distortion::none()).is_err());
         let cam = Camera { fx: 500.0, ..cam };
-        assert!(project_points(&[DVec3::new(f64::NAN, 0.0, 1.0)], [0.0; 3], [0.0; 3], &cam, &Distortion::none()).is_err());
+        assert!(
+            project_points(&[DVec3::new(f64::NAN, 0.0, 1.0)], [0.0; 3], [0.0; 3], &cam, &Distortion::none()).is_err()
+        );
         assert!(Distortion::from_slice(&[0.0; 3]).is_err());
         assert!(Distortion::from_slice(&[0.0; 12]).is_err());
         assert!(undistort_points(&[DVec2::new(f64::INFINITY, 0.0)], &cam, &Distortion::none()).is_err());

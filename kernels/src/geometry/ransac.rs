@@ -83,7 +83,15 @@ fn update_iterations(confidence: f64, outlier_ratio: f64, max: usize) -> usize {
     if denom >= 0.0 || -num >= max as f64 * -denom { max } else { (num / denom).round() as usize }
 }
 
-fn count_inliers(object: &[DVec3], image: &[DVec2], cam: &Camera, dist: &Distortion, pose: &Pose, thr2: f64, mask: &mut [bool]) -> usize {
+fn count_inliers(
+    object: &[DVec3],
+    image: &[DVec2],
+    cam: &Camera,
+    dist: &Distortion,
+    pose: &Pose,
+    thr2: f64,
+    mask: &mut [bool],
+) -> usize {
     let rm = rodrigues_unchecked(pose.rvec).matrix;
     let mut n = 0;
     for ((p, q), m) in object.iter().zip(image).zip(mask.iter_mut()) {
@@ -132,7 +140,13 @@ pub fn solve_pnp_ransac(
     }
     check_geometry(WHAT, object, image)?;
     if n == SAMPLE {
-        let solution = solve_pnp(object, image, cam, dist, &PnpParams { max_iterations: params.max_iterations, ..Default::default() })?;
+        let solution = solve_pnp(
+            object,
+            image,
+            cam,
+            dist,
+            &PnpParams { max_iterations: params.max_iterations, ..Default::default() },
+        )?;
         return Ok(RansacSolution { solution, inliers: (0..n).collect(), ransac_iterations: 0 });
     }
     let mut mn = Vec::with_capacity(n);

@@ -168,17 +168,10 @@ pub(crate) fn rodrigues_inverse_unchecked(m: &M3) -> VectorFromRotation {
         [d1, 0.0, 0.0, 0.0, d1, 0.0, 0.0, 0.0, d1],
         [d2, 0.0, 0.0, 0.0, d2, 0.0, 0.0, 0.0, d2],
     ];
-    let dvar2_dvar: [[f64; 5]; 4] = [
-        [vth, 0.0, 0.0, r[0], 0.0],
-        [0.0, vth, 0.0, r[1], 0.0],
-        [0.0, 0.0, vth, r[2], 0.0],
-        [0.0, 0.0, 0.0, 0.0, 1.0],
-    ];
-    let domega_dvar2: [[f64; 4]; 3] = [
-        [theta, 0.0, 0.0, r[0] * vth],
-        [0.0, theta, 0.0, r[1] * vth],
-        [0.0, 0.0, theta, r[2] * vth],
-    ];
+    let dvar2_dvar: [[f64; 5]; 4] =
+        [[vth, 0.0, 0.0, r[0], 0.0], [0.0, vth, 0.0, r[1], 0.0], [0.0, 0.0, vth, r[2], 0.0], [0.0, 0.0, 0.0, 0.0, 1.0]];
+    let domega_dvar2: [[f64; 4]; 3] =
+        [[theta, 0.0, 0.0, r[0] * vth], [0.0, theta, 0.0, r[1] * vth], [0.0, 0.0, theta, r[2] * vth]];
     let mut t0 = [[0.0; 5]; 3];
     for i in 0..3 {
         for j in 0..5 {
