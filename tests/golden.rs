@@ -102,6 +102,10 @@ fn manifest_is_well_formed() {
         "subpix_px",
         "pyramid",
         "lk_points",
+        "abs",
+        "pnp_pose_exact",
+        "pnp_pose_noisy",
+        "pnp_ransac",
     ];
     let mut problems = Vec::new();
     for c in &cases {
