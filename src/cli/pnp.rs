@@ -36,8 +36,8 @@ pub struct PnpArgs {
     #[arg(long)]
     camera: PathBuf,
     /// Distortion coefficients k1,k2,p1,p2[,k3[,k4,k5,k6]] (overrides the camera file's "dist").
-    #[arg(long, allow_negative_numbers = true, value_parser = parse_dist)]
-    dist: Option<Vec<f64>>,
+    #[arg(long, allow_negative_numbers = true)]
+    dist: Option<String>,
     /// Robust estimate with RANSAC (EPnP samples of 5 points, then LM on the inliers).
     #[arg(long)]
     ransac: bool,
@@ -95,7 +95,9 @@ pub fn run(a: &PnpArgs) -> Result<(), CliError> {
     let obj: Vec<DVec3> = points(&a.object, 3)?.chunks_exact(3).map(|p| DVec3::new(p[0], p[1], p[2])).collect();
     let img: Vec<DVec2> = points(&a.image, 2)?.chunks_exact(2).map(|p| DVec2::new(p[0], p[1])).collect();
     let (cam, file_dist) = camera(&a.camera)?;
-    let dist = Distortion::from_slice(a.dist.as_deref().or(file_dist.as_deref()).unwrap_or(&[]))?;
+    let cli_dist =
+        a.dist.as_deref().map(parse_dist).transpose().map_err(|e| CliError::Usage(format!("--dist: {e}")))?;
+    let dist = Distortion::from_slice(cli_dist.as_deref().or(file_dist.as_deref()).unwrap_or(&[]))?;
     let (sol, inliers) = if a.ransac {
         let p =
             RansacParams { iterations: a.iterations, reprojection_error: a.reprojection_error, ..Default::default() };

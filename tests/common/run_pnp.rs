@@ -59,7 +59,10 @@ fn camera(p: &Value) -> R<Camera> {
 
 fn dist(p: &Value) -> R<Distortion> {
     let v = p.get("dist").and_then(Value::as_array).ok_or("manifest: dist is not a list")?;
-    let d: Vec<f64> = v.iter().map(|x| x.as_f64().ok_or_else(|| "manifest: dist holds a non-number".to_string())).collect::<R<_>>()?;
+    let d: Vec<f64> = v
+        .iter()
+        .map(|x| x.as_f64().ok_or_else(|| "manifest: dist holds a non-number".to_string()))
+        .collect::<R<_>>()?;
     Distortion::from_slice(&d).map_err(kerr)
 }
 
