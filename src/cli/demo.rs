@@ -5,6 +5,8 @@
 //! gray.png, equalized.png, blur_5x5.png, sobel_dx.png (|dx|), harris.png, min_eig.png   (min..max → 0..255)
 //! corners = goodFeaturesToTrack(img, 500, 0.01, 7) → cornerSubPix((5,5), (-1,-1), (30, 0.01))
 //! corners.png (overlay: red = integer GFTT corners, green = refined), corners.json
+//! tof: simulate the laboratory (180 mapping frames, 40 test frames), map, localize (invariant variant),
+//!      print the metrics, tof_top_view.png (see `tof::demo_tof`)
 //! ```
 //! Each step prints its result and time on stdout.
 
@@ -28,7 +30,8 @@ use super::output::{PngScale, to_png_u8};
 /// Arguments of `peregrine demo`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "EXAMPLE:\n  peregrine demo --out demo-out/\n\n\
-Writes gray.png, equalized.png, blur_5x5.png, sobel_dx.png, harris.png, min_eig.png, corners.png and corners.json.")]
+Writes gray.png, equalized.png, blur_5x5.png, sobel_dx.png, harris.png, min_eig.png, corners.png, corners.json
+and tof_top_view.png (the time-of-flight localizer on the simulated laboratory).")]
 pub struct DemoArgs {
     /// Folder for the outputs (created if missing).
     #[arg(long, default_value = "demo-out")]
@@ -41,7 +44,7 @@ pub struct DemoArgs {
 /// `peregrine demo`.
 pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&a.out).map_err(|e| CliError::Runtime(format!("{}: {e}", a.out.display())))?;
-    let steps = 8;
+    let steps = 9;
     let pb = ProgressBar::new(steps);
     if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
         pb.set_style(style);
@@ -125,7 +128,13 @@ pub fn run(a: &DemoArgs) -> Result<(), CliError> {
     std::fs::write(&json_path, corners_json(&r).to_string())
         .map_err(|e| CliError::Runtime(format!("{}: {e}", json_path.display())))?;
     pb.inc(1);
+
+    pb.set_message("ToF localizer (simulated laboratory)");
+    let t = Instant::now();
+    let m = super::tof::demo_tof(&a.out)?;
+    say(format!("ToF localizer, simulate + map + localize: {:.0} ms, metrics {m}", ms(t)));
+    pb.inc(1);
     pb.finish_and_clear();
-    say(format!("wrote 7 PNGs and corners.json to {}", a.out.display()));
+    say(format!("wrote 8 PNGs and corners.json to {}", a.out.display()));
     Ok(())
 }

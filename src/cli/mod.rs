@@ -15,6 +15,8 @@ pub mod kernels;
 pub mod ops;
 pub mod output;
 pub mod resize;
+pub mod tof;
+pub mod tof_plot;
 pub mod track;
 
 use std::process::ExitCode;
@@ -72,6 +74,12 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
     Demo(demo::DemoArgs),
+    /// Simulators: `peregrine sim tof` writes a time-of-flight sequence folder.
+    #[command(subcommand)]
+    Sim(tof::SimCommand),
+    /// Time-of-flight localizer: `peregrine tof map` and `peregrine tof locate`.
+    #[command(subcommand)]
+    Tof(tof::TofCommand),
 }
 
 /// The long `--version` text: version, build profile and the CPU features compiled in.
@@ -103,6 +111,9 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::Track(a) => track::track(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
+        Command::Sim(tof::SimCommand::Tof(a)) => tof::sim_tof(&a),
+        Command::Tof(tof::TofCommand::Map(a)) => tof::tof_map(&a),
+        Command::Tof(tof::TofCommand::Locate(a)) => tof::tof_locate(&a),
     }
 }
 

@@ -428,7 +428,8 @@ mod tests {
         assert_eq!(q, p);
         let seq = Sequence::open(dir.join("test")).unwrap();
         let loc = Localizer::new(map, TofParams { mounting: seq.info.mounting, ..p }).unwrap();
-        let (results, traj) = locate_sequence(&loc, &seq, |_| {}).unwrap();
+        let (results, traj, ms) = locate_sequence(&loc, &seq, |_| {}).unwrap();
+        assert_eq!(ms.len(), results.len());
         let gt = seq.ground_truth.clone().unwrap();
         let m = metrics(&results, &gt.poses, &loc.map, &vec![0.0; results.len()]);
         // Tolerances: a smaller map (180 frames) than the evaluation's 480, so looser than the goals

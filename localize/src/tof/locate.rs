@@ -16,7 +16,11 @@
 //!         best = candidate with the smallest Σ_k |r_k − s_k| / τ_k;  other = best candidate naming other landmarks
 //!         skip r if other exists and d(best) ≥ ratio · d(other)        (ambiguous)
 //!         identification (r, best)
-//! pose = median(chebyshev_filter(identification poses, k))
+//! pose = median(chebyshev_filter(identification poses, k))                 (faithful: always this, the paper's)
+//! invariant with refine (default; our addition, see super::refine):
+//!     the identifications of each of the verify_cells (3) best distinct consensus cells give a pose as above;
+//!     each pose is refined by least squares over all corners matched to landmarks by proximity, and the one
+//!     explaining the most corners (inliers; then the smaller RMS) is the frame's pose
 //! ```
 //! Longest pairs first: the heading error of an estimate falls as 1 / baseline. Endpoints are put in
 //! correspondence by their canonical order ([`super::relations`]): first with first.
@@ -37,6 +41,7 @@ use super::corners::{CornerDetector, FrameStats, ObservedCorner, detect_corners_
 use super::map::TofMap;
 use super::params::{TofParams, Variant};
 use super::pose::{chebyshev_filter, median_pose, pose_from_pair};
+use super::refine::LandmarkGrid;
 use super::relations::{RelationIndex, identifies, relations, tolerances};
 use crate::error::{Error, Result};
 use crate::sim::{Pose2, TofFrame};
@@ -60,6 +65,8 @@ pub struct Identification {
 /// Why a frame was not localized.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NotLocalized {
+    /// Every pixel of the frame had invalid (or non-finite) depth.
+    AllInvalidDepth,
     /// Fewer than two usable corners.
     FewCorners {
         /// Usable corners.
@@ -85,6 +92,8 @@ pub struct FrameResult {
     pub stats: FrameStats,
     /// Relations dropped for a near-zero slope denominator (faithful variant).
     pub degenerate_relations: usize,
+    /// Corners within the last refinement radius of a map landmark at the final pose (0 without `refine`).
+    pub inliers: usize,
 }
 
 /// A map with its relation index, ready to localize frames: the library side of `peregrine tof locate`.
@@ -97,6 +106,7 @@ pub struct Localizer {
     /// Corner detector ([`harris_corners`] unless replaced).
     pub detector: CornerDetector,
     index: RelationIndex,
+    grid: LandmarkGrid,
 }
 
 impl Localizer {
@@ -116,7 +126,8 @@ impl Localizer {
         if index.cells() == 0 || map.landmarks.is_empty() {
             return Err(Error::EmptyMap);
         }
-        Ok(Localizer { map, params, detector: harris_corners, index })
+        let grid = LandmarkGrid::new(&map, params.min_landmark_views);
+        Ok(Localizer { map, params, detector: harris_corners, index, grid })
     }
 
     /// Localizes one frame (module doc). Errors only for unusable input (wrong shape, all-invalid depth); a frame
@@ -136,6 +147,7 @@ impl Localizer {
             identifications: Vec::new(),
             stats,
             degenerate_relations: 0,
+            inliers: 0,
         };
         if res.corners.len() < 2 {
             return res;
@@ -143,32 +155,57 @@ impl Localizer {
         let (mut rels, degenerate) = relations(&res.corners, p.variant, p);
         res.degenerate_relations = degenerate;
         rels.sort_by(|a, b| a.level.cmp(&b.level).then(b.desc[0].total_cmp(&a.desc[0])));
-        if p.consensus {
-            self.identify_by_consensus(&rels, &mut res);
+        let refine = p.refine && p.variant == Variant::Invariant;
+        let sets = if p.consensus {
+            self.identify_by_consensus(&rels, &res.corners, if refine { p.verify_cells } else { 1 })
         } else {
-            self.identify_first(&rels, &mut res);
+            vec![self.identify_first(&rels, &res.corners)]
+        };
+        // Step 5 on each candidate set (one set unless `refine`): Chebyshev filter, median; then, with `refine`,
+        // the verification and least-squares refinement of `super::refine`, keeping the best-supported set.
+        let mut best: Option<(Vec<Identification>, Pose2, usize, f64)> = None;
+        let mut most = 0;
+        for mut ids in sets {
+            most = most.max(ids.len());
+            if ids.len() < p.min_identifications {
+                continue;
+            }
+            let est: Vec<Pose2> = ids.iter().map(|i| i.estimate).collect();
+            let keep = chebyshev_filter(&est, p.chebyshev_k);
+            for &i in &keep {
+                ids[i].kept = true;
+            }
+            let surv: Vec<Pose2> = keep.iter().map(|&i| est[i]).collect();
+            let Some(pose) = median_pose(&surv) else { continue };
+            if !refine {
+                best = Some((ids, pose, 0, 0.0));
+                break;
+            }
+            let r = super::refine::refine(pose, &res.corners, &self.map, &self.grid, &p.refine_radii);
+            let better = best.as_ref().is_none_or(|b| r.inliers > b.2 || (r.inliers == b.2 && r.rms < b.3));
+            if better {
+                best = Some((ids, r.pose, r.inliers, r.rms));
+            }
         }
-        let est: Vec<Pose2> = res.identifications.iter().map(|i| i.estimate).collect();
-        if est.len() < p.min_identifications {
-            res.pose = Err(NotLocalized::FewIdentifications { found: est.len() });
-            return res;
+        match best {
+            Some((ids, pose, inliers, _)) => {
+                res.identifications = ids;
+                res.inliers = inliers;
+                res.pose = Ok(pose);
+            }
+            None => res.pose = Err(NotLocalized::FewIdentifications { found: most }),
         }
-        let keep = chebyshev_filter(&est, p.chebyshev_k);
-        for &i in &keep {
-            res.identifications[i].kept = true;
-        }
-        let surv: Vec<Pose2> = keep.iter().map(|&i| est[i]).collect();
-        res.pose = median_pose(&surv).ok_or(NotLocalized::FewIdentifications { found: 0 });
         res
     }
 
     /// The paper's identification: relations in order, each resolved on its own (module doc), first
     /// `max_identifications` kept.
-    fn identify_first(&self, rels: &[super::relations::Relation], res: &mut FrameResult) {
+    fn identify_first(&self, rels: &[super::relations::Relation], corners: &[ObservedCorner]) -> Vec<Identification> {
         let p = &self.params;
         let tol = tolerances(p);
+        let mut out = Vec::new();
         for r in rels {
-            if res.identifications.len() >= p.max_identifications {
+            if out.len() >= p.max_identifications {
                 break;
             }
             let mut best: Option<(f64, u32)> = None;
@@ -197,25 +234,27 @@ impl Localizer {
                 continue;
             }
             let xy = |v: DVec3| DVec2::new(v.x, v.y);
-            let (ca, cb) = (&res.corners[r.a], &res.corners[r.b]);
+            let (ca, cb) = (&corners[r.a], &corners[r.b]);
             let (la, lb) = (self.map.landmarks[bs.a as usize].pos, self.map.landmarks[bs.b as usize].pos);
             let Some(estimate) = pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline) else {
                 continue;
             };
-            res.identifications.push(Identification {
-                level: r.level,
-                observed: (r.a, r.b),
-                landmarks: (bs.a, bs.b),
-                estimate,
-                kept: false,
-            });
+            out.push(Identification { level: r.level, observed: (r.a, r.b), landmarks: (bs.a, bs.b), estimate, kept: false });
         }
+        out
     }
 
     /// Consensus identification: every candidate of every relation (up to `max_hypotheses`) votes for its pose in
     /// a (10 cm, 10 cm, 3°) grid; the identifications are then the candidates, one per relation and in relation
     /// order, whose pose lies within (20 cm, 20 cm, 6°) of the best-supported cell, at most `max_identifications`.
-    fn identify_by_consensus(&self, rels: &[super::relations::Relation], res: &mut FrameResult) {
+    /// Returns one such set for each of the `cells` best-supported cells that are not within two cells of a better
+    /// one (best first; `cells = 1` is the plain consensus).
+    fn identify_by_consensus(
+        &self,
+        rels: &[super::relations::Relation],
+        corners: &[ObservedCorner],
+        cells: usize,
+    ) -> Vec<Vec<Identification>> {
         let p = &self.params;
         let tol = tolerances(p);
         let xy = |v: DVec3| DVec2::new(v.x, v.y);
@@ -225,7 +264,7 @@ impl Localizer {
             if hyp.len() >= p.max_hypotheses {
                 break;
             }
-            let (ca, cb) = (&res.corners[r.a], &res.corners[r.b]);
+            let (ca, cb) = (&corners[r.a], &corners[r.b]);
             let mut seen: Vec<(u32, u32)> = Vec::new();
             self.index.candidates(r.level, &r.desc, |id| {
                 let s = &self.map.relations[id as usize];
@@ -240,58 +279,75 @@ impl Localizer {
             });
         }
         if hyp.is_empty() {
-            return;
+            return Vec::new();
         }
         let (cxy, cth) = (0.10, 3f64.to_radians());
+        let nth = (std::f64::consts::TAU / cth).ceil() as i64;
         let bin = |q: &Pose2| {
-            (
-                (q.x / cxy).floor() as i64,
-                (q.y / cxy).floor() as i64,
-                (crate::sim::wrap_angle(q.theta) / cth).floor() as i64,
-            )
+            ((q.x / cxy).floor() as i64, (q.y / cxy).floor() as i64, (crate::sim::wrap_angle(q.theta) / cth).floor() as i64)
         };
         let mut votes: std::collections::HashMap<(i64, i64, i64), u32> = std::collections::HashMap::new();
         for (_, _, q) in &hyp {
             *votes.entry(bin(q)).or_default() += 1;
         }
-        let nth = (std::f64::consts::TAU / cth).ceil() as i64;
+        let wrap_t = |t: i64| (t + nth / 2).rem_euclid(nth) - nth / 2;
         let support = |c: &(i64, i64, i64)| -> u32 {
             let mut n = 0;
             for dx in -1..=1 {
                 for dy in -1..=1 {
                     for dt in -1..=1 {
-                        let t = (c.2 + dt + nth / 2).rem_euclid(nth) - nth / 2;
-                        n += votes.get(&(c.0 + dx, c.1 + dy, t)).copied().unwrap_or(0);
+                        n += votes.get(&(c.0 + dx, c.1 + dy, wrap_t(c.2 + dt))).copied().unwrap_or(0);
                     }
                 }
             }
             n
         };
-        // Best cell; ties broken by the cell key so the result does not depend on hash order.
-        let best = votes.keys().map(|c| (support(c), std::cmp::Reverse(*c))).max().map(|(_, c)| c.0);
-        let Some(best) = best else { return };
-        let centre = Pose2::new((best.0 as f64 + 0.5) * cxy, (best.1 as f64 + 0.5) * cxy, (best.2 as f64 + 0.5) * cth);
-        let mut used = vec![false; rels.len()];
-        for (ri, lm, q) in hyp {
-            if res.identifications.len() >= p.max_identifications {
+        // Cells by support; ties broken by the cell key so the result does not depend on hash order.
+        let mut ranked: Vec<(u32, std::cmp::Reverse<(i64, i64, i64)>)> =
+            votes.keys().map(|c| (support(c), std::cmp::Reverse(*c))).collect();
+        ranked.sort_unstable_by(|a, b| b.cmp(a));
+        let mut chosen: Vec<(i64, i64, i64)> = Vec::new();
+        for (_, std::cmp::Reverse(c)) in ranked {
+            if chosen.len() >= cells.max(1) {
                 break;
             }
-            let close = (q.x - centre.x).abs() < 2.0 * cxy
-                && (q.y - centre.y).abs() < 2.0 * cxy
-                && crate::sim::wrap_angle(q.theta - centre.theta).abs() < 2.0 * cth;
-            if !close || used[ri] {
-                continue;
+            let near = |o: &(i64, i64, i64)| {
+                (o.0 - c.0).abs() <= 2 && (o.1 - c.1).abs() <= 2 && wrap_t(o.2 - c.2).abs() <= 2
+            };
+            if !chosen.iter().any(near) {
+                chosen.push(c);
             }
-            used[ri] = true;
-            let r = &rels[ri];
-            res.identifications.push(Identification {
-                level: r.level,
-                observed: (r.a, r.b),
-                landmarks: lm,
-                estimate: q,
-                kept: false,
-            });
         }
+        chosen
+            .iter()
+            .map(|best| {
+                let centre =
+                    Pose2::new((best.0 as f64 + 0.5) * cxy, (best.1 as f64 + 0.5) * cxy, (best.2 as f64 + 0.5) * cth);
+                let mut used = vec![false; rels.len()];
+                let mut ids = Vec::new();
+                for &(ri, lm, q) in &hyp {
+                    if ids.len() >= p.max_identifications {
+                        break;
+                    }
+                    let close = (q.x - centre.x).abs() < 2.0 * cxy
+                        && (q.y - centre.y).abs() < 2.0 * cxy
+                        && crate::sim::wrap_angle(q.theta - centre.theta).abs() < 2.0 * cth;
+                    if !close || used[ri] {
+                        continue;
+                    }
+                    used[ri] = true;
+                    let r = &rels[ri];
+                    ids.push(Identification {
+                        level: r.level,
+                        observed: (r.a, r.b),
+                        landmarks: lm,
+                        estimate: q,
+                        kept: false,
+                    });
+                }
+                ids
+            })
+            .collect()
     }
 
     /// Optional map update: adds a localized frame's corners and relations to the map at its estimated pose, and
@@ -306,6 +362,7 @@ impl Localizer {
                 self.index.insert(id, r.level, &r.desc);
             }
         }
+        self.grid = LandmarkGrid::new(&self.map, self.params.min_landmark_views);
         added.len()
     }
 

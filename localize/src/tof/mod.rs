@@ -36,6 +36,7 @@ pub mod map;
 pub mod mapfile;
 pub mod params;
 pub mod pose;
+pub mod refine;
 pub mod relations;
 
 pub use corners::{CornerDetector, FrameStats, ObservedCorner, detect_corners, detect_corners_with, harris_corners};
@@ -59,26 +60,32 @@ pub fn map_sequence(seq: &Sequence, p: &TofParams) -> Result<TofMap> {
 
 /// Localizes every frame of a sequence folder (`peregrine tof locate`); `progress(i)` after each frame. Set
 /// `loc.params.mounting` to `seq.info.mounting` first (the camera's mounting is in the sequence's camera.json). Returns the
-/// per-frame results and the estimated trajectory (localized frames only, with the sequence's timestamps).
+/// per-frame results, the estimated trajectory (localized frames only, with the sequence's timestamps) and the
+/// milliseconds [`Localizer::locate`] took on each frame (reading the file excluded).
 pub fn locate_sequence(
     loc: &Localizer,
     seq: &Sequence,
     mut progress: impl FnMut(usize),
-) -> Result<(Vec<FrameResult>, Trajectory)> {
+) -> Result<(Vec<FrameResult>, Trajectory, Vec<f64>)> {
     let mut out = Vec::with_capacity(seq.len());
     let mut traj = Trajectory::default();
+    let mut ms = Vec::with_capacity(seq.len());
     for i in 0..seq.len() {
+        let frame = seq.frame(i)?;
+        let t0 = std::time::Instant::now();
         // A frame without any valid depth is "not localized", not the end of the run.
-        let r = match loc.locate(&seq.frame(i)?) {
-            Err(Error::AllInvalidDepth { .. }) => FrameResult {
-                pose: Err(NotLocalized::FewCorners { usable: 0 }),
+        let r = match loc.locate(&frame) {
+            Err(Error::AllInvalidDepth { pixels, .. }) => FrameResult {
+                pose: Err(NotLocalized::AllInvalidDepth),
                 corners: Vec::new(),
                 identifications: Vec::new(),
-                stats: FrameStats::default(),
+                stats: FrameStats { invalid_pixels: pixels, ..FrameStats::default() },
                 degenerate_relations: 0,
+                inliers: 0,
             },
             other => other?,
         };
+        ms.push(t0.elapsed().as_secs_f64() * 1e3);
         if let Ok(p) = r.pose {
             traj.times.push(seq.ground_truth.as_ref().map_or(i as f64 * 0.1, |g| g.times[i]));
             traj.poses.push(p);
@@ -86,5 +93,5 @@ pub fn locate_sequence(
         out.push(r);
         progress(i);
     }
-    Ok((out, traj))
+    Ok((out, traj, ms))
 }

@@ -28,7 +28,9 @@ impl std::str::FromStr for Variant {
 }
 
 /// Parameters of corner detection, relations, identification and pose (defaults in brackets).
+/// Map files store these as JSON; fields missing from an older file take their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TofParams {
     /// Depth mapped to grey 0 (0.3 m).
     pub z_near: f64,
@@ -90,6 +92,14 @@ pub struct TofParams {
     pub chebyshev_k: f64,
     /// Fewer surviving identifications than this: not localized (1).
     pub min_identifications: usize,
+    /// Invariant variant only: verify the `verify_cells` best consensus cells and refine the pose by least squares
+    /// over all corners matched to landmarks by proximity (true; our addition, see `refine`). The faithful variant
+    /// always reports the paper's Chebyshev + median.
+    pub refine: bool,
+    /// Consensus cells verified when `refine` (3).
+    pub verify_cells: usize,
+    /// Correspondence radii of the refinement passes, metres, each ≤ 0.15 (0.15, 0.08, 0.05).
+    pub refine_radii: [f64; 3],
     /// Relation descriptor.
     pub variant: Variant,
     /// The camera's mounting on the robot.
@@ -127,6 +137,9 @@ impl Default for TofParams {
             min_baseline: 0.15,
             chebyshev_k: 1.6,
             min_identifications: 1,
+            refine: true,
+            verify_cells: 3,
+            refine_radii: [0.15, 0.08, 0.05],
             variant: Variant::Faithful,
             mounting: Mounting::default(),
         }
@@ -178,6 +191,9 @@ impl TofParams {
         }
         if self.max_identifications == 0 || self.min_identifications == 0 {
             return Err(Error::param("max/min_identifications", self.max_identifications, "must be > 0"));
+        }
+        if self.verify_cells == 0 || !self.refine_radii.iter().all(|&r| r.is_finite() && r > 0.0 && r <= 0.15) {
+            return Err(Error::param("verify_cells/refine_radii", self.verify_cells, "need >= 1 cell, radii in (0, 0.15]"));
         }
         let m = &self.mounting;
         if !(m.height.is_finite() && m.forward.is_finite() && m.tilt_deg.is_finite() && m.tilt_deg.abs() < 89.0) {
