@@ -221,9 +221,11 @@ pub fn evaluate(cfg: &EvalConfig, map: &TofMap, variants: &[Variant]) -> Result<
                 let (results, ms) = peregrine_kernels::par::with_threads(1, || -> Result<_> {
                     let mut results = Vec::with_capacity(frames.len());
                     let mut ms = Vec::with_capacity(frames.len());
+                    let mut prior = None;
                     for f in &frames {
                         let t0 = Instant::now();
-                        let r = loc.locate(f)?;
+                        let r = loc.locate_with_prior(f, prior)?;
+                        prior = r.pose.ok();
                         ms.push(t0.elapsed().as_secs_f64() * 1e3);
                         results.push(r);
                     }

@@ -20,7 +20,10 @@
 //! invariant with refine (default; our addition, see super::refine):
 //!     the identifications of each of the verify_cells (3) best distinct consensus cells give a pose as above;
 //!     each pose is refined by least squares over all corners matched to landmarks by proximity, and the one
-//!     explaining the most corners (inliers; then the smaller RMS) is the frame's pose
+//!     explaining the most corners (inliers; then the smaller RMS) is the frame's pose; with `track` and the
+//!     previous frame's pose as a prior (`locate_with_prior`), the prior's cell is verified too and wins when it
+//!     explains ≥ track_ratio (0.8) of the best cell's inliers (the lab's copies of identical furniture explain
+//!     a frame as well as the truth, and only continuity tells them apart)
 //! ```
 //! Longest pairs first: the heading error of an estimate falls as 1 / baseline. Endpoints are put in
 //! correspondence by their canonical order ([`super::relations`]): first with first.
@@ -133,13 +136,31 @@ impl Localizer {
     /// Localizes one frame (module doc). Errors only for unusable input (wrong shape, all-invalid depth); a frame
     /// that cannot be localized is an `Ok` with `pose: Err(NotLocalized)`.
     pub fn locate(&self, frame: &TofFrame) -> Result<FrameResult> {
+        self.locate_with_prior(frame, None)
+    }
+
+    /// [`Localizer::locate`] with the pose of the previous frame as a prior (used by the invariant variant with
+    /// `refine` and `track`; ignored otherwise): the consensus cell of the prior is verified besides the best
+    /// cells, and it is kept when it explains at least `track_ratio` of the corners that the best cell explains.
+    pub fn locate_with_prior(&self, frame: &TofFrame, prior: Option<Pose2>) -> Result<FrameResult> {
         let (corners, stats) = detect_corners_with(frame, &self.params, self.detector)?;
-        Ok(self.locate_corners(corners, stats))
+        Ok(self.locate_corners_with_prior(corners, stats, prior))
     }
 
     /// Steps 3–5 on corners found elsewhere (or synthesised by a test): relations, identification, pose.
     #[must_use]
     pub fn locate_corners(&self, corners: Vec<ObservedCorner>, stats: FrameStats) -> FrameResult {
+        self.locate_corners_with_prior(corners, stats, None)
+    }
+
+    /// [`Localizer::locate_corners`] with a prior pose (see [`Localizer::locate_with_prior`]).
+    #[must_use]
+    pub fn locate_corners_with_prior(
+        &self,
+        corners: Vec<ObservedCorner>,
+        stats: FrameStats,
+        prior: Option<Pose2>,
+    ) -> FrameResult {
         let p = &self.params;
         let mut res = FrameResult {
             pose: Err(NotLocalized::FewCorners { usable: corners.len() }),
@@ -156,16 +177,19 @@ impl Localizer {
         res.degenerate_relations = degenerate;
         rels.sort_by(|a, b| a.level.cmp(&b.level).then(b.desc[0].total_cmp(&a.desc[0])));
         let refine = p.refine && p.variant == Variant::Invariant;
+        let prior = prior.filter(|_| refine && p.track && p.consensus);
         let sets = if p.consensus {
-            self.identify_by_consensus(&rels, &res.corners, if refine { p.verify_cells } else { 1 })
+            self.identify_by_consensus(&rels, &res.corners, if refine { p.verify_cells } else { 1 }, prior)
         } else {
             vec![self.identify_first(&rels, &res.corners)]
         };
         // Step 5 on each candidate set (one set unless `refine`): Chebyshev filter, median; then, with `refine`,
         // the verification and least-squares refinement of `super::refine`, keeping the best-supported set.
         let mut best: Option<(Vec<Identification>, Pose2, usize, f64)> = None;
+        let mut tracked: Option<(Vec<Identification>, Pose2, usize, f64)> = None;
         let mut most = 0;
-        for mut ids in sets {
+        let n_sets = sets.len();
+        for (k, mut ids) in sets.into_iter().enumerate() {
             most = most.max(ids.len());
             if ids.len() < p.min_identifications {
                 continue;
@@ -182,10 +206,19 @@ impl Localizer {
                 break;
             }
             let r = super::refine::refine(pose, &res.corners, &self.map, &self.grid, &p.refine_radii);
+            if prior.is_some() && k + 1 == n_sets {
+                tracked = Some((ids, r.pose, r.inliers, r.rms));
+                continue;
+            }
             let better = best.as_ref().is_none_or(|b| r.inliers > b.2 || (r.inliers == b.2 && r.rms < b.3));
             if better {
                 best = Some((ids, r.pose, r.inliers, r.rms));
             }
+        }
+        if let Some(t) = tracked
+            && best.as_ref().is_none_or(|b| t.2 as f64 >= p.track_ratio * b.2 as f64)
+        {
+            best = Some(t);
         }
         match best {
             Some((ids, pose, inliers, _)) => {
@@ -248,12 +281,13 @@ impl Localizer {
     /// a (10 cm, 10 cm, 3°) grid; the identifications are then the candidates, one per relation and in relation
     /// order, whose pose lies within (20 cm, 20 cm, 6°) of the best-supported cell, at most `max_identifications`.
     /// Returns one such set for each of the `cells` best-supported cells that are not within two cells of a better
-    /// one (best first; `cells = 1` is the plain consensus).
+    /// one (best first; `cells = 1` is the plain consensus), then, with a prior, the set of the prior's cell.
     fn identify_by_consensus(
         &self,
         rels: &[super::relations::Relation],
         corners: &[ObservedCorner],
         cells: usize,
+        prior: Option<Pose2>,
     ) -> Vec<Vec<Identification>> {
         let p = &self.params;
         let tol = tolerances(p);
@@ -317,6 +351,10 @@ impl Localizer {
             if !chosen.iter().any(near) {
                 chosen.push(c);
             }
+        }
+        // The prior's cell goes last (the caller knows it is the prior's).
+        if let Some(q) = prior {
+            chosen.push(bin(&q));
         }
         chosen
             .iter()
@@ -454,6 +492,28 @@ mod tests {
         let res =
             loc.locate_corners(observe(&pts, Pose2::new(0.5, -0.2, 0.05 + 0.087), &p.mounting), FrameStats::default());
         assert!(res.pose.is_err());
+    }
+
+    #[test]
+    fn the_prior_decides_between_identical_copies() {
+        // Two identical groups of corners 3 m apart: a frame of one group is explained equally well by both.
+        let p = TofParams { min_landmark_views: 1, variant: Variant::Invariant, ..TofParams::default() };
+        let pts = world_points(10, 3);
+        let copy: Vec<DVec3> = pts.iter().map(|q| *q + DVec3::new(0.0, 3.0, 0.0)).collect();
+        let mut map = TofMap::new();
+        map.add_frame(&observe(&pts, Pose2::default(), &p.mounting), Pose2::default(), &p);
+        map.add_frame(&observe(&copy, Pose2::default(), &p.mounting), Pose2::default(), &p);
+        let loc = Localizer::new(map, p).unwrap();
+        let truth = Pose2::new(0.3, -0.2, 0.1);
+        let twin = Pose2::new(0.3, 2.8, 0.1);
+        for (prior, want) in [(Pose2::new(0.35, -0.25, 0.12), truth), (Pose2::new(0.25, 2.85, 0.08), twin)] {
+            let res = loc.locate_corners_with_prior(observe(&pts, truth, &p.mounting), FrameStats::default(), Some(prior));
+            let got = res.pose.unwrap();
+            // Tolerance: noise-free corners, so only rounding: 1e-9 m and 1e-9 rad.
+            assert!((got.x - want.x).abs() < 1e-9 && (got.y - want.y).abs() < 1e-9, "{got:?} want {want:?}");
+            assert!(crate::sim::wrap_angle(got.theta - want.theta).abs() < 1e-9);
+            assert_eq!(res.inliers, 10);
+        }
     }
 
     #[test]

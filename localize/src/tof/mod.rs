@@ -8,6 +8,8 @@
 //!   3. relations of every same-level pair: faithful (N, Sy = dx/dy, Sz = dx/dz) or invariant (N, Δh, h̄)
 //!   4. identification: |N1 − N2| < τ_si, |S1 − S2| < τ_sl (or τ_h), through a grid index; ≤ 10, level 1 first
 //!   5. one planar pose (x, y, θ) per identification from its two corners; Chebyshev filter (k = 1.6); median
+//!      (invariant variant, our addition: verification of the best consensus cells, least-squares refinement
+//!      over all corners matched by proximity, previous-frame prior in sequences: [`refine`], [`locate`])
 //!   6. map: relations stored with known poses ([`build_map`]); optionally extended with localized frames
 //!      ([`Localizer::update_map`])
 //! ```
@@ -20,6 +22,8 @@
 //!   variant) ([`relations`]);
 //! * several candidates: pose consensus over all candidates (default), or the paper-order closest-candidate rule
 //!   with a ratio test ([`locate`]);
+//! * the faithful variant reports the paper's Chebyshev + median pose; the invariant variant (with `refine`,
+//!   `track`, the defaults) refines it: our additions, documented in [`refine`] and [`locate`];
 //! * landmarks seen fewer than 3 times while mapping, and corners within 5 px of the border, are not used;
 //! * flying pixels (between both neighbours, far from both) are made invalid before the grey image ([`corners`]);
 //! * non-finite coordinates are counted and treated as invalid pixels, so they never reach a pose ([`corners`]).
@@ -70,11 +74,13 @@ pub fn locate_sequence(
     let mut out = Vec::with_capacity(seq.len());
     let mut traj = Trajectory::default();
     let mut ms = Vec::with_capacity(seq.len());
+    // The previous frame's pose, when it was localized (used by the invariant variant's `track`).
+    let mut prior = None;
     for i in 0..seq.len() {
         let frame = seq.frame(i)?;
         let t0 = std::time::Instant::now();
         // A frame without any valid depth is "not localized", not the end of the run.
-        let r = match loc.locate(&frame) {
+        let r = match loc.locate_with_prior(&frame, prior) {
             Err(Error::AllInvalidDepth { pixels, .. }) => FrameResult {
                 pose: Err(NotLocalized::AllInvalidDepth),
                 corners: Vec::new(),
@@ -86,6 +92,7 @@ pub fn locate_sequence(
             other => other?,
         };
         ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        prior = r.pose.ok();
         if let Ok(p) = r.pose {
             traj.times.push(seq.ground_truth.as_ref().map_or(i as f64 * 0.1, |g| g.times[i]));
             traj.poses.push(p);

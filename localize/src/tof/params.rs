@@ -100,6 +100,11 @@ pub struct TofParams {
     pub verify_cells: usize,
     /// Correspondence radii of the refinement passes, metres, each ≤ 0.15 (0.15, 0.08, 0.05).
     pub refine_radii: [f64; 3],
+    /// Invariant variant with `refine` only: use the previous frame's pose as a prior in sequences (true; our
+    /// addition, see `locate`). Single frames ([`crate::tof::Localizer::locate`]) have no prior.
+    pub track: bool,
+    /// The prior's cell wins when its inliers are at least this share of the best cell's (0.8).
+    pub track_ratio: f64,
     /// Relation descriptor.
     pub variant: Variant,
     /// The camera's mounting on the robot.
@@ -140,6 +145,8 @@ impl Default for TofParams {
             refine: true,
             verify_cells: 3,
             refine_radii: [0.15, 0.08, 0.05],
+            track: true,
+            track_ratio: 0.8,
             variant: Variant::Faithful,
             mounting: Mounting::default(),
         }
@@ -194,6 +201,9 @@ impl TofParams {
         }
         if self.verify_cells == 0 || !self.refine_radii.iter().all(|&r| r.is_finite() && r > 0.0 && r <= 0.15) {
             return Err(Error::param("verify_cells/refine_radii", self.verify_cells, "need >= 1 cell, radii in (0, 0.15]"));
+        }
+        if !(self.track_ratio.is_finite() && self.track_ratio > 0.0) {
+            return Err(Error::param("track_ratio", self.track_ratio, "must be finite and > 0"));
         }
         let m = &self.mounting;
         if !(m.height.is_finite() && m.forward.is_finite() && m.tilt_deg.is_finite() && m.tilt_deg.abs() < 89.0) {
