@@ -281,7 +281,16 @@ fn demo_writes_its_outputs() {
     let out = p(&d, "demo-out");
     let o = ok(&["demo", "--out", &out]);
     assert!(o.stdout.contains("goodFeaturesToTrack") && o.stdout.contains("ToF localizer"), "{}", o.stdout);
-    for f in ["gray.png", "equalized.png", "blur_5x5.png", "sobel_dx.png", "harris.png", "min_eig.png", "corners.png", "tof_top_view.png"] {
+    for f in [
+        "gray.png",
+        "equalized.png",
+        "blur_5x5.png",
+        "sobel_dx.png",
+        "harris.png",
+        "min_eig.png",
+        "corners.png",
+        "tof_top_view.png",
+    ] {
         assert!(d.join("demo-out").join(f).is_file(), "{f} missing");
     }
     let json = std::fs::read_to_string(d.join("demo-out/corners.json")).unwrap();

@@ -143,7 +143,8 @@ fn bad_frames_are_counted_or_refused() {
     assert!(v["not_localized"]["few_corners"].as_u64().unwrap() >= 1, "{v}");
     // Nothing non-finite reaches a pose.
     let tum = std::fs::read_to_string(&est).unwrap();
-    assert!(tum.split_whitespace().all(|w| w.starts_with('#') || w.parse::<f64>().is_ok_and(f64::is_finite)));
+    let rows = tum.lines().filter(|l| !l.starts_with('#'));
+    assert!(rows.flat_map(str::split_whitespace).all(|w| w.parse::<f64>().is_ok_and(f64::is_finite)), "{tum}");
     // A frame of the wrong shape is an error naming the frame.
     put_frame(&seq, 3, &[144, 176, 2], &vec![1.0; 2 * n]);
     let e = fails(&["tof", "locate", &s(&seq), "--map", &s(map), "--out", &s(&est)], 1);
@@ -176,10 +177,9 @@ fn bad_maps_and_scenes_are_refused() {
     fails(&["tof", "locate", &s(&d), "--map", &s(map), "--out", &est], 1);
     // Scenes: not JSON, no object; a missing file.
     let out = s(&d.join("seq"));
-    for (name, text, why) in [
-        ("garbage.json", "{not json", "does not parse"),
-        ("nothing.json", r#"{"objects": []}"#, "describes nothing"),
-    ] {
+    for (name, text, why) in
+        [("garbage.json", "{not json", "does not parse"), ("nothing.json", r#"{"objects": []}"#, "describes nothing")]
+    {
         let p = d.join(name);
         std::fs::write(&p, text).unwrap();
         let e = fails(&["sim", "tof", "--scene", &s(&p), "--frames", "2", "--out", &out], 1);

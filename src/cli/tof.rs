@@ -91,10 +91,12 @@ pub struct TofMapArgs {
 
 /// `peregrine tof locate` arguments.
 #[derive(Debug, clap::Args)]
-#[command(after_help = "EXAMPLE:\n  peregrine tof locate seq-line --map lab.map --variant invariant --out est.tum --plot top.png\n\n\
+#[command(
+    after_help = "EXAMPLE:\n  peregrine tof locate seq-line --map lab.map --variant invariant --out est.tum --plot top.png\n\n\
 Prints one JSON object: frame counts, why frames were not localized, non-finite pixels skipped, and, when the\n\
 folder has groundtruth.txt, \"metrics\" (position error median/p95 in metres, yaw error in degrees, share of\n\
-frames localized, identification precision, milliseconds a frame).")]
+frames localized, identification precision, milliseconds a frame)."
+)]
 pub struct TofLocateArgs {
     /// Sequence folder.
     pub dir: PathBuf,

@@ -79,9 +79,8 @@ pub fn render_top_view(view: &TopView) -> Canvas {
     let s = (560.0 / rw).min(400.0 / rh);
     let (w, h) = ((rw * s + 2.0 * MARGIN).ceil() as usize, (rh * s + 2.0 * MARGIN).ceil() as usize);
     let mut c = Canvas::from_gray(&Image::filled(w.max(200), h + LEGEND_H, 255u8));
-    let px = |p: [f64; 2]| -> (f32, f32) {
-        ((MARGIN + (p[0] - lo[0]) * s) as f32, (MARGIN + (hi[1] - p[1]) * s) as f32)
-    };
+    let px =
+        |p: [f64; 2]| -> (f32, f32) { ((MARGIN + (p[0] - lo[0]) * s) as f32, (MARGIN + (hi[1] - p[1]) * s) as f32) };
     let poly = |c: &mut Canvas, pts: &[[f64; 2]], color: [u8; 3]| {
         for i in 0..pts.len() {
             let (a, b) = (px(pts[i]), px(pts[(i + 1) % pts.len()]));

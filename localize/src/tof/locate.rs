@@ -272,7 +272,13 @@ impl Localizer {
             let Some(estimate) = pose_from_pair(xy(ca.robot), xy(cb.robot), xy(la), xy(lb), p.min_baseline) else {
                 continue;
             };
-            out.push(Identification { level: r.level, observed: (r.a, r.b), landmarks: (bs.a, bs.b), estimate, kept: false });
+            out.push(Identification {
+                level: r.level,
+                observed: (r.a, r.b),
+                landmarks: (bs.a, bs.b),
+                estimate,
+                kept: false,
+            });
         }
         out
     }
@@ -318,7 +324,11 @@ impl Localizer {
         let (cxy, cth) = (0.10, 3f64.to_radians());
         let nth = (std::f64::consts::TAU / cth).ceil() as i64;
         let bin = |q: &Pose2| {
-            ((q.x / cxy).floor() as i64, (q.y / cxy).floor() as i64, (crate::sim::wrap_angle(q.theta) / cth).floor() as i64)
+            (
+                (q.x / cxy).floor() as i64,
+                (q.y / cxy).floor() as i64,
+                (crate::sim::wrap_angle(q.theta) / cth).floor() as i64,
+            )
         };
         let mut votes: std::collections::HashMap<(i64, i64, i64), u32> = std::collections::HashMap::new();
         for (_, _, q) in &hyp {
@@ -345,9 +355,8 @@ impl Localizer {
             if chosen.len() >= cells.max(1) {
                 break;
             }
-            let near = |o: &(i64, i64, i64)| {
-                (o.0 - c.0).abs() <= 2 && (o.1 - c.1).abs() <= 2 && wrap_t(o.2 - c.2).abs() <= 2
-            };
+            let near =
+                |o: &(i64, i64, i64)| (o.0 - c.0).abs() <= 2 && (o.1 - c.1).abs() <= 2 && wrap_t(o.2 - c.2).abs() <= 2;
             if !chosen.iter().any(near) {
                 chosen.push(c);
             }
@@ -507,7 +516,8 @@ mod tests {
         let truth = Pose2::new(0.3, -0.2, 0.1);
         let twin = Pose2::new(0.3, 2.8, 0.1);
         for (prior, want) in [(Pose2::new(0.35, -0.25, 0.12), truth), (Pose2::new(0.25, 2.85, 0.08), twin)] {
-            let res = loc.locate_corners_with_prior(observe(&pts, truth, &p.mounting), FrameStats::default(), Some(prior));
+            let res =
+                loc.locate_corners_with_prior(observe(&pts, truth, &p.mounting), FrameStats::default(), Some(prior));
             let got = res.pose.unwrap();
             // Tolerance: noise-free corners, so only rounding: 1e-9 m and 1e-9 rad.
             assert!((got.x - want.x).abs() < 1e-9 && (got.y - want.y).abs() < 1e-9, "{got:?} want {want:?}");

@@ -200,7 +200,11 @@ impl TofParams {
             return Err(Error::param("max/min_identifications", self.max_identifications, "must be > 0"));
         }
         if self.verify_cells == 0 || !self.refine_radii.iter().all(|&r| r.is_finite() && r > 0.0 && r <= 0.15) {
-            return Err(Error::param("verify_cells/refine_radii", self.verify_cells, "need >= 1 cell, radii in (0, 0.15]"));
+            return Err(Error::param(
+                "verify_cells/refine_radii",
+                self.verify_cells,
+                "need >= 1 cell, radii in (0, 0.15]",
+            ));
         }
         if !(self.track_ratio.is_finite() && self.track_ratio > 0.0) {
             return Err(Error::param("track_ratio", self.track_ratio, "must be finite and > 0"));
