@@ -347,7 +347,8 @@ impl Localizer {
             n
         };
         // Cells by support; ties broken by the cell key so the result does not depend on hash order.
-        let mut ranked: Vec<(u32, std::cmp::Reverse<(i64, i64, i64)>)> =
+        type Cell = (i64, i64, i64);
+        let mut ranked: Vec<(u32, std::cmp::Reverse<Cell>)> =
             votes.keys().map(|c| (support(c), std::cmp::Reverse(*c))).collect();
         ranked.sort_unstable_by(|a, b| b.cmp(a));
         let mut chosen: Vec<(i64, i64, i64)> = Vec::new();
