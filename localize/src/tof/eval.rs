@@ -221,9 +221,11 @@ pub fn evaluate(cfg: &EvalConfig, map: &TofMap, variants: &[Variant]) -> Result<
                 let (results, ms) = peregrine_kernels::par::with_threads(1, || -> Result<_> {
                     let mut results = Vec::with_capacity(frames.len());
                     let mut ms = Vec::with_capacity(frames.len());
+                    let mut prior = None;
                     for f in &frames {
                         let t0 = Instant::now();
-                        let r = loc.locate(f)?;
+                        let r = loc.locate_with_prior(f, prior)?;
+                        prior = r.pose.ok();
                         ms.push(t0.elapsed().as_secs_f64() * 1e3);
                         results.push(r);
                     }
@@ -428,7 +430,8 @@ mod tests {
         assert_eq!(q, p);
         let seq = Sequence::open(dir.join("test")).unwrap();
         let loc = Localizer::new(map, TofParams { mounting: seq.info.mounting, ..p }).unwrap();
-        let (results, traj) = locate_sequence(&loc, &seq, |_| {}).unwrap();
+        let (results, traj, ms) = locate_sequence(&loc, &seq, |_| {}).unwrap();
+        assert_eq!(ms.len(), results.len());
         let gt = seq.ground_truth.clone().unwrap();
         let m = metrics(&results, &gt.poses, &loc.map, &vec![0.0; results.len()]);
         // Tolerances: a smaller map (180 frames) than the evaluation's 480, so looser than the goals
