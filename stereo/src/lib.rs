@@ -3,8 +3,10 @@
 //! Stereo vision on top of `peregrine-kernels`. This crate is a skeleton: its modules name the pieces the stereo
 //! issue fills in (rig model, block matching, semi-global matching, sparse matching, triangulation).
 
+pub mod bm;
 pub mod disparity;
 pub mod error;
+pub mod postprocess;
 pub mod rig;
 pub mod sparse;
 pub mod triangulate;

@@ -1,0 +1,71 @@
+use super::*;
+
+fn pair(w: usize, h: usize, shift: usize) -> (Image<u8>, Image<u8>) {
+    // A textured synthetic scene: seeded noise, the right view shifted by `shift` px.
+    let mut s = 0x2545_f491_u32;
+    let base = Image::<u8>::from_fn(w + shift, h, |_, _| {
+        s ^= s << 13;
+        s ^= s >> 17;
+        s ^= s << 5;
+        (s >> 24) as u8
+    });
+    let left = Image::from_fn(w, h, |x, y| base.get(x, y).unwrap());
+    let right = Image::from_fn(w, h, |x, y| base.get(x + shift, y).unwrap());
+    (left, right)
+}
+
+#[test]
+fn finds_a_known_shift() {
+    let (l, r) = pair(120, 60, 7);
+    let p = StereoBmParams { num_disparities: 16, block_size: 9, ..Default::default() };
+    let d = stereo_bm(l.view(), r.view(), &p).unwrap();
+    let roi = valid_disparity_roi(120, 60, 0, 16, 9).unwrap();
+    let inner = d.get(roi.x + 10, 30).unwrap();
+    assert_eq!(inner, 7 * 16);
+}
+
+#[test]
+fn bands_do_not_change_the_result() {
+    let (l, r) = pair(150, 77, 5);
+    for p in [
+        StereoBmParams { num_disparities: 32, block_size: 7, disp12_max_diff: 1, ..Default::default() },
+        StereoBmParams { num_disparities: 16, block_size: 25, pre_filter_cap: 40, ..Default::default() },
+    ] {
+        let one = stereo_bm_bands(l.view(), r.view(), &p, 1).unwrap();
+        for bands in [2, 3, 7, 64] {
+            assert_eq!(stereo_bm_bands(l.view(), r.view(), &p, bands).unwrap(), one, "bands {bands}");
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let (l, r) = pair(120, 60, 3);
+    let ok = StereoBmParams { num_disparities: 16, block_size: 9, ..Default::default() };
+    // different sizes
+    let small = Image::<u8>::new(119, 60);
+    assert!(stereo_bm(l.view(), small.view(), &ok).is_err());
+    // empty
+    let e = Image::<u8>::new(0, 0);
+    assert!(stereo_bm(e.view(), e.view(), &ok).is_err());
+    let cases = [
+        StereoBmParams { num_disparities: 0, ..ok.clone() },
+        StereoBmParams { num_disparities: 24, ..ok.clone() },
+        StereoBmParams { num_disparities: -16, ..ok.clone() },
+        StereoBmParams { block_size: 8, ..ok.clone() },
+        StereoBmParams { block_size: 3, ..ok.clone() },
+        StereoBmParams { block_size: 61, ..ok.clone() },
+        StereoBmParams { block_size: 257, ..ok.clone() },
+        StereoBmParams { pre_filter_cap: 0, ..ok.clone() },
+        StereoBmParams { pre_filter_cap: 64, ..ok.clone() },
+        StereoBmParams { pre_filter_size: 4, ..ok.clone() },
+        StereoBmParams { texture_threshold: -1, ..ok.clone() },
+        StereoBmParams { uniqueness_ratio: -1, ..ok.clone() },
+        // narrower than the disparity range plus the block
+        StereoBmParams { num_disparities: 112, block_size: 15, ..ok.clone() },
+    ];
+    for p in cases {
+        assert!(stereo_bm(l.view(), r.view(), &p).is_err(), "{p:?}");
+    }
+    assert!(stereo_bm(l.view(), r.view(), &ok).is_ok());
+}
