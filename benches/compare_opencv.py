@@ -99,7 +99,13 @@ def cv2_kernels(cv2, np):
         pts = cv2.goodFeaturesToTrack(img, 500, 0.01, 7)
         return lambda: timed(lambda: cv2.calcOpticalFlowPyrLK(img, nxt, pts, None, winSize=(21, 21), maxLevel=3))
 
+    def stereo_bm(img):
+        right = np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+        bm = cv2.StereoBM_create(64, 15)
+        return lambda: timed(lambda: bm.compute(img, right))
+
     return {
+        "stereo_bm": stereo_bm,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
         "gaussian_blur_u8_sigma1.6": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (0, 0), 1.6)),

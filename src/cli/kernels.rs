@@ -21,6 +21,7 @@ use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, schar
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::pyramid::pyr_down;
+use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -32,6 +33,8 @@ pub enum Family {
     Corners,
     /// Pyramids and Lucas-Kanade tracking (`benches/flow.rs`).
     Flow,
+    /// Dense stereo matching (`benches/stereo.rs`).
+    Stereo,
 }
 
 /// One timed call, returning the time it took.
@@ -92,6 +95,19 @@ pub fn shifted_2_5_1_5(img: &Image<u8>) -> Image<u8> {
 /// LK parameters of the bench: window 21×21, max level 3, OpenCV's other defaults.
 pub fn bench_lk_params() -> LkParams {
     LkParams { win_size: (21, 21), max_level: 3, ..LkParams::default() }
+}
+
+/// The bench's stereo pair when none is given: the image and a copy shifted 8 px left (right(x) = left(x + 8), the
+/// last column repeated), as `compare_opencv.py` builds it.
+pub fn stereo_shifted_pair(img: &Image<u8>) -> (Image<u8>, Image<u8>) {
+    let (w, h) = img.size();
+    let right = Image::from_fn(w, h, |x, y| img.row(y)[(x + 8).min(w - 1)]);
+    (img.clone(), right)
+}
+
+/// StereoBM parameters of the bench: 64 disparities, block 15, OpenCV's other defaults.
+pub fn bench_bm_params() -> StereoBmParams {
+    StereoBmParams { num_disparities: 64, block_size: 15, ..StereoBmParams::default() }
 }
 
 /// Every bench kernel, in the order `peregrine bench` runs them.
@@ -230,6 +246,23 @@ pub const KERNELS: &[KernelSpec] = &[
                 .collect();
             let p = bench_lk_params();
             Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
+        },
+    },
+    KernelSpec {
+        name: "stereo_bm",
+        what: "StereoBM(64, 15).compute(left, right) on the image and a copy shifted 8 px left",
+        family: Family::Stereo,
+        prepare: |img| {
+            let (l, r) = stereo_shifted_pair(img);
+            let p = bench_bm_params();
+            Ok(Box::new(move || {
+                timed(|| stereo_bm(l.view(), r.view(), &p).map_err(|e| peregrine::Error::InvalidParameter {
+                    what: "stereo_bm",
+                    name: "bench",
+                    value: e.to_string(),
+                    reason: "stereo error",
+                }))
+            }))
         },
     },
 ];

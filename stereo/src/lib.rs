@@ -1,7 +1,12 @@
 //! # peregrine-stereo
 //!
-//! Stereo vision on top of `peregrine-kernels`. This crate is a skeleton: its modules name the pieces the stereo
-//! issue fills in (rig model, block matching, semi-global matching, sparse matching, triangulation).
+//! Stereo vision on top of `peregrine-kernels` (issue 6):
+//! * [`rig`]: a rectified rig (intrinsics, baseline, Q, depth ↔ disparity, JSON);
+//! * [`bm`]: block matching, bit-exact with OpenCV's `StereoBM`;
+//! * [`postprocess`]: `filter_speckles`, `validate_disparity` (OpenCV semantics);
+//! * [`sparse`]: disparity of given left-image points with a left–right check;
+//! * [`triangulate`]: `triangulate_points`, `reproject_image_to_3d`;
+//! * [`disparity`]: the place of semi-global matching (`StereoSGBM`, another branch).
 
 pub mod bm;
 pub mod disparity;

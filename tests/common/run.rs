@@ -302,7 +302,8 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> R<Out
         }
         "build_optical_flow_pyramid" => super::flow::run_pyramid(fixtures, p, inputs),
         "calc_optical_flow_pyr_lk" => super::flow::run_lk(fixtures, p, inputs),
-        other => Err(format!("manifest: unknown kernel {other:?}")),
+        other => super::run_stereo::run(fixtures, other, p, inputs)
+            .unwrap_or_else(|| Err(format!("manifest: unknown kernel {other:?}"))),
     }
 }
 

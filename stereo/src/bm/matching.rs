@@ -65,6 +65,7 @@ impl Acc for i32 {
 /// Everything the matching core needs, resolved from the parameters.
 pub(crate) struct Geometry {
     pub w: usize,
+    #[allow(dead_code)]
     pub h: usize,
     pub ndisp: usize,
     pub min_disp: i32,

@@ -1,0 +1,84 @@
+//! Ground-truth accuracy of Peregrine's StereoBM and sparse matcher on the Middlebury motorcycle pair.
+//!
+//! ```text
+//! python3 benches/stereo_gt.py DIR                 # inputs + OpenCV's figures
+//! cargo run --release --example stereo_gt -- DIR   # Peregrine's figures, same definitions
+//! ```
+//! Dense: among pixels with finite GT and a valid disparity, the share off by > 1 px and > 2 px. Sparse: GFTT
+//! corners (cv2.goodFeaturesToTrack(1000, 0.01, 7)) with finite GT at the rounded pixel; median |error| and the
+//! share off by > 1 px among the points the matcher accepted.
+
+use peregrine::kernels::io;
+use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
+use peregrine::stereo::sparse::{SparseParams, match_points};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = std::path::PathBuf::from(std::env::args().nth(1).ok_or("usage: stereo_gt DIR")?);
+    let l = io::load_gray_u8(dir.join("left.png"))?;
+    let r = io::load_gray_u8(dir.join("right.png"))?;
+    let gt = io::read_npy_array(dir.join("gt.npy"))?;
+    let corners = io::read_npy_array(dir.join("corners.npy"))?;
+    let (w, h) = l.size();
+    for bs in [15, 21] {
+        let p = StereoBmParams { num_disparities: 64, block_size: bs, ..Default::default() };
+        let d = stereo_bm(l.view(), r.view(), &p)?;
+        let (mut n, mut e1, mut e2, mut ngt) = (0usize, 0usize, 0usize, 0usize);
+        let mut errs = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let g = gt.data[y * w + x];
+                if !g.is_finite() {
+                    continue;
+                }
+                ngt += 1;
+                let v = d.row(y)[x];
+                if v == p.invalid_value() {
+                    continue;
+                }
+                let e = (f64::from(v) / 16.0 - g).abs();
+                n += 1;
+                e1 += usize::from(e > 1.0);
+                e2 += usize::from(e > 2.0);
+                errs.push(e);
+            }
+        }
+        errs.sort_by(f64::total_cmp);
+        println!(
+            "Peregrine StereoBM 64/{bs}: valid {n} px ({:.1}% of GT), >1 px {:.2}%, >2 px {:.2}%, median {:.3} px",
+            100.0 * n as f64 / ngt as f64,
+            100.0 * e1 as f64 / n as f64,
+            100.0 * e2 as f64 / n as f64,
+            errs[errs.len() / 2]
+        );
+    }
+    let pts: Vec<[f32; 2]> = corners.data.chunks(2).map(|c| [c[0] as f32, c[1] as f32]).collect();
+    let with_gt: Vec<([f32; 2], f64)> = pts
+        .iter()
+        .filter_map(|p| {
+            let (x, y) = (p[0].round() as usize, p[1].round() as usize);
+            let g = gt.data[y.min(h - 1) * w + x.min(w - 1)];
+            g.is_finite().then_some((*p, g))
+        })
+        .collect();
+    let sp = SparseParams::default();
+    let m = match_points(l.view(), r.view(), &with_gt.iter().map(|(p, _)| *p).collect::<Vec<_>>(), &sp)?;
+    let mut errs: Vec<f64> = m
+        .iter()
+        .zip(&with_gt)
+        .filter_map(|(mm, (_, g))| mm.disparity.map(|d| (f64::from(d) - g).abs()))
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    let n = errs.len();
+    let e1 = errs.iter().filter(|&&e| e > 1.0).count();
+    let e2 = errs.iter().filter(|&&e| e > 2.0).count();
+    println!(
+        "Peregrine sparse (ZNCC {}x{}): {n} of {} GFTT corners with GT accepted, median {:.3} px, >1 px {:.2}%, >2 px {:.2}%",
+        sp.win_size,
+        sp.win_size,
+        with_gt.len(),
+        errs.get(n / 2).copied().unwrap_or(f64::NAN),
+        100.0 * e1 as f64 / n.max(1) as f64,
+        100.0 * e2 as f64 / n.max(1) as f64
+    );
+    Ok(())
+}
