@@ -1,5 +1,5 @@
 """Ground-truth accuracy of OpenCV's StereoBM on the Middlebury motorcycle pair (scikit-image), and the inputs for
-the Rust side (`cargo run --release --example stereo_gt -- DIR`), which prints the same figures for Peregrine.
+the Rust side (`cargo run --release -p peregrine-stereo --example stereo_gt -- DIR`), which prints the same figures for Peregrine.
 
     python3 benches/stereo_gt.py DIR      # writes DIR/{left,right}.png, DIR/gt.npy, DIR/corners.npy; prints OpenCV's
 

@@ -256,12 +256,14 @@ pub const KERNELS: &[KernelSpec] = &[
             let (l, r) = stereo_shifted_pair(img);
             let p = bench_bm_params();
             Ok(Box::new(move || {
-                timed(|| stereo_bm(l.view(), r.view(), &p).map_err(|e| peregrine::Error::InvalidParameter {
-                    what: "stereo_bm",
-                    name: "bench",
-                    value: e.to_string(),
-                    reason: "stereo error",
-                }))
+                timed(|| {
+                    stereo_bm(l.view(), r.view(), &p).map_err(|e| peregrine::Error::InvalidParameter {
+                        what: "stereo_bm",
+                        name: "bench",
+                        value: e.to_string(),
+                        reason: "stereo error",
+                    })
+                })
             }))
         },
     },

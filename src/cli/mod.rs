@@ -15,6 +15,7 @@ pub mod kernels;
 pub mod ops;
 pub mod output;
 pub mod resize;
+pub mod stereo;
 pub mod track;
 
 use std::process::ExitCode;
@@ -72,6 +73,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
     Demo(demo::DemoArgs),
+    /// Stereo disparity (cv2.StereoBM) of a rectified pair, or the sparse matcher on given points.
+    Stereo(stereo::StereoArgs),
 }
 
 /// The long `--version` text: version, build profile and the CPU features compiled in.
@@ -103,6 +106,7 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::Track(a) => track::track(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
+        Command::Stereo(a) => stereo::run(&a),
     }
 }
 

@@ -41,7 +41,12 @@ use crate::{Error, Result};
 /// filter_speckles(&mut d.view_mut(), -16, 1, 16).unwrap();
 /// assert_eq!(d.as_slice(), &[100, 100, -16, -16]); // the lone 500 and the lone 100 are speckles
 /// ```
-pub fn filter_speckles(disp: &mut ImageViewMut<'_, i16>, new_val: i16, max_speckle_size: usize, max_diff: i32) -> Result<()> {
+pub fn filter_speckles(
+    disp: &mut ImageViewMut<'_, i16>,
+    new_val: i16,
+    max_speckle_size: usize,
+    max_diff: i32,
+) -> Result<()> {
     let (w, h) = disp.size();
     if w == 0 || h == 0 {
         return Err(peregrine_kernels::Error::EmptyImage { what: "filter_speckles", width: w, height: h }.into());
@@ -149,7 +154,9 @@ pub fn validate_disparity(
         return Err(peregrine_kernels::Error::EmptyImage { what: WHAT, width: w, height: h }.into());
     }
     if cost.size() != disp.size() {
-        return Err(peregrine_kernels::Error::SizeMismatch { what: WHAT, expected: disp.size(), got: cost.size() }.into());
+        return Err(
+            peregrine_kernels::Error::SizeMismatch { what: WHAT, expected: disp.size(), got: cost.size() }.into()
+        );
     }
     if number_of_disparities <= 0 {
         return Err(Error::InvalidParameter {
@@ -198,8 +205,9 @@ pub(crate) fn validate_disparity_impl<C: Copy + Into<i32>>(
         x += 1;
     }
     // true when column xr has a valid right disparity that disagrees with d
-    let disagrees =
-        |xr: i64, d: i64| (0..cols).contains(&xr) && disp2[xr as usize] > invalid && (disp2[xr as usize] - d).abs() > max_diff;
+    let disagrees = |xr: i64, d: i64| {
+        (0..cols).contains(&xr) && disp2[xr as usize] > invalid && (disp2[xr as usize] - d).abs() > max_diff
+    };
     let mut x = x_lo;
     while x < x_hi {
         let d = i64::from(drow[x as usize]);

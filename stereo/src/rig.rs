@@ -49,7 +49,9 @@ impl StereoRig {
     }
 
     fn check(&self) -> Result<()> {
-        for (n, v) in [("f", self.f), ("cx", self.cx), ("cy", self.cy), ("baseline", self.baseline), ("doffs", self.doffs)] {
+        for (n, v) in
+            [("f", self.f), ("cx", self.cx), ("cy", self.cy), ("baseline", self.baseline), ("doffs", self.doffs)]
+        {
             if !v.is_finite() {
                 return Err(bad(n, v, "must be finite"));
             }
@@ -129,7 +131,8 @@ mod tests {
 
     #[test]
     fn json_and_bad_input() {
-        let r = StereoRig::from_json(r#"{"f": 994.978, "cx": 370, "cy": 250, "baseline": 193.001, "doffs": 31.086}"#).unwrap();
+        let r = StereoRig::from_json(r#"{"f": 994.978, "cx": 370, "cy": 250, "baseline": 193.001, "doffs": 31.086}"#)
+            .unwrap();
         assert_eq!(r.doffs, 31.086);
         assert!(StereoRig::from_json(r#"{"f": -1, "cx": 0, "cy": 0, "baseline": 1}"#).is_err());
         assert!(StereoRig::from_json("{").is_err());

@@ -77,7 +77,17 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
 
 /// Scores of `tpl` against windows of `img` at (cx - d·dir, y) for d in lo..=hi (`NEG_INFINITY` where the window
 /// does not fit or is flat).
-fn scan(img: &ImageView<'_, u8>, tpl: &[f32], cx: i64, y: usize, r: usize, lo: i32, hi: i32, dir: i64, buf: &mut Vec<f32>) -> Vec<f32> {
+fn scan(
+    img: &ImageView<'_, u8>,
+    tpl: &[f32],
+    cx: i64,
+    y: usize,
+    r: usize,
+    lo: i32,
+    hi: i32,
+    dir: i64,
+    buf: &mut Vec<f32>,
+) -> Vec<f32> {
     let w = img.width() as i64;
     (lo..=hi)
         .map(|d| {
@@ -105,15 +115,27 @@ fn argmax(v: &[f32]) -> Option<usize> {
 ///
 /// Errors: images of different sizes or empty, an even or too small window, `max_disparity < min_disparity`,
 /// a non-finite point.
-pub fn match_points(left: ImageView<'_, u8>, right: ImageView<'_, u8>, points: &[[f32; 2]], p: &SparseParams) -> Result<Vec<SparseMatch>> {
+pub fn match_points(
+    left: ImageView<'_, u8>,
+    right: ImageView<'_, u8>,
+    points: &[[f32; 2]],
+    p: &SparseParams,
+) -> Result<Vec<SparseMatch>> {
     const WHAT: &str = "match_points";
     left.require_non_empty(WHAT)?;
     right.require_non_empty(WHAT)?;
     if left.size() != right.size() {
-        return Err(peregrine_kernels::Error::SizeMismatch { what: WHAT, expected: left.size(), got: right.size() }.into());
+        return Err(
+            peregrine_kernels::Error::SizeMismatch { what: WHAT, expected: left.size(), got: right.size() }.into()
+        );
     }
     if p.win_size < 3 || p.win_size % 2 == 0 {
-        return Err(Error::InvalidParameter { what: WHAT, name: "win_size", value: p.win_size.to_string(), reason: "must be odd and >= 3" });
+        return Err(Error::InvalidParameter {
+            what: WHAT,
+            name: "win_size",
+            value: p.win_size.to_string(),
+            reason: "must be odd and >= 3",
+        });
     }
     if p.max_disparity < p.min_disparity {
         return Err(Error::InvalidParameter {
@@ -130,7 +152,12 @@ pub fn match_points(left: ImageView<'_, u8>, right: ImageView<'_, u8>, points: &
     let mut out = Vec::with_capacity(points.len());
     for (i, pt) in points.iter().enumerate() {
         if !pt[0].is_finite() || !pt[1].is_finite() {
-            return Err(Error::InvalidParameter { what: WHAT, name: "points", value: format!("index {i}"), reason: "must be finite" });
+            return Err(Error::InvalidParameter {
+                what: WHAT,
+                name: "points",
+                value: format!("index {i}"),
+                reason: "must be finite",
+            });
         }
         let rejected = SparseMatch { disparity: None, confidence: 0.0 };
         let (x, y) = (pt[0].round() as i64, pt[1].round() as i64);
@@ -178,8 +205,12 @@ pub fn match_points(left: ImageView<'_, u8>, right: ImageView<'_, u8>, points: &
             .filter(|(j, s)| (*j as i64 - bi as i64).abs() > 1 && s.is_finite())
             .map(|(_, &s)| s)
             .fold(f32::NEG_INFINITY, f32::max);
-        let margin = if second.is_finite() && best > 0.0 { (1.0 - second.max(0.0) / best).clamp(0.0, 1.0) } else { 1.0 };
-        out.push(SparseMatch { disparity: Some(d_int as f32 + delta), confidence: (best.clamp(0.0, 1.0) * margin).clamp(0.0, 1.0) });
+        let margin =
+            if second.is_finite() && best > 0.0 { (1.0 - second.max(0.0) / best).clamp(0.0, 1.0) } else { 1.0 };
+        out.push(SparseMatch {
+            disparity: Some(d_int as f32 + delta),
+            confidence: (best.clamp(0.0, 1.0) * margin).clamp(0.0, 1.0),
+        });
     }
     Ok(out)
 }
@@ -199,7 +230,13 @@ mod tests {
         let l = Image::from_fn(120, 40, |x, y| base.get(x + 20, y).unwrap());
         let r = Image::from_fn(120, 40, |x, y| base.get(x + 20 + 9, y).unwrap());
         // right(x) = left(x + 9): a left point at x matches right x - 9 ... shift the other way:
-        let m = match_points(l.view(), r.view(), &[[60.0, 20.0]], &SparseParams { max_disparity: 20, ..Default::default() }).unwrap();
+        let m = match_points(
+            l.view(),
+            r.view(),
+            &[[60.0, 20.0]],
+            &SparseParams { max_disparity: 20, ..Default::default() },
+        )
+        .unwrap();
         assert!((m[0].disparity.unwrap() - 9.0).abs() < 0.05, "{m:?}");
         assert!(match_points(l.view(), Image::<u8>::new(3, 3).view(), &[], &SparseParams::default()).is_err());
         assert!(match_points(l.view(), r.view(), &[], &SparseParams { win_size: 4, ..Default::default() }).is_err());

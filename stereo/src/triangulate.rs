@@ -95,15 +95,30 @@ pub fn triangulate_points(
         });
     }
     if pts1.is_empty() {
-        return Err(Error::InvalidParameter { what: WHAT, name: "pts1", value: "0 points".into(), reason: "needs at least one point" });
+        return Err(Error::InvalidParameter {
+            what: WHAT,
+            name: "pts1",
+            value: "0 points".into(),
+            reason: "needs at least one point",
+        });
     }
     if p1.iter().chain(p2).flatten().any(|v| !v.is_finite()) {
-        return Err(Error::InvalidParameter { what: WHAT, name: "projection", value: "non-finite".into(), reason: "must be finite" });
+        return Err(Error::InvalidParameter {
+            what: WHAT,
+            name: "projection",
+            value: "non-finite".into(),
+            reason: "must be finite",
+        });
     }
     let mut out = Vec::with_capacity(pts1.len());
     for (i, (a, b)) in pts1.iter().zip(pts2).enumerate() {
         if a.iter().chain(b).any(|v| !v.is_finite()) {
-            return Err(Error::InvalidParameter { what: WHAT, name: "points", value: format!("index {i}"), reason: "must be finite" });
+            return Err(Error::InvalidParameter {
+                what: WHAT,
+                name: "points",
+                value: format!("index {i}"),
+                reason: "must be finite",
+            });
         }
         let mut m = [[0.0f64; 4]; 4];
         for k in 0..4 {
@@ -120,10 +135,19 @@ pub fn triangulate_points(
 /// Reprojects a float disparity map (pixels, i.e. StereoBM's int16 / 16) to 3D with Q (OpenCV
 /// `reprojectImageTo3D`); returns `(X, Y, Z)` per pixel, row-major. With `handle_missing_values`, pixels whose
 /// disparity equals the map's minimum get Z = 10000, as OpenCV.
-pub fn reproject_image_to_3d(disp: ImageView<'_, f32>, q: &[[f64; 4]; 4], handle_missing_values: bool) -> Result<Vec<[f32; 3]>> {
+pub fn reproject_image_to_3d(
+    disp: ImageView<'_, f32>,
+    q: &[[f64; 4]; 4],
+    handle_missing_values: bool,
+) -> Result<Vec<[f32; 3]>> {
     disp.require_non_empty("reproject_image_to_3d")?;
     if q.iter().flatten().any(|v| !v.is_finite()) {
-        return Err(Error::InvalidParameter { what: "reproject_image_to_3d", name: "q", value: "non-finite".into(), reason: "must be finite" });
+        return Err(Error::InvalidParameter {
+            what: "reproject_image_to_3d",
+            name: "q",
+            value: "non-finite".into(),
+            reason: "must be finite",
+        });
     }
     let min_d = if handle_missing_values {
         disp.rows().flat_map(|r| r.iter()).fold(f64::INFINITY, |m, &v| m.min(f64::from(v)))

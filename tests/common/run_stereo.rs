@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use peregrine::kernels::io::AnyImage;
 use peregrine::kernels::Image;
+use peregrine::kernels::io::AnyImage;
 use peregrine::stereo::bm::{self, PreFilterType, StereoBmParams};
 use peregrine::stereo::postprocess;
 use serde_json::Value;
@@ -65,8 +65,13 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> Optio
         "filter_speckles" => (|| {
             let mut d = i16_in(load(0)?, kernel)?;
             let nv = i16::try_from(i64_of(p, "new_val")?).map_err(|_| "new_val overflows i16".to_string())?;
-            postprocess::filter_speckles(&mut d.view_mut(), nv, usize_of(p, "max_speckle_size")?, i32_p(p, "max_diff")?)
-                .map_err(kerr)?;
+            postprocess::filter_speckles(
+                &mut d.view_mut(),
+                nv,
+                usize_of(p, "max_speckle_size")?,
+                i32_p(p, "max_diff")?,
+            )
+            .map_err(kerr)?;
             Ok(Output::Dense(Dense::from_image(&d)))
         })(),
         "validate_disparity" => (|| {

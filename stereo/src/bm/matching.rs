@@ -90,7 +90,13 @@ impl Geometry {
 }
 
 /// Disparity and cost rows `[y0, y1)`, each `ext_width` wide (`invalid` outside computed columns).
-pub(crate) fn compute<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], invalid: i16, bands: usize) -> (Vec<i16>, Vec<i32>) {
+pub(crate) fn compute<A: Acc>(
+    g: &Geometry,
+    left: &[u8],
+    right: &[u8],
+    invalid: i16,
+    bands: usize,
+) -> (Vec<i16>, Vec<i32>) {
     let ew = g.ext_width();
     let rows = g.y1 - g.y0;
     let mut disp = vec![invalid; rows * ew];
@@ -214,7 +220,13 @@ fn decide<A: Acc>(g: &Geometry, sad: &[A], minsad: A) -> (i16, i32) {
         }
     }
     let at = |d: isize| -> i32 {
-        let d = if d < 0 { 1 } else if d as usize >= nd { nd as isize - 2 } else { d };
+        let d = if d < 0 {
+            1
+        } else if d as usize >= nd {
+            nd as isize - 2
+        } else {
+            d
+        };
         sad[d as usize].to_i32()
     };
     let (p, n) = (at(mind as isize + 1), at(mind as isize - 1));

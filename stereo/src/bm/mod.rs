@@ -113,7 +113,13 @@ pub struct Roi {
 
 /// OpenCV's `getValidDisparityROI` for two full images: the pixels where the whole window and the whole disparity
 /// range fit. `None` when empty.
-pub fn valid_disparity_roi(width: usize, height: usize, min_disparity: i32, num_disparities: i32, block_size: i32) -> Option<Roi> {
+pub fn valid_disparity_roi(
+    width: usize,
+    height: usize,
+    min_disparity: i32,
+    num_disparities: i32,
+    block_size: i32,
+) -> Option<Roi> {
     let sw2 = i64::from(block_size / 2);
     let max_d = i64::from(min_disparity) + i64::from(num_disparities) - 1;
     let xmin = max_d.max(0) + sw2;
@@ -152,11 +158,21 @@ pub fn stereo_bm(left: ImageView<'_, u8>, right: ImageView<'_, u8>, p: &StereoBm
 }
 
 /// [`stereo_bm`] with an explicit number of row bands (the result does not depend on it; tests use it).
-pub fn stereo_bm_bands(left: ImageView<'_, u8>, right: ImageView<'_, u8>, p: &StereoBmParams, bands: usize) -> Result<Image<i16>> {
+pub fn stereo_bm_bands(
+    left: ImageView<'_, u8>,
+    right: ImageView<'_, u8>,
+    p: &StereoBmParams,
+    bands: usize,
+) -> Result<Image<i16>> {
     left.require_non_empty("stereo_bm")?;
     right.require_non_empty("stereo_bm")?;
     if left.size() != right.size() {
-        return Err(peregrine_kernels::Error::SizeMismatch { what: "stereo_bm", expected: left.size(), got: right.size() }.into());
+        return Err(peregrine_kernels::Error::SizeMismatch {
+            what: "stereo_bm",
+            expected: left.size(),
+            got: right.size(),
+        }
+        .into());
     }
     let (w, h) = left.size();
     if p.pre_filter_size < 5 || p.pre_filter_size > 255 || p.pre_filter_size % 2 == 0 {
@@ -166,7 +182,11 @@ pub fn stereo_bm_bands(left: ImageView<'_, u8>, right: ImageView<'_, u8>, p: &St
         return Err(bad("pre_filter_cap", p.pre_filter_cap, "must be within 1..=63"));
     }
     if p.block_size < 5 || p.block_size > 255 || p.block_size % 2 == 0 || p.block_size as usize >= w.min(h) {
-        return Err(bad("block_size", p.block_size, "must be odd, within 5..=255 and smaller than the image width and height"));
+        return Err(bad(
+            "block_size",
+            p.block_size,
+            "must be odd, within 5..=255 and smaller than the image width and height",
+        ));
     }
     if p.num_disparities <= 0 || p.num_disparities % 16 != 0 {
         return Err(bad("num_disparities", p.num_disparities, "must be a positive multiple of 16"));
@@ -193,7 +213,10 @@ pub fn stereo_bm_bands(left: ImageView<'_, u8>, right: ImageView<'_, u8>, p: &St
             return Err(Error::InvalidParameter {
                 what: "stereo_bm",
                 name: "num_disparities",
-                value: format!("{} (min_disparity {}, block {}, image {w}×{h})", p.num_disparities, p.min_disparity, p.block_size),
+                value: format!(
+                    "{} (min_disparity {}, block {}, image {w}×{h})",
+                    p.num_disparities, p.min_disparity, p.block_size
+                ),
                 reason: "the image is too narrow for the disparity range plus the block: no valid pixel",
             });
         }
@@ -211,7 +234,9 @@ pub fn stereo_bm_bands(left: ImageView<'_, u8>, right: ImageView<'_, u8>, p: &St
         let mut dst = vec![0u8; w * h];
         match p.pre_filter_type {
             PreFilterType::XSobel => prefilter::xsobel(src, w, h, cap, &mut dst),
-            PreFilterType::NormalizedResponse => prefilter::normalized(src, w, h, p.pre_filter_size as usize, cap, &mut dst),
+            PreFilterType::NormalizedResponse => {
+                prefilter::normalized(src, w, h, p.pre_filter_size as usize, cap, &mut dst)
+            }
         }
         dst
     };

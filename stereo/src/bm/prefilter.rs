@@ -82,12 +82,14 @@ pub(crate) fn normalized(src: &[u8], w: usize, h: usize, ws: usize, cap: i32, ds
         }
         let d = &mut dst[y * w..y * w + w];
         let c = |x: usize| i32::from(curr[x]);
-        let v = ((c(0) * 5 + c(1.min(w - 1)) + i32::from(prev[0]) + i32::from(next[0])) * scale_g - sum * scale_s) >> 10;
+        let v =
+            ((c(0) * 5 + c(1.min(w - 1)) + i32::from(prev[0]) + i32::from(next[0])) * scale_g - sum * scale_s) >> 10;
         d[0] = tab(v, cap);
         let mut x = 1usize;
         while x + 1 < w {
             sum += at((x + w2) as isize) - at(x as isize - w2 as isize - 1);
-            let v = ((c(x) * 4 + c(x - 1) + c(x + 1) + i32::from(prev[x]) + i32::from(next[x])) * scale_g - sum * scale_s)
+            let v = ((c(x) * 4 + c(x - 1) + c(x + 1) + i32::from(prev[x]) + i32::from(next[x])) * scale_g
+                - sum * scale_s)
                 >> 10;
             d[x] = tab(v, cap);
             x += 1;

@@ -2,15 +2,15 @@
 //!
 //! ```text
 //! python3 benches/stereo_gt.py DIR                 # inputs + OpenCV's figures
-//! cargo run --release --example stereo_gt -- DIR   # Peregrine's figures, same definitions
+//! cargo run --release -p peregrine-stereo --example stereo_gt -- DIR   # Peregrine's figures, same definitions
 //! ```
 //! Dense: among pixels with finite GT and a valid disparity, the share off by > 1 px and > 2 px. Sparse: GFTT
 //! corners (cv2.goodFeaturesToTrack(1000, 0.01, 7)) with finite GT at the rounded pixel; median |error| and the
 //! share off by > 1 px among the points the matcher accepted.
 
-use peregrine::kernels::io;
-use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
-use peregrine::stereo::sparse::{SparseParams, match_points};
+use peregrine_kernels::io;
+use peregrine_stereo::bm::{StereoBmParams, stereo_bm};
+use peregrine_stereo::sparse::{SparseParams, match_points};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::path::PathBuf::from(std::env::args().nth(1).ok_or("usage: stereo_gt DIR")?);
@@ -62,11 +62,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let sp = SparseParams::default();
     let m = match_points(l.view(), r.view(), &with_gt.iter().map(|(p, _)| *p).collect::<Vec<_>>(), &sp)?;
-    let mut errs: Vec<f64> = m
-        .iter()
-        .zip(&with_gt)
-        .filter_map(|(mm, (_, g))| mm.disparity.map(|d| (f64::from(d) - g).abs()))
-        .collect();
+    let mut errs: Vec<f64> =
+        m.iter().zip(&with_gt).filter_map(|(mm, (_, g))| mm.disparity.map(|d| (f64::from(d) - g).abs())).collect();
     errs.sort_by(f64::total_cmp);
     let n = errs.len();
     let e1 = errs.iter().filter(|&&e| e > 1.0).count();

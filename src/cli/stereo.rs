@@ -1,0 +1,203 @@
+//! `peregrine stereo`: dense disparity (StereoBM) of a rectified pair, or the sparse matcher on given points.
+//!
+//! ```text
+//! dense:  disp = stereo_bm(LEFT, RIGHT, params)  ->  --out DISP.npy (int16, 16 × disparity, as OpenCV)
+//!                                                   --png DISP.png (colour map of valid pixels + legend bar)
+//! sparse: --points FILE.json {"corners": [[x, y], ...]}  ->  JSON per point: disparity, depth (with --rig), confidence
+//! ```
+//! `--algo sgbm | sgbm-3way` reports that semi-global matching is not in this build yet (another branch).
+
+use std::path::PathBuf;
+
+use peregrine::kernels::{Image, io};
+use peregrine::stereo::bm::{PreFilterType, StereoBmParams, stereo_bm};
+use peregrine::stereo::rig::StereoRig;
+use peregrine::stereo::sparse::{SparseParams, match_points};
+
+use super::CliError;
+
+/// `peregrine stereo` arguments (StereoBM parameters keep OpenCV's names and defaults, except block 15).
+#[derive(Debug, clap::Args)]
+#[command(after_help = "EXAMPLES:\n  peregrine stereo left.png right.png --out disp.npy --png disp.png\n  \
+peregrine stereo left.png right.png --points pts.json --rig rig.json")]
+pub struct StereoArgs {
+    /// Left image (rectified; colour is converted to grey).
+    left: PathBuf,
+    /// Right image, same size.
+    right: PathBuf,
+    /// Matcher: bm, sgbm or sgbm-3way.
+    #[arg(long, default_value = "bm")]
+    algo: String,
+    /// numDisparities (positive multiple of 16).
+    #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
+    num_disparities: i32,
+    /// blockSize (odd, 5..=255).
+    #[arg(long, default_value_t = 15, allow_negative_numbers = true)]
+    block_size: i32,
+    /// minDisparity.
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    min_disparity: i32,
+    /// preFilterType: xsobel or normalized.
+    #[arg(long, default_value = "xsobel")]
+    pre_filter_type: String,
+    /// preFilterSize (odd, 5..=255).
+    #[arg(long, default_value_t = 9, allow_negative_numbers = true)]
+    pre_filter_size: i32,
+    /// preFilterCap (1..=63).
+    #[arg(long, default_value_t = 31, allow_negative_numbers = true)]
+    pre_filter_cap: i32,
+    /// textureThreshold.
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
+    texture_threshold: i32,
+    /// uniquenessRatio (percent).
+    #[arg(long, default_value_t = 15, allow_negative_numbers = true)]
+    uniqueness_ratio: i32,
+    /// speckleWindowSize (0 = off).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    speckle_window_size: i32,
+    /// speckleRange (1/16 px for BM).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    speckle_range: i32,
+    /// disp12MaxDiff (−1 = off).
+    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
+    disp12_max_diff: i32,
+    /// Output disparity .npy (int16, 16 × disparity).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Colour-mapped PNG of the disparity, with a legend bar (min → max disparity, left → right) at the bottom.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Sparse mode: JSON {"corners": [[x, y], ...]} of left-image points.
+    #[arg(long)]
+    points: Option<PathBuf>,
+    /// Rig JSON {"f", "cx", "cy", "baseline", "doffs"} for depths in sparse mode.
+    #[arg(long)]
+    rig: Option<PathBuf>,
+}
+
+fn rt<E: std::fmt::Display>(e: E) -> CliError {
+    CliError::Runtime(e.to_string())
+}
+
+/// A blue → cyan → yellow → red ramp of t in [0, 1].
+fn ramp(t: f64) -> [u8; 3] {
+    let t = t.clamp(0.0, 1.0);
+    let c = |a: f64| (a.clamp(0.0, 1.0) * 255.0).round() as u8;
+    [c(1.5 - (4.0 * t - 3.0).abs()), c(1.5 - (4.0 * t - 2.0).abs()), c(1.5 - (4.0 * t - 1.0).abs())]
+}
+
+fn colour_png(path: &PathBuf, d: &Image<i16>, invalid: i16) -> Result<(), CliError> {
+    let (w, h) = d.size();
+    let valid: Vec<i16> = d.as_slice().iter().copied().filter(|&v| v != invalid).collect();
+    let (lo, hi) = valid.iter().fold((i16::MAX, i16::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let span = f64::from(hi.max(lo + 1) - lo);
+    let bar = (h / 20).max(8);
+    let mut img = image::RgbImage::new(w as u32, (h + bar) as u32);
+    for y in 0..h {
+        for x in 0..w {
+            let v = d.row(y)[x];
+            let px = if v == invalid { [0, 0, 0] } else { ramp(f64::from(v - lo) / span) };
+            img.put_pixel(x as u32, y as u32, image::Rgb(px));
+        }
+    }
+    for y in h..h + bar {
+        for x in 0..w {
+            img.put_pixel(x as u32, y as u32, image::Rgb(ramp(x as f64 / (w.max(2) - 1) as f64)));
+        }
+    }
+    img.save(path).map_err(rt)?;
+    eprintln!(
+        "{}: legend bar = disparity {:.2} px (left) .. {:.2} px (right); black = invalid",
+        path.display(),
+        f64::from(lo) / 16.0,
+        f64::from(hi) / 16.0
+    );
+    Ok(())
+}
+
+/// Runs `peregrine stereo`.
+pub fn run(a: &StereoArgs) -> Result<(), CliError> {
+    match a.algo.as_str() {
+        "bm" => {}
+        "sgbm" | "sgbm-3way" => {
+            return Err(CliError::Runtime(format!(
+                "--algo {}: StereoSGBM is not yet available in this build (use --algo bm)",
+                a.algo
+            )));
+        }
+        other => return Err(CliError::Usage(format!("--algo {other}: use bm, sgbm or sgbm-3way"))),
+    }
+    let l = io::load_gray_u8(&a.left)?;
+    let r = io::load_gray_u8(&a.right)?;
+    if let Some(pts) = &a.points {
+        let text = std::fs::read_to_string(pts).map_err(|e| CliError::Runtime(format!("{}: {e}", pts.display())))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(rt)?;
+        let list = v["corners"]
+            .as_array()
+            .ok_or_else(|| CliError::Runtime("--points: expected {\"corners\": [[x, y], ...]}".into()))?;
+        let mut p = Vec::with_capacity(list.len());
+        for c in list {
+            match (c[0].as_f64(), c[1].as_f64()) {
+                (Some(x), Some(y)) => p.push([x as f32, y as f32]),
+                _ => return Err(CliError::Runtime(format!("--points: bad point {c}"))),
+            }
+        }
+        let rig = match &a.rig {
+            Some(path) => Some(StereoRig::from_json(&std::fs::read_to_string(path).map_err(rt)?).map_err(rt)?),
+            None => None,
+        };
+        let sp = SparseParams {
+            min_disparity: a.min_disparity,
+            max_disparity: a.min_disparity + a.num_disparities - 1,
+            ..SparseParams::default()
+        };
+        let m = match_points(l.view(), r.view(), &p, &sp).map_err(rt)?;
+        let rows: Vec<serde_json::Value> = p
+            .iter()
+            .zip(&m)
+            .map(|(pt, mm)| {
+                let depth = match (rig, mm.disparity) {
+                    (Some(rig), Some(d)) => rig.depth(f64::from(d)).ok(),
+                    _ => None,
+                };
+                serde_json::json!({"x": pt[0], "y": pt[1], "disparity": mm.disparity, "depth": depth, "confidence": mm.confidence})
+            })
+            .collect();
+        println!("{}", serde_json::json!({ "points": rows }));
+        return Ok(());
+    }
+    let pre_filter_type = match a.pre_filter_type.as_str() {
+        "xsobel" => PreFilterType::XSobel,
+        "normalized" | "normalized_response" => PreFilterType::NormalizedResponse,
+        other => return Err(CliError::Usage(format!("--pre-filter-type {other}: use xsobel or normalized"))),
+    };
+    let p = StereoBmParams {
+        min_disparity: a.min_disparity,
+        num_disparities: a.num_disparities,
+        block_size: a.block_size,
+        pre_filter_type,
+        pre_filter_size: a.pre_filter_size,
+        pre_filter_cap: a.pre_filter_cap,
+        texture_threshold: a.texture_threshold,
+        uniqueness_ratio: a.uniqueness_ratio,
+        speckle_window_size: a.speckle_window_size,
+        speckle_range: a.speckle_range,
+        disp12_max_diff: a.disp12_max_diff,
+    };
+    let d = stereo_bm(l.view(), r.view(), &p).map_err(rt)?;
+    if a.out.is_none() && a.png.is_none() {
+        return Err(CliError::Usage("give --out DISP.npy and/or --png DISP.png (or --points FILE.json)".into()));
+    }
+    if let Some(out) = &a.out {
+        io::write_npy(out, &d)?;
+    }
+    if let Some(png) = &a.png {
+        colour_png(png, &d, p.invalid_value())?;
+    }
+    let valid = d.as_slice().iter().filter(|&&v| v != p.invalid_value()).count();
+    println!(
+        "{}",
+        serde_json::json!({"width": d.width(), "height": d.height(), "valid": valid, "invalid_value": p.invalid_value()})
+    );
+    Ok(())
+}
