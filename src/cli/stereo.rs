@@ -89,14 +89,17 @@ fn ramp(t: f64) -> [u8; 3] {
 fn colour_png(path: &PathBuf, d: &Image<i16>, invalid: i16) -> Result<(), CliError> {
     let (w, h) = d.size();
     let valid: Vec<i16> = d.as_slice().iter().copied().filter(|&v| v != invalid).collect();
-    let (lo, hi) = valid.iter().fold((i16::MAX, i16::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-    let span = f64::from(hi.max(lo + 1) - lo);
+    let (lo, hi) = match (valid.iter().min(), valid.iter().max()) {
+        (Some(&a), Some(&b)) => (a, b),
+        _ => (0, 0),
+    };
+    let span = (f64::from(hi) - f64::from(lo)).max(1.0);
     let bar = (h / 20).max(8);
     let mut img = image::RgbImage::new(w as u32, (h + bar) as u32);
     for y in 0..h {
         for x in 0..w {
             let v = d.row(y)[x];
-            let px = if v == invalid { [0, 0, 0] } else { ramp(f64::from(v - lo) / span) };
+            let px = if v == invalid { [0, 0, 0] } else { ramp((f64::from(v) - f64::from(lo)) / span) };
             img.put_pixel(x as u32, y as u32, image::Rgb(px));
         }
     }
