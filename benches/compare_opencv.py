@@ -128,7 +128,13 @@ def cv2_kernels(cv2, np):
 
         return setup
 
+    def stereo_bm(img):
+        right = np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+        bm = cv2.StereoBM_create(64, 15)
+        return lambda: timed(lambda: bm.compute(img, right))
+
     return {
+        "stereo_bm": stereo_bm,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
         "gaussian_blur_u8_sigma1.6": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (0, 0), 1.6)),

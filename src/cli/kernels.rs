@@ -24,6 +24,7 @@ use peregrine::kernels::geometry::{
 };
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::pyramid::pyr_down;
+use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -37,6 +38,8 @@ pub enum Family {
     Flow,
     /// Camera geometry: PnP (`benches/geometry.rs`).
     Geometry,
+    /// Dense stereo matching (`benches/stereo.rs`).
+    Stereo,
 }
 
 /// One timed call, returning the time it took.
@@ -142,6 +145,19 @@ fn pnp_entry(n: usize, ransac: bool, img: &Image<u8>) -> Result<Runner> {
         let p = PnpParams::default();
         Box::new(move || timed(|| solve_pnp(&obj, &pts, &cam, &d, &p)))
     })
+}
+
+/// The bench's stereo pair when none is given: the image and a copy shifted 8 px left (right(x) = left(x + 8), the
+/// last column repeated), as `compare_opencv.py` builds it.
+pub fn stereo_shifted_pair(img: &Image<u8>) -> (Image<u8>, Image<u8>) {
+    let (w, h) = img.size();
+    let right = Image::from_fn(w, h, |x, y| img.row(y)[(x + 8).min(w - 1)]);
+    (img.clone(), right)
+}
+
+/// StereoBM parameters of the bench: 64 disparities, block 15, OpenCV's other defaults.
+pub fn bench_bm_params() -> StereoBmParams {
+    StereoBmParams { num_disparities: 64, block_size: 15, ..StereoBmParams::default() }
 }
 
 /// Every bench kernel, in the order `peregrine bench` runs them.
@@ -305,6 +321,25 @@ pub const KERNELS: &[KernelSpec] = &[
         what: "solvePnPRansac(defaults) on the synthetic problem, 1000 points, 30% outliers",
         family: Family::Geometry,
         prepare: |img| pnp_entry(1000, true, img),
+    },
+    KernelSpec {
+        name: "stereo_bm",
+        what: "StereoBM(64, 15).compute(left, right) on the image and a copy shifted 8 px left",
+        family: Family::Stereo,
+        prepare: |img| {
+            let (l, r) = stereo_shifted_pair(img);
+            let p = bench_bm_params();
+            Ok(Box::new(move || {
+                timed(|| {
+                    stereo_bm(l.view(), r.view(), &p).map_err(|e| peregrine::Error::InvalidParameter {
+                        what: "stereo_bm",
+                        name: "bench",
+                        value: e.to_string(),
+                        reason: "stereo error",
+                    })
+                })
+            }))
+        },
     },
 ];
 

@@ -18,6 +18,7 @@ pub mod pnp;
 pub mod resize;
 pub mod tof;
 pub mod tof_plot;
+pub mod stereo;
 pub mod track;
 
 use std::process::ExitCode;
@@ -83,6 +84,8 @@ enum Command {
     /// Time-of-flight localizer: `peregrine tof map` and `peregrine tof locate`.
     #[command(subcommand)]
     Tof(tof::TofCommand),
+    /// Stereo disparity (cv2.StereoBM) of a rectified pair, or the sparse matcher on given points.
+    Stereo(stereo::StereoArgs),
 }
 
 /// The long `--version` text: version, build profile and the CPU features compiled in.
@@ -118,6 +121,7 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::Sim(tof::SimCommand::Tof(a)) => tof::sim_tof(&a),
         Command::Tof(tof::TofCommand::Map(a)) => tof::tof_map(&a),
         Command::Tof(tof::TofCommand::Locate(a)) => tof::tof_locate(&a),
+        Command::Stereo(a) => stereo::run(&a),
     }
 }
 

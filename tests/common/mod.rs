@@ -12,6 +12,7 @@ pub mod compare_pnp;
 pub mod flow;
 pub mod run;
 pub mod run_pnp;
+pub mod run_stereo;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
