@@ -6,6 +6,7 @@
 pub mod disparity;
 pub mod error;
 pub mod rig;
+pub mod sgbm;
 pub mod sparse;
 pub mod triangulate;
 

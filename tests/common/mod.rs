@@ -10,6 +10,7 @@
 pub mod compare;
 pub mod flow;
 pub mod run;
+pub mod run_sgbm;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};

@@ -302,6 +302,7 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> R<Out
         }
         "build_optical_flow_pyramid" => super::flow::run_pyramid(fixtures, p, inputs),
         "calc_optical_flow_pyr_lk" => super::flow::run_lk(fixtures, p, inputs),
+        "stereo_sgbm" => super::run_sgbm::run(fixtures, p, inputs),
         other => Err(format!("manifest: unknown kernel {other:?}")),
     }
 }

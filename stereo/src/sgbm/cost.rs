@@ -1,0 +1,182 @@
+//! The matching cost of one image row and its horizontal block sum.
+//!
+//! ```text
+//! prefilter(row):  sob[x] = clamp(2(I[y][x+1] − I[y][x−1]) + I[y−1][x+1] − I[y−1][x−1] + I[y+1][x+1] − I[y+1][x−1],
+//!                                 −ftzero, ftzero) + ftzero          (rows y±1 clamped to the image)
+//!                  raw[x] = I[y][x];   both channels are ftzero at x = 0 and x = W − 1 (as OpenCV)
+//! BT(a, b) per channel (Birchfield–Tomasi with half-pixel neighbours (a + a[x±1]) / 2):
+//!                  min(max(0, a − b_max, b_min − a), max(0, b − a_max, a_min − b))
+//! pix(x, d)   = BT_sob(left x, right x − minD − d) + BT_raw(...) >> 2
+//! hsum(x, d)  = Σ_{|j| <= sw2} pix(clamp(x + j, 0, width1 − 1), d)
+//! ```
+//! Matches `calcPixelCostBT` and the horizontal sums of OpenCV's `stereosgbm.cpp` (exact: small integers).
+
+use peregrine_kernels::ImageView;
+use wide::i16x16;
+
+use super::Geometry;
+
+/// Lanes per vector; `num_disparities` is a multiple of 16, so a row of costs is a whole number of vectors.
+pub(crate) const LANES: usize = 16;
+
+#[inline(always)]
+pub(crate) fn ld(s: &[i16], o: usize) -> i16x16 {
+    i16x16::from(&s[o..o + LANES])
+}
+
+#[inline(always)]
+pub(crate) fn st(s: &mut [i16], o: usize, v: i16x16) {
+    let a: [i16; LANES] = v.into();
+    s[o..o + LANES].copy_from_slice(&a);
+}
+
+/// Scratch rows for [`RowCost::hsum_row`].
+pub(crate) struct RowCost {
+    sob: Vec<i16>,
+    raw: Vec<i16>,
+    /// Right image, reversed (index W − 1 − x): value, min and max of the half-pixel neighbourhood, per channel.
+    rv: [Vec<i16>; 6],
+    pix: Vec<i16>,
+}
+
+fn prefilter(img: ImageView<'_, u8>, y: usize, ftzero: i32, sob: &mut [i16], raw: &mut [i16]) {
+    let w = img.width();
+    let h = img.height();
+    let r = img.row(y);
+    let n = img.row(y.saturating_sub(1));
+    let s = img.row(if y + 1 < h { y + 1 } else { y });
+    let ft = ftzero as i16;
+    sob[0] = ft;
+    sob[w - 1] = ft;
+    raw[0] = ft;
+    raw[w - 1] = ft;
+    for x in 1..w.saturating_sub(1) {
+        let v = 2 * (r[x + 1] as i32 - r[x - 1] as i32) + n[x + 1] as i32 - n[x - 1] as i32 + s[x + 1] as i32
+            - s[x - 1] as i32;
+        sob[x] = (v.clamp(-ftzero, ftzero) + ftzero) as i16;
+        raw[x] = r[x] as i16;
+    }
+}
+
+/// Value, half-pixel minimum and maximum at `x` of a prefiltered row.
+#[inline(always)]
+fn bt_triple(p: &[i16], x: usize) -> (i16, i16, i16) {
+    let w = p.len();
+    let v = p[x] as i32;
+    let vl = if x > 0 { (v + p[x - 1] as i32) / 2 } else { v };
+    let vr = if x + 1 < w { (v + p[x + 1] as i32) / 2 } else { v };
+    (v as i16, v.min(vl).min(vr) as i16, v.max(vl).max(vr) as i16)
+}
+
+impl RowCost {
+    pub fn new(g: &Geometry) -> Self {
+        let w = g.width;
+        RowCost {
+            sob: vec![0; w],
+            raw: vec![0; w],
+            rv: std::array::from_fn(|_| vec![0; w]),
+            pix: vec![0; g.width1 * g.nd],
+        }
+    }
+
+    /// Pixel costs of row `y` for every column of the disparity range, `width1 × nd`, in `self.pix`.
+    fn pixel_cost(&mut self, g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_, u8>, y: usize) {
+        let w = g.width;
+        let nd = g.nd;
+        prefilter(right, y, g.ftzero, &mut self.sob, &mut self.raw);
+        for (c, chan) in [&self.sob, &self.raw].into_iter().enumerate() {
+            for x in 0..w {
+                let (v, v0, v1) = bt_triple(chan, x);
+                let r = w - 1 - x;
+                self.rv[3 * c][r] = v;
+                self.rv[3 * c + 1][r] = v0;
+                self.rv[3 * c + 2][r] = v1;
+            }
+        }
+        prefilter(left, y, g.ftzero, &mut self.sob, &mut self.raw);
+        let zero = i16x16::splat(0);
+        for x in g.min_x1..g.max_x1 {
+            let (us, us0, us1) = bt_triple(&self.sob, x);
+            let (ur, ur0, ur1) = bt_triple(&self.raw, x);
+            let (us, us0, us1) = (i16x16::splat(us), i16x16::splat(us0), i16x16::splat(us1));
+            let (ur, ur0, ur1) = (i16x16::splat(ur), i16x16::splat(ur0), i16x16::splat(ur1));
+            // Reversed right index of column x − minD − d is base + d.
+            let base = (w as i64 - 1 - x as i64 + g.min_d as i64) as usize;
+            let out = (x - g.min_x1) * nd;
+            for d in (0..nd).step_by(LANES) {
+                let o = base + d;
+                let bt = |u: i16x16, u0: i16x16, u1: i16x16, k: usize| {
+                    let v = ld(&self.rv[k], o);
+                    let v0 = ld(&self.rv[k + 1], o);
+                    let v1 = ld(&self.rv[k + 2], o);
+                    let c0 = (u - v1).max(v0 - u).max(zero);
+                    let c1 = (v - u1).max(u0 - v).max(zero);
+                    c0.min(c1)
+                };
+                let cs = bt(us, us0, us1, 0);
+                let cr = bt(ur, ur0, ur1, 3);
+                st(&mut self.pix, out + d, cs + (cr >> 2u32));
+            }
+        }
+    }
+
+    /// Horizontal block sums of row `y` (`width1 × nd`) into `out`.
+    pub fn hsum_row(
+        &mut self,
+        g: &Geometry,
+        left: ImageView<'_, u8>,
+        right: ImageView<'_, u8>,
+        y: usize,
+        out: &mut [i16],
+    ) {
+        self.pixel_cost(g, left, right, y);
+        let nd = g.nd;
+        let w1 = g.width1;
+        let sw2 = g.sw2;
+        let pix = &self.pix;
+        // Exact in i16: at most 127 · (2·63 + 63) < 32767.
+        for d in (0..nd).step_by(LANES) {
+            let mut acc = ld(pix, d) * i16x16::splat(sw2 as i16 + 1);
+            for j in 1..=sw2 {
+                acc += ld(pix, j.min(w1 - 1) * nd + d);
+            }
+            st(out, d, acc);
+        }
+        for x in 1..w1 {
+            let add = (x + sw2).min(w1 - 1) * nd;
+            let sub = x.saturating_sub(sw2 + 1) * nd;
+            for d in (0..nd).step_by(LANES) {
+                let v = ld(out, (x - 1) * nd + d) + ld(pix, add + d) - ld(pix, sub + d);
+                st(out, x * nd + d, v);
+            }
+        }
+    }
+}
+
+/// Scalar reference of one pixel cost (tests).
+#[cfg(test)]
+pub(crate) fn pixel_cost_scalar(
+    g: &Geometry,
+    left: ImageView<'_, u8>,
+    right: ImageView<'_, u8>,
+    y: usize,
+    x: usize,
+    d: usize,
+) -> i16 {
+    let w = g.width;
+    let mut ls = vec![0; w];
+    let mut lr = vec![0; w];
+    let mut rs = vec![0; w];
+    let mut rr = vec![0; w];
+    prefilter(left, y, g.ftzero, &mut ls, &mut lr);
+    prefilter(right, y, g.ftzero, &mut rs, &mut rr);
+    let xr = (x as i64 - g.min_d as i64 - d as i64) as usize;
+    let bt = |a: &[i16], b: &[i16]| -> i32 {
+        let (u, u0, u1) = bt_triple(a, x);
+        let (v, v0, v1) = bt_triple(b, xr);
+        let c0 = 0.max(u as i32 - v1 as i32).max(v0 as i32 - u as i32);
+        let c1 = 0.max(v as i32 - u1 as i32).max(u0 as i32 - v as i32);
+        c0.min(c1)
+    };
+    (bt(&ls, &rs) + (bt(&lr, &rr) >> 2)) as i16
+}

@@ -1,0 +1,90 @@
+//! Unit tests: vector kernels against scalar references, parameter and input errors.
+
+use peregrine_kernels::Image;
+
+use super::cost::{RowCost, pixel_cost_scalar};
+use super::median::{median3, median3_scalar};
+use super::*;
+
+fn pair(w: usize, h: usize, shift: usize) -> (Image<u8>, Image<u8>) {
+    let f = |x: usize, y: usize| (((x * 37) ^ (y * 91)).wrapping_mul(2654435761) >> 7) as u8;
+    (Image::from_fn(w, h, |x, y| f(x, y)), Image::from_fn(w, h, |x, y| f(x + shift, y)))
+}
+
+#[test]
+fn pixel_cost_matches_scalar() {
+    for (min_d, w) in [(0, 53), (-7, 40), (5, 61), (-40, 50)] {
+        let p = StereoSgbm { min_disparity: min_d, num_disparities: 32, block_size: 3, ..Default::default() };
+        let (l, r) = pair(w, 5, 3);
+        let g = p.geometry(w, 5).unwrap();
+        let mut rc = RowCost::new(&g);
+        let mut hs = vec![0i16; g.width1 * g.nd];
+        for y in 0..5 {
+            rc.hsum_row(&g, l.view(), r.view(), y, &mut hs);
+            for x in 0..g.width1 {
+                for d in 0..g.nd {
+                    let mut want = 0i32;
+                    for j in -(g.sw2 as i64)..=g.sw2 as i64 {
+                        let xx = (x as i64 + j).clamp(0, g.width1 as i64 - 1) as usize;
+                        want += pixel_cost_scalar(&g, l.view(), r.view(), y, xx + g.min_x1, d) as i32;
+                    }
+                    assert_eq!(hs[x * g.nd + d] as i32, want, "min_d {min_d} y {y} x {x} d {d}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn median_matches_scalar() {
+    for (w, h) in [(1, 1), (1, 7), (7, 1), (16, 3), (35, 9), (50, 2)] {
+        let img = Image::from_fn(w, h, |x, y| ((x * 7919 + y * 104729) % 613) as i16 - 300);
+        assert_eq!(median3(&img).as_slice(), median3_scalar(&img).as_slice(), "{w}x{h}");
+    }
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let (l, r) = pair(64, 20, 4);
+    let ok = StereoSgbm::default();
+    assert!(ok.compute(l.view(), r.view()).is_ok());
+    let (l2, _) = pair(63, 20, 4);
+    assert!(ok.compute(l2.view(), r.view()).is_err(), "size mismatch");
+    let empty = Image::<u8>::new(0, 0);
+    assert!(ok.compute(empty.view(), empty.view()).is_err(), "empty");
+    for nd in [0, -16, 8, 24] {
+        let p = StereoSgbm { num_disparities: nd, ..ok };
+        assert!(p.compute(l.view(), r.view()).is_err(), "num_disparities {nd}");
+    }
+    for bs in [2, 4, 129] {
+        let p = StereoSgbm { block_size: bs, ..ok };
+        assert!(p.compute(l.view(), r.view()).is_err(), "block_size {bs}");
+    }
+    for cap in [-1, 64] {
+        let p = StereoSgbm { pre_filter_cap: cap, ..ok };
+        assert!(p.compute(l.view(), r.view()).is_err(), "pre_filter_cap {cap}");
+    }
+    assert!(StereoSgbm { uniqueness_ratio: 100, ..ok }.compute(l.view(), r.view()).is_err());
+    assert!(StereoSgbm { p2: 40000, ..ok }.compute(l.view(), r.view()).is_err());
+    assert!(StereoSgbm { min_disparity: -3000, ..ok }.compute(l.view(), r.view()).is_err());
+    // Too narrow: 64 columns, 64 disparities, block 3.
+    let p = StereoSgbm { num_disparities: 64, ..ok };
+    assert!(p.compute(l.view(), r.view()).is_err(), "narrow");
+    let p = StereoSgbm { num_disparities: 48, block_size: 15, ..ok };
+    assert!(p.compute(l.view(), r.view()).is_err(), "narrow with block");
+    for mode in [SgbmMode::Sgbm, SgbmMode::ThreeWay] {
+        let p = StereoSgbm { num_disparities: 48, block_size: 5, mode, ..ok };
+        assert!(p.compute(l.view(), r.view()).is_ok(), "{mode:?} fits");
+    }
+}
+
+#[test]
+fn shifted_copy_gives_the_shift() {
+    let (l, r) = pair(96, 40, 6);
+    for mode in [SgbmMode::Sgbm, SgbmMode::ThreeWay] {
+        let p = StereoSgbm { num_disparities: 16, block_size: 5, mode, ..Default::default() };
+        let d = p.compute(l.view(), r.view()).unwrap();
+        let v = d.row(20)[50];
+        assert_eq!(v, 6 * 16, "{mode:?}");
+    }
+}

@@ -1,0 +1,252 @@
+//! MODE_SGBM_3WAY: left, up and right paths, rows in 4 fixed stripes (OpenCV's `computeDisparity3WaySGBM<4>`).
+//!
+//! ```text
+//! stripe_sz = ceil(H / 4);  overlap = (blockSize / 2 + 1) + ceil(0.1 · stripe_sz)     (blockSize as given)
+//! stripe n runs rows [max(n·stripe_sz − overlap, 0), min((n+1)·stripe_sz, H)) from scratch (vertical sums and
+//! the up path restart at its first row); output row i comes from stripe i / stripe_sz
+//! per row: L = C + min(min(Lp[d−1], Lp[d+1]) + P1, min(Lp[d], m + P2)) − (m + P2)     (m + P2 saturated)
+//!          S = (R + L) + T;  argmin with OpenCV's 8-lane tie rule; uniqueness S < (100·min)/(100−ratio) + 1
+//! ```
+//! The stripes make the result depend on them (not on the thread count): we reproduce them exactly.
+
+use peregrine_kernels::{Image, ImageView};
+use wide::i16x16;
+
+use super::Geometry;
+use super::cost::{LANES, RowCost, ld, st};
+use super::sgbm5::{add_scaled, lr_check, subpixel};
+
+const MAX: i16 = i16::MAX;
+
+#[inline(always)]
+fn step(p: &[i16], o: usize, cpd: i16x16, p1: i16x16, mp2: i16x16) -> i16x16 {
+    let side = ld(p, o).min(ld(p, o + 2)).saturating_add(p1);
+    cpd.saturating_add(side.min(ld(p, o + 1).min(mp2)).saturating_sub(mp2))
+}
+
+fn mp2(g: &Geometry, m: i16) -> i16x16 {
+    i16x16::splat((m as i32 + g.p2).clamp(i16::MIN as i32, MAX as i32) as i16)
+}
+
+/// Per-stripe state and buffers.
+struct Stripe<'a> {
+    g: &'a Geometry,
+    rc: RowCost,
+    c: Vec<i16>,
+    hsum: Vec<i16>,
+    rows: usize,
+    /// Left path, slots of nd + 2 with guards; slot 0 is column −1 (always 0), slot x + 1 column x.
+    hor: Vec<i16>,
+    top: [Vec<i16>; 2],
+    top_min: [Vec<i16>; 2],
+    right: [Vec<i16>; 2],
+    disp2: Vec<i16>,
+    disp2cost: Vec<i16>,
+}
+
+fn guarded(n: usize, nd: usize) -> Vec<i16> {
+    let sl = nd + 2;
+    let mut v = vec![0i16; n * sl];
+    for s in 0..n {
+        v[s * sl] = MAX;
+        v[s * sl + nd + 1] = MAX;
+    }
+    v
+}
+
+impl<'a> Stripe<'a> {
+    fn new(g: &'a Geometry) -> Self {
+        let (nd, w1) = (g.nd, g.width1);
+        let rows = 2 * g.sh2 + 2;
+        Stripe {
+            g,
+            rc: RowCost::new(g),
+            c: vec![g.p2 as i16; w1 * nd],
+            hsum: vec![0; rows * w1 * nd],
+            rows,
+            hor: guarded(w1 + 1, nd),
+            top: [guarded(w1, nd), guarded(w1, nd)],
+            top_min: [vec![0; w1], vec![0; w1]],
+            right: [guarded(1, nd), guarded(1, nd)],
+            disp2: vec![0; g.width],
+            disp2cost: vec![0; g.width],
+        }
+    }
+
+    fn vertical(&mut self, left: ImageView<'_, u8>, right: ImageView<'_, u8>, y: usize, start: usize) {
+        let g = self.g;
+        let (h, wd) = (g.height, g.width1 * g.nd);
+        let rows = self.rows;
+        let hs = |r: usize| (r % rows) * wd;
+        if y == start {
+            for k in start..=start + g.sh2 {
+                let kk = k.min(h - 1);
+                if k < h {
+                    self.rc.hsum_row(g, left, right, k, &mut self.hsum[hs(k)..hs(k) + wd]);
+                }
+                let scale = if k == start { g.sh2 as i32 + 1 } else { 1 };
+                add_scaled(&mut self.c, &self.hsum[hs(kk)..hs(kk) + wd], scale);
+            }
+        } else {
+            let k = y + g.sh2;
+            let sub = hs((y as i64 - g.sh2 as i64 - 1).max(start as i64) as usize);
+            let add = hs(k.min(h - 1));
+            if k < h {
+                self.rc.hsum_row(g, left, right, k, &mut self.hsum[add..add + wd]);
+            }
+            for i in (0..wd).step_by(LANES) {
+                let v = ld(&self.c, i).saturating_add(ld(&self.hsum, add + i)).saturating_sub(ld(&self.hsum, sub + i));
+                st(&mut self.c, i, v);
+            }
+        }
+    }
+
+    /// One row: aggregation and selection into `row` (already filled with the invalid value).
+    fn row(&mut self, row: &mut [i16], parity: usize) {
+        let g = self.g;
+        let (nd, w1) = (g.nd, g.width1);
+        let sl = nd + 2;
+        let p1 = i16x16::splat(g.p1 as i16);
+        let inv = g.invalid();
+        self.disp2.fill(inv);
+        self.disp2cost.fill(MAX);
+        let (ta, tb) = self.top.split_at_mut(1);
+        let (tma, tmb) = self.top_min.split_at_mut(1);
+        let (tprev, tcur, tmprev, tmcur) = if parity == 0 {
+            (&tb[0], &mut ta[0], &tmb[0], &mut tma[0])
+        } else {
+            (&ta[0], &mut tb[0], &tma[0], &mut tmb[0])
+        };
+        // Forward: left and top.
+        let mut lmin = 0i16;
+        for x in 0..w1 {
+            let lm = mp2(g, lmin);
+            let tm = mp2(g, tmprev[x]);
+            let (hb, ha) = self.hor.split_at_mut((x + 1) * sl);
+            let lp = &hb[x * sl..];
+            let tp = &tprev[x * sl..x * sl + sl];
+            let mut ml = i16x16::splat(MAX);
+            let mut mt = i16x16::splat(MAX);
+            for d in (0..nd).step_by(LANES) {
+                let cpd = ld(&self.c, x * nd + d);
+                let l = step(lp, d, cpd, p1, lm);
+                st(ha, d + 1, l);
+                ml = ml.min(l);
+                let t = step(tp, d, cpd, p1, tm);
+                st(tcur, x * sl + d + 1, t);
+                mt = mt.min(t);
+            }
+            lmin = ml.reduce_min();
+            tmcur[x] = mt.reduce_min();
+        }
+        // Backward: right path, totals, selection.
+        for r in self.right.iter_mut() {
+            for v in &mut r[1..=nd] {
+                *v = 0;
+            }
+        }
+        let mut rmin = 0i16;
+        for x in (0..w1).rev() {
+            let rm = mp2(g, rmin);
+            let (ra, rb) = self.right.split_at_mut(1);
+            let (rp, rcur) = if x % 2 == 0 { (&rb[0], &mut ra[0]) } else { (&ra[0], &mut rb[0]) };
+            let mut mr = i16x16::splat(MAX);
+            let mut lane_min = i16x16::splat(MAX);
+            let mut lane_pos = i16x16::splat(0);
+            let tot = &mut self.hor[(x + 1) * sl + 1..(x + 1) * sl + 1 + nd];
+            for d in (0..nd).step_by(LANES) {
+                let cpd = ld(&self.c, x * nd + d);
+                let r = step(rp, d, cpd, p1, rm);
+                st(rcur, d + 1, r);
+                mr = mr.min(r);
+                let sv = r.saturating_add(ld(tot, d)).saturating_add(ld(tcur, x * sl + d + 1));
+                st(tot, d, sv);
+                lane_min = lane_min.min(sv);
+                lane_pos = lane_min.simd_eq(sv).select(i16x16::splat(d as i16), lane_pos);
+            }
+            rmin = mr.reduce_min();
+            let (min_cost, best) = eight_lane_argmin(lane_min, lane_pos);
+            let tot = &self.hor[(x + 1) * sl + 1..(x + 1) * sl + 1 + nd];
+            if g.uniqueness > 0 {
+                let thresh = (100 * min_cost as i32) / (100 - g.uniqueness);
+                let t16 = (thresh + 1) as i16;
+                let (lo, hi) = (best as i32 - 1, best as i32 + 1);
+                if tot.iter().enumerate().any(|(d, &v)| v < t16 && ((d as i32) < lo || (d as i32) > hi)) {
+                    continue;
+                }
+            }
+            let d = best as i32;
+            let x2 = x as i32 + g.min_x1 as i32 - d - g.min_d;
+            if 0 <= x2 && (x2 as usize) < g.width && self.disp2cost[x2 as usize] > min_cost {
+                self.disp2cost[x2 as usize] = min_cost;
+                self.disp2[x2 as usize] = (d + g.min_d) as i16;
+            }
+            row[x + g.min_x1] = (subpixel(tot, d) + g.min_d * 16) as i16;
+        }
+        lr_check(g, row, &self.disp2);
+    }
+}
+
+/// OpenCV's 3WAY argmin on 8-lane vectors: per lane the last chunk reaching the lane minimum, then the smallest
+/// index among lanes holding the global minimum. `lane_min`/`lane_pos` are the same per 16-lane lane.
+fn eight_lane_argmin(lane_min: i16x16, lane_pos: i16x16) -> (i16, i16) {
+    let mn: [i16; LANES] = lane_min.into();
+    let ps: [i16; LANES] = lane_pos.into();
+    let mut m8 = [MAX; 8];
+    let mut last = [0i16; 8];
+    for l in 0..8 {
+        let (a, b) = (mn[l], mn[l + 8]);
+        m8[l] = a.min(b);
+        let da = ps[l] + l as i16;
+        let db = ps[l + 8] + l as i16 + 8;
+        last[l] = match (a == m8[l], b == m8[l]) {
+            (true, true) => da.max(db),
+            (true, false) => da,
+            _ => db,
+        };
+    }
+    let m = *m8.iter().min().unwrap_or(&MAX);
+    let best = (0..8).filter(|&l| m8[l] == m).map(|l| last[l]).min().unwrap_or(0);
+    (m, best)
+}
+
+pub(crate) fn compute(g: &Geometry, block_size: i32, left: ImageView<'_, u8>, right: ImageView<'_, u8>) -> Image<i16> {
+    let (w, h) = (g.width, g.height);
+    let inv = g.invalid();
+    const NSTRIPES: usize = 4;
+    let sz = (h as f64 / NSTRIPES as f64).ceil() as i64;
+    let overlap = (block_size / 2 + 1) as i64 + (0.1 * sz as f64).ceil() as i64;
+    let mut out = Image::<i16>::filled(w, h, inv);
+    for n in 0..NSTRIPES as i64 {
+        let start = (n * sz - overlap).min(h as i64).max(0) as usize;
+        let end = ((n + 1) * sz).min(h as i64).max(0) as usize;
+        let dst_offset = if n == 0 { overlap } else { 0 };
+        // Output rows i of this stripe read buffer row overlap + i % sz, i.e. source row y below.
+        let first_i = (n * sz).min(h as i64) as usize;
+        let last_i = ((n + 1) * sz).min(h as i64) as usize;
+        let wanted = |i: usize| -> Option<usize> {
+            let y = start as i64 + overlap + (i as i64 - n * sz) - dst_offset;
+            (y >= start as i64 && y < end as i64).then_some(y as usize)
+        };
+        if first_i >= last_i || start >= end {
+            continue;
+        }
+        let mut map = vec![usize::MAX; end - start];
+        for i in first_i..last_i {
+            if let Some(y) = wanted(i) {
+                map[y - start] = i;
+            }
+        }
+        let mut st = Stripe::new(g);
+        let mut row = vec![inv; w];
+        for y in start..end {
+            st.vertical(left, right, y, start);
+            row.fill(inv);
+            st.row(&mut row, (y - start) % 2);
+            if map[y - start] != usize::MAX {
+                out.row_mut(map[y - start]).copy_from_slice(&row);
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,43 @@
+//! StereoSGBM golden cases: `stereo_sgbm` with OpenCV's parameters (Rust names), inputs left and right.
+
+use std::path::Path;
+
+use peregrine::kernels::Image;
+use peregrine::kernels::io::AnyImage;
+use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
+use serde_json::Value;
+
+use super::run::{Dense, Output, R, i64_of, load_input};
+
+fn want_u8(img: AnyImage) -> R<Image<u8>> {
+    match img {
+        AnyImage::U8(i) => Ok(i),
+        other => Err(format!("stereo_sgbm: expected u8 inputs, got {:?}", other.depth())),
+    }
+}
+
+pub fn run(fixtures: &Path, p: &Value, inputs: &[String]) -> R<Output> {
+    let [l, r] = inputs else { return Err("stereo_sgbm: needs two inputs".into()) };
+    let (l, r) = (want_u8(load_input(fixtures, l)?)?, want_u8(load_input(fixtures, r)?)?);
+    let i = |k: &str| -> R<i32> { i32::try_from(i64_of(p, k)?).map_err(|e| format!("{k}: {e}")) };
+    let mode = match p.get("mode").and_then(Value::as_str) {
+        Some("sgbm") => SgbmMode::Sgbm,
+        Some("3way") => SgbmMode::ThreeWay,
+        other => return Err(format!("stereo_sgbm: unknown mode {other:?}")),
+    };
+    let m = StereoSgbm {
+        min_disparity: i("min_disparity")?,
+        num_disparities: i("num_disparities")?,
+        block_size: i("block_size")?,
+        p1: i("p1")?,
+        p2: i("p2")?,
+        disp12_max_diff: i("disp12_max_diff")?,
+        pre_filter_cap: i("pre_filter_cap")?,
+        uniqueness_ratio: i("uniqueness_ratio")?,
+        speckle_window_size: i("speckle_window_size")?,
+        speckle_range: i("speckle_range")?,
+        mode,
+    };
+    let d = m.compute(l.view(), r.view()).map_err(|e| e.to_string())?;
+    Ok(Output::Dense(Dense::from_image(&d)))
+}
