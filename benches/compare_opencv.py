@@ -99,6 +99,14 @@ def cv2_kernels(cv2, np):
         pts = cv2.goodFeaturesToTrack(img, 500, 0.01, 7)
         return lambda: timed(lambda: cv2.calcOpticalFlowPyrLK(img, nxt, pts, None, winSize=(21, 21), maxLevel=3))
 
+    def sgbm(mode):
+        # The bench image and a copy shifted 8 px left (edge replicated), as src/cli/kernels.rs shifted_left_8.
+        def setup(img):
+            right = np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+            m = cv2.StereoSGBM.create(0, 64, 5, mode=mode)
+            return lambda: timed(lambda: m.compute(img, right))
+        return setup
+
     return {
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
@@ -113,6 +121,8 @@ def cv2_kernels(cv2, np):
         "pyr_down_u8": lambda img: lambda: timed(lambda: cv2.pyrDown(img)),
         "build_optical_flow_pyramid": lambda img: lambda: timed(lambda: cv2.buildOpticalFlowPyramid(img, (21, 21), 3)),
         "calc_optical_flow_pyr_lk": lk,
+        "stereo_sgbm": sgbm(cv2.STEREO_SGBM_MODE_SGBM),
+        "stereo_sgbm_3way": sgbm(cv2.STEREO_SGBM_MODE_SGBM_3WAY),
     }
 
 

@@ -21,6 +21,7 @@ use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, schar
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::pyramid::pyr_down;
+use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -32,6 +33,8 @@ pub enum Family {
     Corners,
     /// Pyramids and Lucas-Kanade tracking (`benches/flow.rs`).
     Flow,
+    /// Dense stereo matching (timed by `peregrine bench` and the comparison script).
+    Stereo,
 }
 
 /// One timed call, returning the time it took.
@@ -232,7 +235,46 @@ pub const KERNELS: &[KernelSpec] = &[
             Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
         },
     },
+    KernelSpec {
+        name: "stereo_sgbm",
+        what: "StereoSGBM(0, 64, 5).compute(img, img shifted 8 px left)  (MODE_SGBM, other parameters default)",
+        family: Family::Stereo,
+        prepare: |img| sgbm_runner(img, SgbmMode::Sgbm),
+    },
+    KernelSpec {
+        name: "stereo_sgbm_3way",
+        what: "StereoSGBM(0, 64, 5, mode=MODE_SGBM_3WAY).compute(img, img shifted 8 px left)",
+        family: Family::Stereo,
+        prepare: |img| sgbm_runner(img, SgbmMode::ThreeWay),
+    },
 ];
+
+/// The bench image and a copy shifted 8 px left (`right(x) = left(x + 8)`, edge replicated): a stereo pair with
+/// disparity 8 everywhere, for the stereo entries.
+pub fn shifted_left_8(img: &Image<u8>) -> Image<u8> {
+    let (w, h) = img.size();
+    Image::from_fn(w, h, |x, y| img.row(y)[(x + 8).min(w - 1)])
+}
+
+/// The bench's stereo calls use valid parameters; should one fail, keep its message.
+fn stereo_err(e: peregrine::stereo::Error) -> peregrine::Error {
+    match e {
+        peregrine::stereo::Error::Kernels(k) => k,
+        other => peregrine::Error::InvalidParameter {
+            what: "stereo bench",
+            name: "parameters",
+            value: other.to_string(),
+            reason: "refused by the stereo crate",
+        },
+    }
+}
+
+fn sgbm_runner(img: &Image<u8>, mode: SgbmMode) -> Result<Runner> {
+    let left = img.clone();
+    let right = shifted_left_8(img);
+    let m = StereoSgbm { num_disparities: 64, block_size: 5, mode, ..StereoSgbm::default() };
+    Ok(Box::new(move || timed(|| m.compute(left.view(), right.view()).map_err(stereo_err))))
+}
 
 /// Looks a kernel up by name.
 pub fn find(name: &str) -> Option<&'static KernelSpec> {

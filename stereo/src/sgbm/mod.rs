@@ -26,9 +26,9 @@ mod cost;
 mod median;
 mod sgbm5;
 mod speckle;
-mod three_way;
 #[cfg(test)]
 mod tests;
+mod three_way;
 
 use peregrine_kernels::{Image, ImageView};
 

@@ -164,8 +164,11 @@ pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_
 
         let (b0, b1) = lr.split_at_mut(1);
         let (m0, m1) = minlr.split_at_mut(1);
-        let (cur, prev, mcur, mprev) =
-            if y % 2 == 0 { (&mut b0[0], &b1[0], &mut m0[0], &m1[0]) } else { (&mut b1[0], &b0[0], &mut m1[0], &m0[0]) };
+        let (cur, prev, mcur, mprev) = if y % 2 == 0 {
+            (&mut b0[0], &b1[0], &mut m0[0], &m1[0])
+        } else {
+            (&mut b1[0], &b0[0], &mut m1[0], &m0[0])
+        };
 
         // Forward: directions 0..3.
         for x in 0..w1 {
@@ -179,7 +182,11 @@ pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_
             ];
             let (before, after) = cur.split_at_mut(sidx(xs, 0) * sl);
             let p0 = &before[sidx(xs - 1, 0) * sl..sidx(xs - 1, 0) * sl + sl];
-            let pp = [&prev[pr[0] * sl..pr[0] * sl + sl], &prev[pr[1] * sl..pr[1] * sl + sl], &prev[pr[2] * sl..pr[2] * sl + sl]];
+            let pp = [
+                &prev[pr[0] * sl..pr[0] * sl + sl],
+                &prev[pr[1] * sl..pr[1] * sl + sl],
+                &prev[pr[2] * sl..pr[2] * sl + sl],
+            ];
             let mut mins = [i16x16::splat(MAX); 4];
             for d in (0..nd).step_by(LANES) {
                 let cpd = ld(&c, x * nd + d);
