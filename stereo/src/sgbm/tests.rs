@@ -70,7 +70,7 @@ fn bad_input_is_an_error() {
     // Too narrow: 64 columns, 64 disparities, block 3.
     let p = StereoSgbm { num_disparities: 64, ..ok };
     assert!(p.compute(l.view(), r.view()).is_err(), "narrow");
-    let p = StereoSgbm { num_disparities: 48, block_size: 15, ..ok };
+    let p = StereoSgbm { num_disparities: 48, block_size: 17, ..ok };
     assert!(p.compute(l.view(), r.view()).is_err(), "narrow with block");
     for mode in [SgbmMode::Sgbm, SgbmMode::ThreeWay] {
         let p = StereoSgbm { num_disparities: 48, block_size: 5, mode, ..ok };
