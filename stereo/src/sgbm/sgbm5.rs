@@ -38,12 +38,7 @@ fn first_min(minv: i16x16, best: i16x16) -> (i16, i16) {
     let m = minv.reduce_min();
     let mv: [i16; LANES] = minv.into();
     let bv: [i16; LANES] = best.into();
-    let mut pos = i16::MAX;
-    for l in 0..LANES {
-        if mv[l] == m {
-            pos = pos.min(bv[l].wrapping_add(l as i16));
-        }
-    }
+    let pos = (0..LANES).filter(|&l| mv[l] == m).map(|l| bv[l].wrapping_add(l as i16)).min().unwrap_or(i16::MAX);
     (m, pos)
 }
 

@@ -8,7 +8,7 @@ use super::*;
 
 fn pair(w: usize, h: usize, shift: usize) -> (Image<u8>, Image<u8>) {
     let f = |x: usize, y: usize| (((x * 37) ^ (y * 91)).wrapping_mul(2654435761) >> 7) as u8;
-    (Image::from_fn(w, h, |x, y| f(x, y)), Image::from_fn(w, h, |x, y| f(x + shift, y)))
+    (Image::from_fn(w, h, f), Image::from_fn(w, h, |x, y| f(x + shift, y)))
 }
 
 #[test]

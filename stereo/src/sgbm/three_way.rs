@@ -192,19 +192,16 @@ impl<'a> Stripe<'a> {
 fn eight_lane_argmin(lane_min: i16x16, lane_pos: i16x16) -> (i16, i16) {
     let mn: [i16; LANES] = lane_min.into();
     let ps: [i16; LANES] = lane_pos.into();
-    let mut m8 = [MAX; 8];
-    let mut last = [0i16; 8];
-    for l in 0..8 {
-        let (a, b) = (mn[l], mn[l + 8]);
-        m8[l] = a.min(b);
+    let m8: [i16; 8] = std::array::from_fn(|l| mn[l].min(mn[l + 8]));
+    let last: [i16; 8] = std::array::from_fn(|l| {
         let da = ps[l] + l as i16;
         let db = ps[l + 8] + l as i16 + 8;
-        last[l] = match (a == m8[l], b == m8[l]) {
+        match (mn[l] == m8[l], mn[l + 8] == m8[l]) {
             (true, true) => da.max(db),
             (true, false) => da,
             _ => db,
-        };
-    }
+        }
+    });
     let m = *m8.iter().min().unwrap_or(&MAX);
     let best = (0..8).filter(|&l| m8[l] == m).map(|l| last[l]).min().unwrap_or(0);
     (m, best)
@@ -237,12 +234,12 @@ pub(crate) fn compute(g: &Geometry, block_size: i32, left: ImageView<'_, u8>, ri
                 map[y - start] = i;
             }
         }
-        let mut st = Stripe::new(g);
+        let mut stripe = Stripe::new(g);
         let mut row = vec![inv; w];
         for y in start..end {
-            st.vertical(left, right, y, start);
+            stripe.vertical(left, right, y, start);
             row.fill(inv);
-            st.row(&mut row, (y - start) % 2);
+            stripe.row(&mut row, (y - start) % 2);
             if map[y - start] != usize::MAX {
                 out.row_mut(map[y - start]).copy_from_slice(&row);
             }
