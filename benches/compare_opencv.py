@@ -133,6 +133,14 @@ def cv2_kernels(cv2, np):
         bm = cv2.StereoBM_create(64, 15)
         return lambda: timed(lambda: bm.compute(img, right))
 
+    def sgbm(mode):
+        # The bench image and a copy shifted 8 px left (edge replicated), as src/cli/kernels.rs shifted_left_8.
+        def setup(img):
+            right = np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+            m = cv2.StereoSGBM.create(0, 64, 5, mode=mode)
+            return lambda: timed(lambda: m.compute(img, right))
+        return setup
+
     return {
         "stereo_bm": stereo_bm,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
@@ -152,6 +160,8 @@ def cv2_kernels(cv2, np):
         "solve_pnp_1000": pnp(1000, False),
         "solve_pnp_ransac_100": pnp(100, True),
         "solve_pnp_ransac_1000": pnp(1000, True),
+        "stereo_sgbm": sgbm(cv2.STEREO_SGBM_MODE_SGBM),
+        "stereo_sgbm_3way": sgbm(cv2.STEREO_SGBM_MODE_SGBM_3WAY),
     }
 
 

@@ -25,6 +25,7 @@ use peregrine::kernels::geometry::{
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::pyramid::pyr_down;
 use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
+use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -330,18 +331,42 @@ pub const KERNELS: &[KernelSpec] = &[
             let (l, r) = stereo_shifted_pair(img);
             let p = bench_bm_params();
             Ok(Box::new(move || {
-                timed(|| {
-                    stereo_bm(l.view(), r.view(), &p).map_err(|e| peregrine::Error::InvalidParameter {
-                        what: "stereo_bm",
-                        name: "bench",
-                        value: e.to_string(),
-                        reason: "stereo error",
-                    })
-                })
+                timed(|| stereo_bm(l.view(), r.view(), &p).map_err(stereo_err))
             }))
         },
     },
+    KernelSpec {
+        name: "stereo_sgbm",
+        what: "StereoSGBM(0, 64, 5).compute(img, img shifted 8 px left)  (MODE_SGBM, other parameters default)",
+        family: Family::Stereo,
+        prepare: |img| sgbm_runner(img, SgbmMode::Sgbm),
+    },
+    KernelSpec {
+        name: "stereo_sgbm_3way",
+        what: "StereoSGBM(0, 64, 5, mode=MODE_SGBM_3WAY).compute(img, img shifted 8 px left)",
+        family: Family::Stereo,
+        prepare: |img| sgbm_runner(img, SgbmMode::ThreeWay),
+    },
 ];
+
+/// The bench's stereo calls use valid parameters; should one fail, keep its message.
+fn stereo_err(e: peregrine::stereo::Error) -> peregrine::Error {
+    match e {
+        peregrine::stereo::Error::Kernels(k) => k,
+        other => peregrine::Error::InvalidParameter {
+            what: "stereo bench",
+            name: "parameters",
+            value: other.to_string(),
+            reason: "refused by the stereo crate",
+        },
+    }
+}
+
+fn sgbm_runner(img: &Image<u8>, mode: SgbmMode) -> Result<Runner> {
+    let (left, right) = stereo_shifted_pair(img);
+    let m = StereoSgbm { num_disparities: 64, block_size: 5, mode, ..StereoSgbm::default() };
+    Ok(Box::new(move || timed(|| m.compute(left.view(), right.view()).map_err(stereo_err))))
+}
 
 /// Looks a kernel up by name.
 pub fn find(name: &str) -> Option<&'static KernelSpec> {

@@ -13,6 +13,7 @@ pub mod disparity;
 pub mod error;
 pub mod postprocess;
 pub mod rig;
+pub mod sgbm;
 pub mod sparse;
 pub mod triangulate;
 

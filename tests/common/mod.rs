@@ -13,6 +13,7 @@ pub mod flow;
 pub mod run;
 pub mod run_pnp;
 pub mod run_stereo;
+pub mod run_sgbm;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
