@@ -164,10 +164,10 @@ pub(crate) fn epnp(pw: &[DVec3], uv: &[DVec2]) -> Option<Pose> {
             continue;
         }
         gauss_newton(&l, &rho, &mut beta);
-        if let Some((err, pose)) = pose_from_betas(&vk, &beta, &alphas, pw, uv) {
-            if best.as_ref().is_none_or(|(e, _)| err < *e) {
-                best = Some((err, pose));
-            }
+        if let Some((err, pose)) = pose_from_betas(&vk, &beta, &alphas, pw, uv)
+            && best.as_ref().is_none_or(|(e, _)| err < *e)
+        {
+            best = Some((err, pose));
         }
     }
     best.map(|(_, p)| p)
