@@ -93,7 +93,7 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> Optio
             } else {
                 let (_, j) = geometry::project_points_jacobian(&obj, r, t, &cam, &d).map_err(kerr)?;
                 let rows = 2 * obj.len();
-                let width = if rows == 0 { 0 } else { j.len() / rows };
+                let width = j.len().checked_div(rows).unwrap_or(0);
                 Ok(table(j, width))
             }
         })(),
