@@ -99,7 +99,23 @@ def cv2_kernels(cv2, np):
         pts = cv2.goodFeaturesToTrack(img, 500, 0.01, 7)
         return lambda: timed(lambda: cv2.calcOpticalFlowPyrLK(img, nxt, pts, None, winSize=(21, 21), maxLevel=3))
 
+    def bench_descriptors(n, seed):
+        # Same generator as bench_descriptors in src/cli/kernels.rs: top byte of a 64-bit LCG.
+        out = np.empty(n * 128, np.float32)
+        s = seed
+        m = (1 << 64) - 1
+        for i in range(n * 128):
+            s = (s * 6364136223846793005 + 1442695040888963407) & m
+            out[i] = s >> 56
+        return out.reshape(n, 128)
+
+    def bf_knn(img):
+        q, t = bench_descriptors(2000, 1), bench_descriptors(5000, 2)
+        bf = cv2.BFMatcher(cv2.NORM_L2)
+        return lambda: timed(lambda: bf.knnMatch(q, t, k=2))
+
     return {
+        "bf_knn_match_2000x5000": bf_knn,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
         "gaussian_blur_u8_sigma1.6": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (0, 0), 1.6)),

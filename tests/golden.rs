@@ -102,6 +102,8 @@ fn manifest_is_well_formed() {
         "subpix_px",
         "pyramid",
         "lk_points",
+        "match_list",
+        "inlier_jaccard",
     ];
     let mut problems = Vec::new();
     for c in &cases {
@@ -150,6 +152,9 @@ fn manifest_is_well_formed() {
         "pyr_up",
         "build_optical_flow_pyramid",
         "calc_optical_flow_pyr_lk",
+        "bf_knn_match",
+        "bf_cross_check",
+        "find_homography",
     ] {
         if !kernels.contains(k) {
             problems.push(format!("no case for kernel {k}"));

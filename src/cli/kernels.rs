@@ -20,6 +20,7 @@ use peregrine::kernels::features::{
 use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, scharr_i16, sobel_i16};
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
+use peregrine::kernels::matching::BfMatcher;
 use peregrine::kernels::pyramid::pyr_down;
 use peregrine::{Border, Image, Result};
 
@@ -32,6 +33,8 @@ pub enum Family {
     Corners,
     /// Pyramids and Lucas-Kanade tracking (`benches/flow.rs`).
     Flow,
+    /// Descriptor matching (`benches/matching.rs`).
+    Matching,
 }
 
 /// One timed call, returning the time it took.
@@ -232,7 +235,30 @@ pub const KERNELS: &[KernelSpec] = &[
             Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
         },
     },
+    KernelSpec {
+        name: "bf_knn_match_2000x5000",
+        what: "BFMatcher(NORM_L2).knnMatch(q, t, k=2), 2000 x 5000 seeded 128-float descriptors (image unused)",
+        family: Family::Matching,
+        prepare: |_| {
+            let (q, t) = (bench_descriptors(2000, 1), bench_descriptors(5000, 2));
+            let m = BfMatcher::default();
+            Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
+        },
+    },
 ];
+
+/// `n` seeded descriptors of 128 integer values in 0..=255 (SIFT-like), the same as `benches/compare_opencv.py`
+/// makes: byte `(s >> 56)` of the 64-bit LCG `s = s·6364136223846793005 + 1442695040888963407` started at `seed`.
+pub fn bench_descriptors(n: usize, seed: u64) -> Image<f32> {
+    let mut s = seed;
+    let data = (0..n * 128)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            f32::from((s >> 56) as u8)
+        })
+        .collect();
+    Image::from_vec(128, n, data).expect("n × 128 elements")
+}
 
 /// Looks a kernel up by name.
 pub fn find(name: &str) -> Option<&'static KernelSpec> {

@@ -10,6 +10,7 @@
 pub mod compare;
 pub mod flow;
 pub mod run;
+pub mod run_match;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -63,6 +64,9 @@ fn read_golden(fixtures: &Path, rel: &str) -> Result<io::NpyArray, String> {
 }
 
 fn evaluate(fixtures: &Path, case: &Case) -> Verdict {
+    if let Some(v) = run_match::evaluate(fixtures, case) {
+        return v;
+    }
     let got = match run::run(fixtures, &case.kernel, &case.params, &case.inputs) {
         Ok(g) => g,
         Err(e) => return Verdict::fail(e),
