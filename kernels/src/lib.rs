@@ -30,6 +30,7 @@ pub mod io;
 pub mod optim;
 pub mod par;
 pub mod pyramid;
+pub mod sift;
 pub mod simd;
 #[cfg(test)]
 mod test_util;

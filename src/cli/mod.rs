@@ -15,6 +15,7 @@ pub mod kernels;
 pub mod ops;
 pub mod output;
 pub mod resize;
+pub mod sift;
 pub mod track;
 
 use std::process::ExitCode;
@@ -68,6 +69,8 @@ enum Command {
     PyrDown(track::PyrDownArgs),
     /// Track points from PREV to NEXT with pyramidal Lucas-Kanade (cv2.calcOpticalFlowPyrLK).
     Track(track::TrackArgs),
+    /// SIFT keypoints and descriptors (cv2.SIFT_create()), as JSON; optional descriptors .npy and drawing.
+    Sift(sift::SiftArgs),
     /// Time the kernels; prints one JSON object per line (see `peregrine bench --help`).
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
@@ -101,6 +104,7 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::Corners(a) => ops::corners(&a),
         Command::PyrDown(a) => track::pyr_down(&a),
         Command::Track(a) => track::track(&a),
+        Command::Sift(a) => sift::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
     }

@@ -1,0 +1,292 @@
+//! Scale-space extrema: candidate scan, sub-pixel refinement, contrast and edge tests, orientation assignment.
+//!
+//! ```text
+//! thr = floor(0.5·contrastThreshold/L·255)
+//! for o, layer in 1..=L, rows r and columns c in [5, size−5):            (rows in parallel)
+//!     v = dog[o][layer](r, c);  |v| > thr and v ≥ (v > 0) or ≤ (v < 0) all 26 neighbours (non-strict)
+//!     refine (≤ 5 Newton steps, derivatives /255, 3×3 solve), reject outside layers 1..L or the 5-px border
+//!     reject |D + ½∇D·x|·L < contrastThreshold, det H ≤ 0, tr²·r ≥ (r+1)²·det
+//!     36-bin orientation histogram on g[o][layer], radius cvRound(4.5 s), σ_w = 1.5 s, s = size/2/2^o,
+//!     smoothed [1 4 6 4 1]/16; one keypoint per local peak ≥ 0.8·max, parabola-refined, angle = 360 − 10·bin
+//! ```
+//! Matches `findScaleSpaceExtrema`, `adjustLocalExtrema` and `calcOrientationHist` of OpenCV's `sift.simd.hpp`
+//! (float path). All arithmetic is f32 in OpenCV's order of operations. The 3×3 system is solved as OpenCV's
+//! `Matx33f::solve(DECOMP_LU)` does, by Cramer's rule with the determinant.
+//! Known difference: OpenCV's AVX-512 build may contract some products and sums into FMAs and uses its own
+//! `exp32f`; here each step is rounded separately and `f32::exp` is used. This moves values by an ulp or so.
+
+use rayon::prelude::*;
+
+use super::keypoint::KeyPoint;
+use super::mathf::{fast_atan2, round_f32, round_f64};
+use crate::image::Image;
+
+/// Border (pixels) in which no extremum is looked for (`SIFT_IMG_BORDER`).
+pub(crate) const IMG_BORDER: usize = 5;
+const MAX_INTERP_STEPS: usize = 5;
+const ORI_HIST_BINS: usize = 36;
+const ORI_SIG_FCTR: f32 = 1.5;
+const ORI_RADIUS: f32 = 4.5;
+const ORI_PEAK_RATIO: f32 = 0.8;
+
+/// The detector parameters the scan needs (already validated, in OpenCV's f32 form).
+#[derive(Clone, Copy)]
+pub(crate) struct ScanParams {
+    pub layers: usize,
+    pub contrast_threshold: f32,
+    pub edge_threshold: f32,
+    pub sigma: f32,
+    pub threshold: f32,
+}
+
+/// All keypoints of the pyramid, in (octave, layer, row, column, orientation) order.
+pub(crate) fn find_scale_space_extrema(
+    gauss: &[Image<f32>],
+    dog: &[Image<f32>],
+    octaves: usize,
+    p: ScanParams,
+) -> Vec<KeyPoint> {
+    let mut out = Vec::new();
+    for o in 0..octaves {
+        for layer in 1..=p.layers {
+            let idx = o * (p.layers + 2) + layer;
+            let (w, h) = dog[idx].size();
+            if h <= 2 * IMG_BORDER || w <= 2 * IMG_BORDER {
+                continue;
+            }
+            let rows: Vec<Vec<KeyPoint>> = (IMG_BORDER..h - IMG_BORDER)
+                .into_par_iter()
+                .map(|r| scan_row(gauss, dog, o, layer, r, &p))
+                .collect();
+            for r in rows {
+                out.extend(r);
+            }
+        }
+    }
+    out
+}
+
+#[inline]
+fn is_extremum(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, val: f32) -> bool {
+    let idx = [i - w - 1, i - w, i - w + 1, i - 1, i + 1, i + w - 1, i + w, i + w + 1];
+    if val > 0.0 {
+        idx.iter().all(|&k| val >= cur[k])
+            && (idx.iter().all(|&k| val >= next[k] && val >= prev[k]))
+            && val >= next[i]
+            && val >= prev[i]
+    } else {
+        idx.iter().all(|&k| val <= cur[k])
+            && (idx.iter().all(|&k| val <= next[k] && val <= prev[k]))
+            && val <= next[i]
+            && val <= prev[i]
+    }
+}
+
+fn scan_row(gauss: &[Image<f32>], dog: &[Image<f32>], o: usize, layer: usize, r: usize, p: &ScanParams) -> Vec<KeyPoint> {
+    let idx = o * (p.layers + 2) + layer;
+    let img = &dog[idx];
+    let (w, _) = img.size();
+    let (cur, prev, next) = (img.as_slice(), dog[idx - 1].as_slice(), dog[idx + 1].as_slice());
+    let mut out = Vec::new();
+    for c in IMG_BORDER..w - IMG_BORDER {
+        let i = r * w + c;
+        let val = cur[i];
+        if val.abs() <= p.threshold || !is_extremum(prev, cur, next, w, i, val) {
+            continue;
+        }
+        let Some((kpt, layer1, r1, c1)) = adjust_local_extrema(dog, o, layer, r, c, p) else {
+            continue;
+        };
+        let scl_octv = kpt.size * 0.5 / (1u32 << o) as f32;
+        let mut hist = [0f32; ORI_HIST_BINS];
+        let omax = orientation_hist(
+            &gauss[o * (p.layers + 3) + layer1],
+            c1,
+            r1,
+            round_f32(ORI_RADIUS * scl_octv),
+            ORI_SIG_FCTR * scl_octv,
+            &mut hist,
+        );
+        let mag_thr = omax * ORI_PEAK_RATIO;
+        let n = ORI_HIST_BINS;
+        for j in 0..n {
+            let l = if j > 0 { j - 1 } else { n - 1 };
+            let r2 = if j < n - 1 { j + 1 } else { 0 };
+            if hist[j] > hist[l] && hist[j] > hist[r2] && hist[j] >= mag_thr {
+                let mut bin = j as f32 + 0.5 * (hist[l] - hist[r2]) / (hist[l] - 2.0 * hist[j] + hist[r2]);
+                bin = if bin < 0.0 {
+                    n as f32 + bin
+                } else if bin >= n as f32 {
+                    bin - n as f32
+                } else {
+                    bin
+                };
+                let mut k = kpt;
+                k.angle = 360.0 - (360.0 / n as f32) * bin;
+                if (k.angle - 360.0).abs() < f32::EPSILON {
+                    k.angle = 0.0;
+                }
+                out.push(k);
+            }
+        }
+    }
+    out
+}
+
+/// `Matx33f::solve(DECOMP_LU)` of OpenCV for a 3×1 right-hand side: Cramer's rule, zeros when det == 0.
+fn solve3(a: [[f32; 3]; 3], b: [f32; 3]) -> [f32; 3] {
+    let det = a[0][0] * (a[1][1] * a[2][2] - a[2][1] * a[1][2]) - a[0][1] * (a[1][0] * a[2][2] - a[2][0] * a[1][2])
+        + a[0][2] * (a[1][0] * a[2][1] - a[2][0] * a[1][1]);
+    if det == 0.0 {
+        return [0.0; 3];
+    }
+    let d = 1.0 / det;
+    [
+        d * (b[0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (b[1] * a[2][2] - a[1][2] * b[2])
+            + a[0][2] * (b[1] * a[2][1] - a[1][1] * b[2])),
+        d * (a[0][0] * (b[1] * a[2][2] - a[1][2] * b[2]) - b[0] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * b[2] - b[1] * a[2][0])),
+        d * (a[0][0] * (a[1][1] * b[2] - b[1] * a[2][1]) - a[0][1] * (a[1][0] * b[2] - b[1] * a[2][0])
+            + b[0] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])),
+    ]
+}
+
+/// `adjustLocalExtrema`: the refined keypoint (in octave-`o` coordinates scaled to the octave-0 image) and its
+/// final (layer, row, column), or `None` when rejected.
+fn adjust_local_extrema(
+    dog: &[Image<f32>],
+    o: usize,
+    mut layer: usize,
+    mut r: usize,
+    mut c: usize,
+    p: &ScanParams,
+) -> Option<(KeyPoint, usize, usize, usize)> {
+    const IMG_SCALE: f32 = 1.0 / 255.0;
+    const DERIV_SCALE: f32 = IMG_SCALE * 0.5;
+    const SECOND_DERIV_SCALE: f32 = IMG_SCALE;
+    const CROSS_DERIV_SCALE: f32 = IMG_SCALE * 0.25;
+    let (w, h) = dog[o * (p.layers + 2)].size();
+    let at = |layer: usize| dog[o * (p.layers + 2) + layer].as_slice();
+    let (mut xi, mut xr, mut xc) = (0f32, 0f32, 0f32);
+    let mut step = 0;
+    while step < MAX_INTERP_STEPS {
+        let (img, prev, next) = (at(layer), at(layer - 1), at(layer + 1));
+        let i = r * w + c;
+        let d_d = [
+            (img[i + 1] - img[i - 1]) * DERIV_SCALE,
+            (img[i + w] - img[i - w]) * DERIV_SCALE,
+            (next[i] - prev[i]) * DERIV_SCALE,
+        ];
+        let v2 = img[i] * 2.0;
+        let dxx = (img[i + 1] + img[i - 1] - v2) * SECOND_DERIV_SCALE;
+        let dyy = (img[i + w] + img[i - w] - v2) * SECOND_DERIV_SCALE;
+        let dss = (next[i] + prev[i] - v2) * SECOND_DERIV_SCALE;
+        let dxy = (img[i + w + 1] - img[i + w - 1] - img[i - w + 1] + img[i - w - 1]) * CROSS_DERIV_SCALE;
+        let dxs = (next[i + 1] - next[i - 1] - prev[i + 1] + prev[i - 1]) * CROSS_DERIV_SCALE;
+        let dys = (next[i + w] - next[i - w] - prev[i + w] + prev[i - w]) * CROSS_DERIV_SCALE;
+        let x = solve3([[dxx, dxy, dxs], [dxy, dyy, dys], [dxs, dys, dss]], d_d);
+        xi = -x[2];
+        xr = -x[1];
+        xc = -x[0];
+        if xi.abs() < 0.5 && xr.abs() < 0.5 && xc.abs() < 0.5 {
+            break;
+        }
+        let big = (i32::MAX / 3) as f32;
+        if xi.abs() > big || xr.abs() > big || xc.abs() > big {
+            return None;
+        }
+        let nc = c as i64 + round_f32(xc) as i64;
+        let nr = r as i64 + round_f32(xr) as i64;
+        let nl = layer as i64 + round_f32(xi) as i64;
+        let b = IMG_BORDER as i64;
+        if nl < 1 || nl > p.layers as i64 || nc < b || nc >= w as i64 - b || nr < b || nr >= h as i64 - b {
+            return None;
+        }
+        (c, r, layer) = (nc as usize, nr as usize, nl as usize);
+        step += 1;
+    }
+    if step >= MAX_INTERP_STEPS {
+        return None;
+    }
+    let (img, prev, next) = (at(layer), at(layer - 1), at(layer + 1));
+    let i = r * w + c;
+    let d_d = [
+        (img[i + 1] - img[i - 1]) * DERIV_SCALE,
+        (img[i + w] - img[i - w]) * DERIV_SCALE,
+        (next[i] - prev[i]) * DERIV_SCALE,
+    ];
+    let t = d_d[0] * xc + d_d[1] * xr + d_d[2] * xi;
+    let contr = img[i] * IMG_SCALE + t * 0.5;
+    if contr.abs() * (p.layers as f32) < p.contrast_threshold {
+        return None;
+    }
+    let v2 = img[i] * 2.0;
+    let dxx = (img[i + 1] + img[i - 1] - v2) * SECOND_DERIV_SCALE;
+    let dyy = (img[i + w] + img[i - w] - v2) * SECOND_DERIV_SCALE;
+    let dxy = (img[i + w + 1] - img[i + w - 1] - img[i - w + 1] + img[i - w - 1]) * CROSS_DERIV_SCALE;
+    let tr = dxx + dyy;
+    let det = dxx * dyy - dxy * dxy;
+    let et = p.edge_threshold;
+    if det <= 0.0 || tr * tr * et >= (et + 1.0) * (et + 1.0) * det {
+        return None;
+    }
+    let scale = (1u32 << o) as f32;
+    let kpt = KeyPoint {
+        x: (c as f32 + xc) * scale,
+        y: (r as f32 + xr) * scale,
+        size: p.sigma * 2f32.powf((layer as f32 + xi) / p.layers as f32) * scale * 2.0,
+        angle: 0.0,
+        response: contr.abs(),
+        octave: o as i32 + ((layer as i32) << 8) + (round_f64((xi as f64 + 0.5) * 255.0) << 16),
+        class_id: -1,
+    };
+    Some((kpt, layer, r, c))
+}
+
+/// `calcOrientationHist`: the smoothed 36-bin gradient-orientation histogram around (x, y); returns its maximum.
+fn orientation_hist(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: f32, hist: &mut [f32; 36]) -> f32 {
+    const N: usize = ORI_HIST_BINS;
+    let (w, h) = img.size();
+    let data = img.as_slice();
+    let expf_scale = -1.0 / (2.0 * sigma * sigma);
+    let mut temp = [0f32; N + 4];
+    let nd360 = N as f32 / 360.0;
+    for i in -radius..=radius {
+        let y = y0 as i64 + i as i64;
+        if y <= 0 || y >= h as i64 - 1 {
+            continue;
+        }
+        let row = y as usize * w;
+        for j in -radius..=radius {
+            let x = x0 as i64 + j as i64;
+            if x <= 0 || x >= w as i64 - 1 {
+                continue;
+            }
+            let k = row + x as usize;
+            let dx = data[k + 1] - data[k - 1];
+            let dy = data[k - w] - data[k + w];
+            let wgt = (((i * i + j * j) as f32) * expf_scale).exp();
+            let ori = fast_atan2(dy, dx);
+            let mag = (dx * dx + dy * dy).sqrt();
+            let mut bin = round_f32(nd360 * ori);
+            if bin >= N as i32 {
+                bin -= N as i32;
+            }
+            if bin < 0 {
+                bin += N as i32;
+            }
+            temp[2 + bin as usize] += wgt * mag;
+        }
+    }
+    temp[1] = temp[N + 1];
+    temp[0] = temp[N];
+    temp[N + 2] = temp[2];
+    temp[N + 3] = temp[3];
+    let mut maxval = f32::MIN;
+    for (i, hv) in hist.iter_mut().enumerate() {
+        let t = &temp[i..i + 5];
+        *hv = (t[0] + t[4]) * (1.0 / 16.0) + (t[1] + t[3]) * (4.0 / 16.0) + t[2] * (6.0 / 16.0);
+        maxval = if i == 0 { *hv } else { maxval.max(*hv) };
+    }
+    maxval
+}

@@ -1,0 +1,85 @@
+//! The scalar helpers OpenCV's SIFT relies on, in f32: `cvRound`, `cvFloor` and `hal::fastAtan2`.
+//!
+//! ```text
+//! fast_atan2(y, x):  c = min(|x|,|y|) / (max(|x|,|y|) + ε)      ε = (float)DBL_EPSILON
+//!                    a = (((p7·c² + p5)·c² + p3)·c² + p1)·c      p* = OpenCV's coefficients × 180/π (degrees)
+//!                    |y| > |x| → a = 90 − a;  x < 0 → a = 180 − a;  y < 0 → a = 360 − a
+//! ```
+//! The polynomial has a maximum error of about 0.01° against the true atan2; what matters here is that it is
+//! OpenCV's polynomial, so the orientation bins fall where OpenCV's do.
+
+/// OpenCV's atan2 polynomial coefficients (degrees).
+/// `(float)(180/π)`, rounded from f64 as OpenCV does.
+const DEG: f32 = (180.0 / std::f64::consts::PI) as f32;
+const P1: f32 = (0.9997878412794807f64 as f32) * DEG;
+const P3: f32 = (-0.3258083974640975f64 as f32) * DEG;
+const P5: f32 = (0.1555786518463281f64 as f32) * DEG;
+const P7: f32 = (-0.04432655554792128f64 as f32) * DEG;
+/// `(float)DBL_EPSILON`, added to the denominator so that (0, 0) gives 0.
+const EPS: f32 = f64::EPSILON as f32;
+
+/// `cv::fastAtan2(y, x)` in degrees, in [0, 360).
+#[inline]
+pub(crate) fn fast_atan2(y: f32, x: f32) -> f32 {
+    let ax = x.abs();
+    let ay = y.abs();
+    let (c, swap) = if ax >= ay { (ay / (ax + EPS), false) } else { (ax / (ay + EPS), true) };
+    let c2 = c * c;
+    let mut a = (((P7 * c2 + P5) * c2 + P3) * c2 + P1) * c;
+    if swap {
+        a = 90.0 - a;
+    }
+    if x < 0.0 {
+        a = 180.0 - a;
+    }
+    if y < 0.0 {
+        a = 360.0 - a;
+    }
+    a
+}
+
+/// `cvRound` of an f32: nearest integer, ties to even (as `lrintf` in the default rounding mode).
+#[inline]
+pub(crate) fn round_f32(v: f32) -> i32 {
+    v.round_ties_even() as i32
+}
+
+/// `cvRound` of an f64: nearest integer, ties to even.
+#[inline]
+pub(crate) fn round_f64(v: f64) -> i32 {
+    v.round_ties_even() as i32
+}
+
+/// `cvFloor` of an f32.
+#[inline]
+pub(crate) fn floor_f32(v: f32) -> i32 {
+    v.floor() as i32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan2_is_within_opencv_error_of_atan2() {
+        for i in 0..3600 {
+            let t = (i as f64 + 0.3) * std::f64::consts::PI / 1800.0;
+            let (y, x) = ((t.sin() * 50.0) as f32, (t.cos() * 50.0) as f32);
+            let want = (y as f64).atan2(x as f64).to_degrees().rem_euclid(360.0);
+            let got = fast_atan2(y, x) as f64;
+            let d = (got - want).abs().min(360.0 - (got - want).abs());
+            assert!(d < 0.011, "angle {want}: got {got}");
+        }
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+        assert_eq!(fast_atan2(0.0, 1.0), 0.0);
+    }
+
+    #[test]
+    fn rounding_is_half_even() {
+        assert_eq!(round_f32(2.5), 2);
+        assert_eq!(round_f32(3.5), 4);
+        assert_eq!(round_f32(-2.5), -2);
+        assert_eq!(round_f64(0.5), 0);
+        assert_eq!(floor_f32(-0.5), -1);
+    }
+}

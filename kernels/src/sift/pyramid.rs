@@ -1,0 +1,140 @@
+//! The scale space: the 2× base image, the Gaussian pyramid and the difference-of-Gaussians pyramid.
+//!
+//! ```text
+//! base      = GaussianBlur(resize_linear_2x(f32(img)), σ_d),   σ_d = sqrtf(max(σ² − 4·0.5², 0.01))  (f32 maths)
+//! sig[0]    = σ;  sig[i] = sqrt((k^i σ)² − (k^(i−1) σ)²), k = 2^(1/L)                                (f64 maths)
+//! g[o][0]   = o == 0 ? base : resize_nearest(g[o−1][L], (w/2, h/2))
+//! g[o][i]   = GaussianBlur(g[o][i−1], sig[i])            f32, ksize = cvRound(8σ+1)|1, reflect-101
+//! dog[o][i] = g[o][i+1] − g[o][i]                         i in 0..L+2
+//! ```
+//! Matches `createInitialImage`, `buildGaussianPyramid` and `buildDoGPyramid` of OpenCV's `sift.dispatch.cpp`
+//! (the float path, `DoG_TYPE_SHORT 0`). The linear 2× upscale reproduces `cv::resize(INTER_LINEAR)` on f32
+//! input: pixel-centre mapping, weights 0.25/0.75, edge pixels clamped (all products are exact on 0..255 data, so
+//! the base image equals OpenCV's bit for bit before the blur). The nearest downsample reproduces
+//! `cv::resize(INTER_NEAREST)`: `sx = min(floor(x · (1 / (dw/sw))), sw − 1)` in f64, which is not always `2x`
+//! when a side is odd.
+
+use crate::Border;
+use crate::error::Result;
+use crate::filter::gaussian_blur;
+use crate::image::{Image, ImageView};
+use crate::par;
+
+/// `cv::resize(src, 2w×2h, INTER_LINEAR)` on f32 input converted from u8.
+pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
+    let (w, h) = src.size();
+    let (dw, dh) = (w * 2, h * 2);
+    // Source index and weight of the right/lower neighbour per destination column (the row table is the same
+    // rule): d = 2k → (k−1, 0.75); d = 2k+1 → (k, 0.25); clamped at the edges with weight 0.
+    let taps = |d: usize, n: usize| -> (usize, usize, f32) {
+        let f = (d as f64 + 0.5) * 0.5 - 0.5;
+        let s = f.floor();
+        let frac = (f - s) as f32;
+        let s = s as i64;
+        if s < 0 {
+            (0, 0, 0.0)
+        } else if s as usize >= n - 1 {
+            (n - 1, n - 1, 0.0)
+        } else {
+            (s as usize, s as usize + 1, frac)
+        }
+    };
+    let xt: Vec<(usize, usize, f32)> = (0..dw).map(|d| taps(d, w)).collect();
+    // Horizontal pass on every source row.
+    let mut hrows = vec![0f32; dw * h];
+    for y in 0..h {
+        let s = src.row(y);
+        let out = &mut hrows[y * dw..(y + 1) * dw];
+        for (o, &(a, b, f)) in out.iter_mut().zip(&xt) {
+            *o = s[a] as f32 * (1.0 - f) + s[b] as f32 * f;
+        }
+    }
+    let mut dst = Image::<f32>::new(dw, dh);
+    par::row_bands(dst.as_mut_slice(), dw, |rows, band| {
+        for (i, y) in rows.enumerate() {
+            let (a, b, f) = taps(y, h);
+            let ra = &hrows[a * dw..(a + 1) * dw];
+            let rb = &hrows[b * dw..(b + 1) * dw];
+            let out = &mut band[i * dw..(i + 1) * dw];
+            let g = 1.0 - f;
+            for ((o, &p), &q) in out.iter_mut().zip(ra).zip(rb) {
+                *o = p * g + q * f;
+            }
+        }
+    });
+    dst
+}
+
+/// `cv::resize(src, (w/2, h/2), INTER_NEAREST)`.
+pub(crate) fn downsample_nearest(src: &Image<f32>) -> Image<f32> {
+    let (w, h) = src.size();
+    let (dw, dh) = (w / 2, h / 2);
+    let ifx = 1.0 / (dw as f64 / w as f64);
+    let ify = 1.0 / (dh as f64 / h as f64);
+    let xs: Vec<usize> = (0..dw).map(|x| ((x as f64 * ifx).floor() as usize).min(w - 1)).collect();
+    Image::from_fn(dw, dh, |x, y| {
+        let sy = ((y as f64 * ify).floor() as usize).min(h - 1);
+        src.row(sy)[xs[x]]
+    })
+}
+
+/// The per-layer incremental sigmas `sig[0..L+3]` of `buildGaussianPyramid`.
+pub(crate) fn layer_sigmas(sigma: f64, layers: usize) -> Vec<f64> {
+    let mut sig = vec![sigma; layers + 3];
+    let k = 2f64.powf(1.0 / layers as f64);
+    for (i, s) in sig.iter_mut().enumerate().skip(1) {
+        let prev = k.powf((i - 1) as f64) * sigma;
+        let total = prev * k;
+        *s = (total * total - prev * prev).sqrt();
+    }
+    sig
+}
+
+/// The blurred base image of octave 0 (`createInitialImage` with `doubleImageSize`).
+pub(crate) fn initial_image(src: ImageView<'_, u8>, sigma: f32) -> Result<Image<f32>> {
+    // OpenCV computes this in f32: sqrtf(max(σ² − 0.5²·4, 0.01f)).
+    let sig_diff = (sigma * sigma - 0.5 * 0.5 * 4.0).max(0.01).sqrt();
+    let up = upscale_linear_2x(src);
+    gaussian_blur(up.view(), (0, 0), sig_diff as f64, sig_diff as f64, Border::Reflect101)
+}
+
+/// The Gaussian pyramid: `octaves × (layers + 3)` images, octave-major.
+pub(crate) fn gaussian_pyramid(base: Image<f32>, octaves: usize, layers: usize, sigma: f64) -> Result<Vec<Image<f32>>> {
+    let sig = layer_sigmas(sigma, layers);
+    let per = layers + 3;
+    let mut pyr: Vec<Image<f32>> = Vec::with_capacity(octaves * per);
+    pyr.push(base);
+    for o in 0..octaves {
+        for (i, &s) in sig.iter().enumerate() {
+            if o == 0 && i == 0 {
+                continue;
+            }
+            let next = if i == 0 {
+                downsample_nearest(&pyr[(o - 1) * per + layers])
+            } else {
+                gaussian_blur(pyr[o * per + i - 1].view(), (0, 0), s, s, Border::Reflect101)?
+            };
+            pyr.push(next);
+        }
+    }
+    Ok(pyr)
+}
+
+/// The DoG pyramid: `octaves × (layers + 2)` differences of consecutive Gaussian layers.
+pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -> Vec<Image<f32>> {
+    use rayon::prelude::*;
+    let per = layers + 3;
+    (0..octaves * (layers + 2))
+        .into_par_iter()
+        .map(|a| {
+            let (o, i) = (a / (layers + 2), a % (layers + 2));
+            let g0 = &gauss[o * per + i];
+            let g1 = &gauss[o * per + i + 1];
+            let mut d = Image::<f32>::new(g0.width(), g0.height());
+            for ((o, &b), &a) in d.as_mut_slice().iter_mut().zip(g1.as_slice()).zip(g0.as_slice()) {
+                *o = b - a;
+            }
+            d
+        })
+        .collect()
+}
