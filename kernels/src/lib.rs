@@ -32,6 +32,7 @@ pub mod matching;
 pub mod optim;
 pub mod par;
 pub mod pyramid;
+pub mod sift;
 pub mod simd;
 #[cfg(test)]
 mod test_util;
