@@ -114,7 +114,19 @@ def cv2_kernels(cv2, np):
         bf = cv2.BFMatcher(cv2.NORM_L2)
         return lambda: timed(lambda: bf.knnMatch(q, t, k=2))
 
+    def bf_knn_sift(img):
+        # The 1.5x image comes from cv2.resize(INTER_AREA) here and from Peregrine's resize_area there (bilinear
+        # when enlarging on both sides, not bit-identical): descriptor counts agree to a few percent.
+        h, w = img.shape
+        big = cv2.resize(img, (w * 3 // 2, h * 3 // 2), interpolation=cv2.INTER_AREA)
+        sift = cv2.SIFT_create()
+        _, q = sift.detectAndCompute(img, None)
+        _, t = sift.detectAndCompute(big, None)
+        bf = cv2.BFMatcher(cv2.NORM_L2)
+        return lambda: timed(lambda: bf.knnMatch(q, t, k=2))
+
     return {
+        "bf_knn_match": bf_knn_sift,
         "bf_knn_match_2000x5000": bf_knn,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),

@@ -21,6 +21,7 @@ use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, schar
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::matching::BfMatcher;
+use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
 use peregrine::kernels::pyramid::pyr_down;
 use peregrine::{Border, Image, Result};
 
@@ -233,6 +234,22 @@ pub const KERNELS: &[KernelSpec] = &[
                 .collect();
             let p = bench_lk_params();
             Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
+        },
+    },
+    KernelSpec {
+        name: "bf_knn_match",
+        what: "BFMatcher(NORM_L2).knnMatch(k=2): SIFT descriptors of the image vs those of the image resized 1.5x",
+        family: Family::Matching,
+        prepare: |img| {
+            let (w, h) = (img.width() * 3 / 2, img.height() * 3 / 2);
+            let big = super::resize::resize_area(img, w, h);
+            let sift = Sift::new(SiftParams::default())?;
+            let (_, q) = sift.detect_and_compute(img.view(), None)?;
+            let (_, t) = sift.detect_and_compute(big.view(), None)?;
+            let q = Image::from_vec(DESCRIPTOR_SIZE, q.rows(), q.data)?;
+            let t = Image::from_vec(DESCRIPTOR_SIZE, t.rows(), t.data)?;
+            let m = BfMatcher::default();
+            Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
         },
     },
     KernelSpec {

@@ -15,6 +15,7 @@ pub mod kernels;
 pub mod ops;
 pub mod output;
 pub mod resize;
+pub mod matching;
 pub mod sift;
 pub mod track;
 
@@ -71,6 +72,8 @@ enum Command {
     Track(track::TrackArgs),
     /// SIFT keypoints and descriptors (cv2.SIFT_create()), as JSON; optional descriptors .npy and drawing.
     Sift(sift::SiftArgs),
+    /// Match the SIFT features of two images (cv2.BFMatcher + ratio test or cross-check), optional RANSAC homography.
+    Match(matching::MatchArgs),
     /// Time the kernels; prints one JSON object per line (see `peregrine bench --help`).
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
@@ -105,6 +108,7 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::PyrDown(a) => track::pyr_down(&a),
         Command::Track(a) => track::track(&a),
         Command::Sift(a) => sift::run(&a),
+        Command::Match(a) => matching::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
     }

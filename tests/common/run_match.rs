@@ -14,7 +14,7 @@ use std::path::Path;
 
 use peregrine::kernels::ImageView;
 use peregrine::kernels::homography::{HomographyMethod, RansacParams, find_homography};
-use peregrine::kernels::io::{AnyImage, NpyArray, read_npy_array};
+use peregrine::kernels::io::{AnyImage, NpyArray};
 use peregrine::kernels::matching::{BfMatcher, DMatch, Norm};
 use serde_json::Value;
 

@@ -14,7 +14,8 @@
 //!         dst, or the 4 triangles' orientations are inconsistent between src and dst (OpenCV's checkSubset)
 //!         H = dlt(sample); inliers = { i : |H(srcᵢ) − dstᵢ|² ≤ threshold² }  (squared error rounded to f32)
 //!         if |inliers| > max(best, 3): keep; niters = log(1 − confidence) / log(1 − (|inliers|/n)⁴) (≤ max_iters)
-//!     H = refine(inliers, dlt(inliers)); the inlier mask is the best sample model's, as OpenCV returns it
+//!     repeat (≤ 10 rounds): H = refine(inliers, dlt(inliers)); inliers = { i : |H(srcᵢ) − dstᵢ|² ≤ threshold² }
+//!     until the inlier set is stable            (cv2 5.1's mask is the inlier set of its final matrix)
 //! ```
 //!
 //! **Differences from OpenCV.** (1) The refinement runs the workspace's LM (`optim`) to convergence, where OpenCV
@@ -28,6 +29,8 @@
 //! RANSAC: inlier Jaccard ≥ 0.95 against cv2's mask. Goldens: `fixtures/cases_match.py`.
 
 mod dlt;
+#[cfg(test)]
+mod real_tests;
 #[cfg(test)]
 mod tests;
 
@@ -278,9 +281,26 @@ fn ransac(src: &[Vec2], dst: &[Vec2], p: &RansacParams) -> Result<(dlt::Mat3, Ve
     if best_count < 4 {
         return Err(Error::invalid(WHAT, "src", n, "RANSAC found no model with at least 4 inliers"));
     }
-    let (is, id): (Vec<Vec2>, Vec<Vec2>) =
-        (0..n).filter(|&i| best_mask[i]).map(|i| (src[i], dst[i])).unzip();
-    let h = dlt::dlt(&is, &id).ok_or_else(|| Error::invalid(WHAT, "src", n, DEGENERATE))?;
-    let h = if is.len() > 4 { dlt::refine(&is, &id, &h).unwrap_or(h) } else { h };
+    // Refine on the inliers, re-select the inliers with the refined matrix, and repeat until the set is stable:
+    // cv2 5.1 returns a mask equal to the inlier set of its final matrix (checked on every golden pair).
+    let mut h = None;
+    for _ in 0..MAX_REFINE_ROUNDS {
+        let (is, id): (Vec<Vec2>, Vec<Vec2>) =
+            (0..n).filter(|&i| best_mask[i]).map(|i| (src[i], dst[i])).unzip();
+        let Some(lin) = dlt::dlt(&is, &id) else { break };
+        let fit = if is.len() > 4 { dlt::refine(&is, &id, &lin).unwrap_or(lin) } else { lin };
+        h = Some(fit);
+        for i in 0..n {
+            mask[i] = dlt::reproj_err2(&fit, src[i], dst[i]) <= thr2;
+        }
+        if mask == best_mask || mask.iter().filter(|&&b| b).count() < 4 {
+            break;
+        }
+        best_mask.copy_from_slice(&mask);
+    }
+    let h = h.ok_or_else(|| Error::invalid(WHAT, "src", n, DEGENERATE))?;
     Ok((h, best_mask))
 }
+
+/// Refit/re-select rounds after the sampling (the set is usually stable after 1 or 2).
+const MAX_REFINE_ROUNDS: usize = 10;
