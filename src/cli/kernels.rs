@@ -21,8 +21,8 @@ use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, schar
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::matching::BfMatcher;
-use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
 use peregrine::kernels::pyramid::pyr_down;
+use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.

@@ -12,10 +12,10 @@ pub mod bench;
 pub mod demo;
 pub mod draw;
 pub mod kernels;
+pub mod matching;
 pub mod ops;
 pub mod output;
 pub mod resize;
-pub mod matching;
 pub mod sift;
 pub mod track;
 

@@ -285,8 +285,7 @@ fn ransac(src: &[Vec2], dst: &[Vec2], p: &RansacParams) -> Result<(dlt::Mat3, Ve
     // cv2 5.1 returns a mask equal to the inlier set of its final matrix (checked on every golden pair).
     let mut h = None;
     for _ in 0..MAX_REFINE_ROUNDS {
-        let (is, id): (Vec<Vec2>, Vec<Vec2>) =
-            (0..n).filter(|&i| best_mask[i]).map(|i| (src[i], dst[i])).unzip();
+        let (is, id): (Vec<Vec2>, Vec<Vec2>) = (0..n).filter(|&i| best_mask[i]).map(|i| (src[i], dst[i])).unzip();
         let Some(lin) = dlt::dlt(&is, &id) else { break };
         let fit = if is.len() > 4 { dlt::refine(&is, &id, &lin).unwrap_or(lin) } else { lin };
         h = Some(fit);

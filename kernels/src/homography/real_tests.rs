@@ -2,11 +2,11 @@
 //! homography; SIFT + ratio test + RANSAC must recover the object's corners within 1 px.
 
 use super::*;
+use crate::ImageView;
 use crate::image::Image;
 use crate::io::load_gray_u8;
 use crate::matching::{BfMatcher, ratio_test};
 use crate::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
-use crate::ImageView;
 
 fn fixture(name: &str) -> Image<u8> {
     let path = format!("{}/../fixtures/inputs/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -49,7 +49,8 @@ fn sift_ratio_ransac_recovers_a_pasted_object() {
             let (u1, v1) = ((u0 + 1).min(199), (v0 + 1).min(199));
             let (fu, fv) = (u - u0 as f64, v - v0 as f64);
             let p = |a: usize, b: usize| f64::from(obj.get(a, b).unwrap_or(0));
-            let val = (p(u0, v0) * (1.0 - fu) + p(u1, v0) * fu) * (1.0 - fv) + (p(u0, v1) * (1.0 - fu) + p(u1, v1) * fu) * fv;
+            let val =
+                (p(u0, v0) * (1.0 - fu) + p(u1, v0) * fu) * (1.0 - fv) + (p(u0, v1) * (1.0 - fu) + p(u1, v1) * fu) * fv;
             scene.row_mut(y)[x] = val.round().clamp(0.0, 255.0) as u8;
         }
     }

@@ -219,11 +219,7 @@ impl BfMatcher {
     fn cross_checked<T: Descriptor>(&self, q: ImageView<'_, T>, t: ImageView<'_, T>) -> Result<Vec<DMatch>> {
         let fwd = T::knn(q, t, 1, self.norm)?;
         let back = T::knn(t, q, 1, self.norm)?;
-        Ok(fwd
-            .into_iter()
-            .flatten()
-            .filter(|m| back[m.train].first().is_some_and(|b| b.train == m.query))
-            .collect())
+        Ok(fwd.into_iter().flatten().filter(|m| back[m.train].first().is_some_and(|b| b.train == m.query)).collect())
     }
 }
 

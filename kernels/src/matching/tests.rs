@@ -112,9 +112,8 @@ fn hamming_matches_popcount_reference_with_ties() {
         let t = Image::from_vec(w, 40, noise(w * 40, w as u64 + 99)).unwrap();
         let got = BfMatcher::new(Norm::Hamming, false).knn_match(q.view(), t.view(), 3).unwrap();
         for (i, list) in got.iter().enumerate() {
-            let mut all: Vec<(u32, usize)> = (0..40)
-                .map(|j| (q.row(i).iter().zip(t.row(j)).map(|(a, b)| (a ^ b).count_ones()).sum(), j))
-                .collect();
+            let mut all: Vec<(u32, usize)> =
+                (0..40).map(|j| (q.row(i).iter().zip(t.row(j)).map(|(a, b)| (a ^ b).count_ones()).sum(), j)).collect();
             all.sort(); // by distance, then by train index: OpenCV's tie rule
             let want: Vec<(f32, usize)> = all[..3].iter().map(|&(d, j)| (d as f32, j)).collect();
             let have: Vec<(f32, usize)> = list.iter().map(|m| (m.distance, m.train)).collect();
