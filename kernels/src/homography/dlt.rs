@@ -48,7 +48,7 @@ pub(crate) fn dlt(src: &[Vec2], dst: &[Vec2]) -> Option<Mat3> {
     let t_src = [ssx, 0.0, -cs.0 * ssx, 0.0, ssy, -cs.1 * ssy, 0.0, 0.0, 1.0];
     let t_dst_inv = [1.0 / sdx, 0.0, cd.0, 0.0, 1.0 / sdy, cd.1, 0.0, 0.0, 1.0];
     let h = mul(&mul(&t_dst_inv, &h0), &t_src);
-    if !(h[8].abs() > 0.0) {
+    if h[8] == 0.0 || h[8].is_nan() {
         return None;
     }
     let h = h.map(|v| v / h[8]);

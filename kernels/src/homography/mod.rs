@@ -162,7 +162,7 @@ fn collinear_set(p: &[Vec2]) -> bool {
     let tr = sxx + syy;
     let det = sxx * syy - sxy * sxy;
     // Smallest eigenvalue / largest ≈ det / tr²; f32 coordinates carry ~1e-7 relative noise.
-    !(tr > 0.0) || det <= 1e-12 * tr * tr
+    tr.is_nan() || tr <= 0.0 || det <= 1e-12 * tr * tr
 }
 
 /// Three points on a line, up to f32 precision (OpenCV's `haveCollinearPoints` rule).

@@ -46,7 +46,7 @@ impl KBest {
         }
         let d = if SQRT { raw.sqrt() } else { raw };
         let k = self.dist.len();
-        if !(d < self.dist[k - 1]) {
+        if d.is_nan() || d >= self.dist[k - 1] {
             return;
         }
         let mut p = k - 1;
