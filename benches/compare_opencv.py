@@ -128,21 +128,52 @@ def cv2_kernels(cv2, np):
 
         return setup
 
+    def shifted8(img):
+        # The bench image shifted 8 px left (last column repeated), as src/cli/kernels.rs stereo_shifted_pair.
+        return np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+
     def stereo_bm(img):
-        right = np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+        right = shifted8(img)
         bm = cv2.StereoBM_create(64, 15)
         return lambda: timed(lambda: bm.compute(img, right))
 
     def sgbm(mode):
-        # The bench image and a copy shifted 8 px left (edge replicated), as src/cli/kernels.rs shifted_left_8.
         def setup(img):
-            right = np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
+            right = shifted8(img)
             m = cv2.StereoSGBM.create(0, 64, 5, mode=mode)
             return lambda: timed(lambda: m.compute(img, right))
+
         return setup
 
+    def bench_descriptors(n, seed):
+        # Same generator as bench_descriptors in src/cli/kernels.rs: top byte of a 64-bit LCG.
+        out = np.empty(n * 128, np.float32)
+        s = seed
+        m = (1 << 64) - 1
+        for i in range(n * 128):
+            s = (s * 6364136223846793005 + 1442695040888963407) & m
+            out[i] = s >> 56
+        return out.reshape(n, 128)
+
+    def bf_knn(img):
+        q, t = bench_descriptors(2000, 1), bench_descriptors(5000, 2)
+        bf = cv2.BFMatcher(cv2.NORM_L2)
+        return lambda: timed(lambda: bf.knnMatch(q, t, k=2))
+
+    def bf_knn_sift(img):
+        # The 1.5x image comes from cv2.resize(INTER_AREA) here and from Peregrine's resize_area there (bilinear
+        # when enlarging on both sides, not bit-identical): descriptor counts agree to a few percent.
+        h, w = img.shape
+        big = cv2.resize(img, (w * 3 // 2, h * 3 // 2), interpolation=cv2.INTER_AREA)
+        sift = cv2.SIFT_create()
+        _, q = sift.detectAndCompute(img, None)
+        _, t = sift.detectAndCompute(big, None)
+        bf = cv2.BFMatcher(cv2.NORM_L2)
+        return lambda: timed(lambda: bf.knnMatch(q, t, k=2))
+
     return {
-        "stereo_bm": stereo_bm,
+        "bf_knn_match": bf_knn_sift,
+        "bf_knn_match_2000x5000": bf_knn,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
         "gaussian_blur_u8_sigma1.6": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (0, 0), 1.6)),
@@ -160,6 +191,7 @@ def cv2_kernels(cv2, np):
         "solve_pnp_1000": pnp(1000, False),
         "solve_pnp_ransac_100": pnp(100, True),
         "solve_pnp_ransac_1000": pnp(1000, True),
+        "stereo_bm": stereo_bm,
         "stereo_sgbm": sgbm(cv2.STEREO_SGBM_MODE_SGBM),
         "stereo_sgbm_3way": sgbm(cv2.STEREO_SGBM_MODE_SGBM_3WAY),
     }

@@ -106,6 +106,8 @@ fn manifest_is_well_formed() {
         "pnp_pose_exact",
         "pnp_pose_noisy",
         "pnp_ransac",
+        "match_list",
+        "inlier_jaccard",
     ];
     let mut problems = Vec::new();
     for c in &cases {
@@ -154,6 +156,9 @@ fn manifest_is_well_formed() {
         "pyr_up",
         "build_optical_flow_pyramid",
         "calc_optical_flow_pyr_lk",
+        "bf_knn_match",
+        "bf_cross_check",
+        "find_homography",
     ] {
         if !kernels.contains(k) {
             problems.push(format!("no case for kernel {k}"));

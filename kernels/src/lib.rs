@@ -26,11 +26,14 @@ pub mod filter;
 pub mod flow;
 pub mod geometry;
 pub mod hist;
+pub mod homography;
 pub mod image;
 pub mod io;
+pub mod matching;
 pub mod optim;
 pub mod par;
 pub mod pyramid;
+pub mod sift;
 pub mod simd;
 #[cfg(test)]
 mod test_util;

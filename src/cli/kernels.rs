@@ -23,9 +23,11 @@ use peregrine::kernels::geometry::{
     Camera, Distortion, PnpParams, RansacParams, project_points, solve_pnp, solve_pnp_ransac,
 };
 use peregrine::kernels::hist::equalize_hist;
+use peregrine::kernels::matching::BfMatcher;
 use peregrine::kernels::pyramid::pyr_down;
 use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
 use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
+use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -41,6 +43,8 @@ pub enum Family {
     Geometry,
     /// Dense stereo matching (`benches/stereo.rs`).
     Stereo,
+    /// Descriptor matching (`benches/matching.rs`).
+    Matching,
 }
 
 /// One timed call, returning the time it took.
@@ -347,6 +351,32 @@ pub const KERNELS: &[KernelSpec] = &[
         family: Family::Stereo,
         prepare: |img| sgbm_runner(img, SgbmMode::ThreeWay),
     },
+    KernelSpec {
+        name: "bf_knn_match",
+        what: "BFMatcher(NORM_L2).knnMatch(k=2): SIFT descriptors of the image vs those of the image resized 1.5x",
+        family: Family::Matching,
+        prepare: |img| {
+            let (w, h) = (img.width() * 3 / 2, img.height() * 3 / 2);
+            let big = super::resize::resize_area(img, w, h);
+            let sift = Sift::new(SiftParams::default())?;
+            let (_, q) = sift.detect_and_compute(img.view(), None)?;
+            let (_, t) = sift.detect_and_compute(big.view(), None)?;
+            let q = Image::from_vec(DESCRIPTOR_SIZE, q.rows(), q.data)?;
+            let t = Image::from_vec(DESCRIPTOR_SIZE, t.rows(), t.data)?;
+            let m = BfMatcher::default();
+            Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
+        },
+    },
+    KernelSpec {
+        name: "bf_knn_match_2000x5000",
+        what: "BFMatcher(NORM_L2).knnMatch(q, t, k=2), 2000 x 5000 seeded 128-float descriptors (image unused)",
+        family: Family::Matching,
+        prepare: |_| {
+            let (q, t) = (bench_descriptors(2000, 1), bench_descriptors(5000, 2));
+            let m = BfMatcher::default();
+            Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
+        },
+    },
 ];
 
 /// The bench's stereo calls use valid parameters; should one fail, keep its message.
@@ -366,6 +396,19 @@ fn sgbm_runner(img: &Image<u8>, mode: SgbmMode) -> Result<Runner> {
     let (left, right) = stereo_shifted_pair(img);
     let m = StereoSgbm { num_disparities: 64, block_size: 5, mode, ..StereoSgbm::default() };
     Ok(Box::new(move || timed(|| m.compute(left.view(), right.view()).map_err(stereo_err))))
+}
+
+/// `n` seeded descriptors of 128 integer values in 0..=255 (SIFT-like), the same as `benches/compare_opencv.py`
+/// makes: byte `(s >> 56)` of the 64-bit LCG `s = s·6364136223846793005 + 1442695040888963407` started at `seed`.
+pub fn bench_descriptors(n: usize, seed: u64) -> Image<f32> {
+    let mut s = seed;
+    let data = (0..n * 128)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            f32::from((s >> 56) as u8)
+        })
+        .collect();
+    Image::from_vec(128, n, data).expect("n × 128 elements")
 }
 
 /// Looks a kernel up by name.

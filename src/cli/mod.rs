@@ -12,6 +12,7 @@ pub mod bench;
 pub mod demo;
 pub mod draw;
 pub mod kernels;
+pub mod matching;
 pub mod ops;
 pub mod output;
 pub mod pnp;
@@ -19,6 +20,7 @@ pub mod resize;
 pub mod tof;
 pub mod tof_plot;
 pub mod stereo;
+pub mod sift;
 pub mod track;
 
 use std::process::ExitCode;
@@ -74,6 +76,10 @@ enum Command {
     Track(track::TrackArgs),
     /// Camera pose from 3-D/2-D correspondences (cv2.solvePnP, or cv2.solvePnPRansac with --ransac).
     Pnp(pnp::PnpArgs),
+    /// SIFT keypoints and descriptors (cv2.SIFT_create()), as JSON; optional descriptors .npy and drawing.
+    Sift(sift::SiftArgs),
+    /// Match the SIFT features of two images (cv2.BFMatcher + ratio test or cross-check), optional RANSAC homography.
+    Match(matching::MatchArgs),
     /// Time the kernels; prints one JSON object per line (see `peregrine bench --help`).
     Bench(bench::BenchArgs),
     /// Run the whole pipeline on the embedded photo and write PNGs to a folder.
@@ -116,6 +122,8 @@ fn dispatch(cmd: Command) -> Result<(), CliError> {
         Command::PyrDown(a) => track::pyr_down(&a),
         Command::Track(a) => track::track(&a),
         Command::Pnp(a) => pnp::run(&a),
+        Command::Sift(a) => sift::run(&a),
+        Command::Match(a) => matching::run(&a),
         Command::Bench(a) => bench::run(&a),
         Command::Demo(a) => demo::run(&a),
         Command::Sim(tof::SimCommand::Tof(a)) => tof::sim_tof(&a),
