@@ -129,7 +129,7 @@ pub fn match_points(
             peregrine_kernels::Error::SizeMismatch { what: WHAT, expected: left.size(), got: right.size() }.into()
         );
     }
-    if p.win_size < 3 || p.win_size % 2 == 0 {
+    if p.win_size < 3 || p.win_size.is_multiple_of(2) {
         return Err(Error::InvalidParameter {
             what: WHAT,
             name: "win_size",
