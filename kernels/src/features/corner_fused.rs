@@ -19,7 +19,7 @@
 
 use super::corner::{CornerInput, CornerSpec, Response};
 use crate::{Image, ImageView, par};
-use wide::{f32x8, f64x4};
+use wide::f32x8;
 
 const L: usize = 8;
 
@@ -56,8 +56,33 @@ fn wsum_s(buf: &[f32], terms: &[(usize, f32)], x: usize) -> f32 {
     acc
 }
 
+/// [`weighted_rows`] for a constant number `N` of terms (so the loop unrolls and vectorizes; same order).
+#[inline(always)]
+fn wsum_fixed<const N: usize>(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32)]) {
+    let n = dst.len();
+    let rows: [&[f32]; N] = std::array::from_fn(|k| &buf[terms[k].0..terms[k].0 + n]);
+    let ws: [f32; N] = std::array::from_fn(|k| terms[k].1);
+    for (x, d) in dst.iter_mut().enumerate() {
+        let mut acc = ws[0] * rows[0][x];
+        for k in 1..N {
+            acc += ws[k] * rows[k][x];
+        }
+        *d = acc;
+    }
+}
+
 /// `dst[x] = Σ_k w_k · buf[o_k + x]` for `x in 0..dst.len()`.
 fn weighted_rows(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32)]) {
+    match terms.len() {
+        1 => return wsum_fixed::<1>(dst, buf, terms),
+        2 => return wsum_fixed::<2>(dst, buf, terms),
+        3 => return wsum_fixed::<3>(dst, buf, terms),
+        4 => return wsum_fixed::<4>(dst, buf, terms),
+        5 => return wsum_fixed::<5>(dst, buf, terms),
+        6 => return wsum_fixed::<6>(dst, buf, terms),
+        7 => return wsum_fixed::<7>(dst, buf, terms),
+        _ => {}
+    }
     let n = dst.len();
     let mut x = 0;
     while x + L <= n {
@@ -108,6 +133,9 @@ struct Band<'s, 'a, T> {
     prod_ring: Ring,
     vs: Vec<f32>,
     vd: Vec<f32>,
+    /// Unscaled Dx and Dy of one row.
+    dx: Vec<f32>,
+    dy: Vec<f32>,
     /// Horizontal terms: (offset into vs, weight) for Dx and (offset into vd, weight) for Dy.
     hx: Vec<(usize, f32)>,
     hy: Vec<(usize, f32)>,
@@ -137,6 +165,8 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
             prod_ring: Ring::new(spec.block, 3 * wb, 0.0),
             vs: vec![0.0; wp],
             vd: vec![0.0; wp],
+            dx: vec![0.0; w],
+            dy: vec![0.0; w],
             hx,
             hy,
             ts: Vec::new(),
@@ -192,27 +222,21 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         let block = self.spec.block;
         let ax = block / 2;
         let wb = w + block - 1;
-        let (vs, vd, hx, hy, border) = (&self.vs, &self.vd, &self.hx, &self.hy, self.spec.border);
+        let (dx, dy) = (&mut self.dx[..w], &mut self.dy[..w]);
+        weighted_rows(dx, &self.vs, &self.hx);
+        weighted_rows(dy, &self.vd, &self.hy);
+        let border = self.spec.border;
         let scale = self.spec.scale as f32;
-        let scale_v = f32x8::splat(scale);
+        let (dx, dy) = (&*dx, &*dy);
         self.prod_ring.get(pi, |row| {
             let (ra, rest) = row.split_at_mut(wb);
             let (rb, rc) = rest.split_at_mut(wb);
-            let mut x = 0;
-            while x + L <= w {
-                let dx = wsum_v(vs, hx, x) * scale_v;
-                let dy = wsum_v(vd, hy, x) * scale_v;
-                st(ra, ax + x, dx * dx);
-                st(rb, ax + x, dx * dy);
-                st(rc, ax + x, dy * dy);
-                x += L;
-            }
-            for x in x..w {
-                let dx = wsum_s(vs, hx, x) * scale;
-                let dy = wsum_s(vd, hy, x) * scale;
-                ra[ax + x] = dx * dx;
-                rb[ax + x] = dx * dy;
-                rc[ax + x] = dy * dy;
+            let (pa, pb, pc) = (&mut ra[ax..ax + w], &mut rb[ax..ax + w], &mut rc[ax..ax + w]);
+            for x in 0..w {
+                let (gx, gy) = (dx[x] * scale, dy[x] * scale);
+                pa[x] = gx * gx;
+                pb[x] = gx * gy;
+                pc[x] = gy * gy;
             }
             for ch in [ra, rb, rc] {
                 for i in (0..ax).chain(ax + w..wb) {
@@ -223,7 +247,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
     }
 
     /// Computes output row `y` into `out`.
-    fn output_row(&mut self, y: usize, out: &mut [f32], va: &mut [f64]) {
+    fn output_row(&mut self, y: usize, out: &mut [f32], va: &mut [f64], hs: &mut [f32]) {
         let block = self.spec.block;
         let ay = (block / 2) as isize;
         let w = self.src.width();
@@ -240,90 +264,104 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         self.offs = offs;
         let (sa, rest) = va.split_at(wb);
         let (sb, sc) = rest.split_at(wb);
-        let mut x = 0;
-        while x + L <= w {
-            let hsum = |s: &[f64]| {
-                let (mut lo, mut hi) = (ld64(s, x), ld64(s, x + 4));
-                for j in 1..block {
-                    lo += ld64(s, x + j);
-                    hi += ld64(s, x + 4 + j);
-                }
-                to_f32x8(lo, hi)
-            };
-            st(out, x, respond_v(self.spec.response, hsum(sa), hsum(sb), hsum(sc)));
-            x += L;
+        let (ha, rest) = hs.split_at_mut(w);
+        let (hb, hc) = rest.split_at_mut(w);
+        for (dst, s) in [(&mut *ha, sa), (&mut *hb, sb), (&mut *hc, sc)] {
+            hsum_row(dst, s, block);
         }
-        for x in x..w {
-            let hsum = |s: &[f64]| {
+        respond_row(self.spec.response, out, ha, hb, hc);
+    }
+}
+
+/// `dst[x] = f32(Σ_{j<B} s[x + j])`, the sum in f64 in order of `j` (a constant `B` so the loop vectorizes).
+#[inline(always)]
+fn hsum_fixed<const B: usize>(dst: &mut [f32], s: &[f64]) {
+    let s = &s[..dst.len() + B - 1];
+    for (x, d) in dst.iter_mut().enumerate() {
+        let mut acc = s[x];
+        for j in 1..B {
+            acc += s[x + j];
+        }
+        *d = acc as f32;
+    }
+}
+
+/// `dst[x] = f32(Σ_{j<block} s[x + j])` (f64 sums, in order of `j`).
+fn hsum_row(dst: &mut [f32], s: &[f64], block: usize) {
+    match block {
+        1 => hsum_fixed::<1>(dst, s),
+        2 => hsum_fixed::<2>(dst, s),
+        3 => hsum_fixed::<3>(dst, s),
+        4 => hsum_fixed::<4>(dst, s),
+        5 => hsum_fixed::<5>(dst, s),
+        6 => hsum_fixed::<6>(dst, s),
+        7 => hsum_fixed::<7>(dst, s),
+        _ => {
+            let s = &s[..dst.len() + block - 1];
+            for (x, d) in dst.iter_mut().enumerate() {
                 let mut acc = s[x];
-                for j in 1..block {
-                    acc += s[x + j];
+                for &v in &s[x + 1..x + block] {
+                    acc += v;
                 }
-                acc as f32
-            };
-            out[x] = respond_s(self.spec.response, hsum(sa), hsum(sb), hsum(sc));
+                *d = acc as f32;
+            }
         }
     }
 }
 
-#[inline(always)]
-fn ld64(s: &[f64], i: usize) -> f64x4 {
-    let a: [f64; 4] = s[i..i + 4].try_into().expect("slice of 4");
-    f64x4::from(a)
+/// `out[x] = response(a[x], b[x], c[x])`.
+fn respond_row(r: Response, out: &mut [f32], a: &[f32], b: &[f32], c: &[f32]) {
+    let n = out.len();
+    let (a, b, c) = (&a[..n], &b[..n], &c[..n]);
+    match r {
+        Response::Harris(k) => {
+            for x in 0..n {
+                out[x] = respond_s(Response::Harris(k), a[x], b[x], c[x]);
+            }
+        }
+        Response::MinEig => {
+            for x in 0..n {
+                out[x] = respond_s(Response::MinEig, a[x], b[x], c[x]);
+            }
+        }
+    }
 }
 
+/// [`sum_rows`] for a constant number `B` of rows: one pass, one store per element.
 #[inline(always)]
-fn to_f32x8(lo: f64x4, hi: f64x4) -> f32x8 {
-    let (lo, hi) = (lo.to_array(), hi.to_array());
-    f32x8::from([
-        lo[0] as f32,
-        lo[1] as f32,
-        lo[2] as f32,
-        lo[3] as f32,
-        hi[0] as f32,
-        hi[1] as f32,
-        hi[2] as f32,
-        hi[3] as f32,
-    ])
+fn sum_fixed<const B: usize>(dst: &mut [f64], buf: &[f32], offs: &[usize]) {
+    let n = dst.len();
+    let rows: [&[f32]; B] = std::array::from_fn(|k| &buf[offs[k]..offs[k] + n]);
+    for (x, d) in dst.iter_mut().enumerate() {
+        let mut acc = f64::from(rows[0][x]);
+        for r in &rows[1..] {
+            acc += f64::from(r[x]);
+        }
+        *d = acc;
+    }
 }
 
 /// `dst[i] = Σ_k buf[o_k + i]` in f64, in the order of `offs`.
 fn sum_rows(dst: &mut [f64], buf: &[f32], offs: &[usize]) {
+    match offs.len() {
+        1 => return sum_fixed::<1>(dst, buf, offs),
+        2 => return sum_fixed::<2>(dst, buf, offs),
+        3 => return sum_fixed::<3>(dst, buf, offs),
+        4 => return sum_fixed::<4>(dst, buf, offs),
+        5 => return sum_fixed::<5>(dst, buf, offs),
+        6 => return sum_fixed::<6>(dst, buf, offs),
+        7 => return sum_fixed::<7>(dst, buf, offs),
+        _ => {}
+    }
     let n = dst.len();
-    let ld4 = |i: usize| {
-        let a: [f32; 4] = buf[i..i + 4].try_into().expect("slice of 4");
-        f64x4::from([f64::from(a[0]), f64::from(a[1]), f64::from(a[2]), f64::from(a[3])])
-    };
-    let mut x = 0;
-    while x + 4 <= n {
-        let mut acc = ld4(offs[0] + x);
-        for &o in &offs[1..] {
-            acc += ld4(o + x);
-        }
-        dst[x..x + 4].copy_from_slice(&acc.to_array());
-        x += 4;
+    let r0 = &buf[offs[0]..offs[0] + n];
+    for (d, &v) in dst.iter_mut().zip(r0) {
+        *d = f64::from(v);
     }
-    for x in x..n {
-        let mut acc = f64::from(buf[offs[0] + x]);
-        for &o in &offs[1..] {
-            acc += f64::from(buf[o + x]);
-        }
-        dst[x] = acc;
-    }
-}
-
-#[inline(always)]
-fn respond_v(r: Response, a: f32x8, b: f32x8, c: f32x8) -> f32x8 {
-    match r {
-        Response::Harris(k) => {
-            let t = a + c;
-            a * c - b * b - f32x8::splat(k) * t * t
-        }
-        Response::MinEig => {
-            let half = f32x8::splat(0.5);
-            let (a, c) = (a * half, c * half);
-            let d = a - c;
-            (a + c) - (d * d + b * b).sqrt()
+    for &o in &offs[1..] {
+        let r = &buf[o..o + n];
+        for (d, &v) in dst.iter_mut().zip(r) {
+            *d += f64::from(v);
         }
     }
 }
@@ -353,8 +391,9 @@ pub(crate) fn response_rows<T: CornerInput>(
     let w = src.width();
     let mut band = Band::new(src, spec);
     let mut va = vec![0.0f64; 3 * (w + spec.block - 1)];
+    let mut hs = vec![0.0f32; 3 * w];
     for (i, y) in rows.enumerate() {
-        band.output_row(y, &mut out[i * w..(i + 1) * w], &mut va);
+        band.output_row(y, &mut out[i * w..(i + 1) * w], &mut va, &mut hs);
     }
 }
 
