@@ -18,8 +18,8 @@
 //! the products for the box sum, exactly as OpenCV. `Constant(v)` pads the source with `v` (image units) and the
 //! products with 0; OpenCV's `BORDER_CONSTANT` is `Constant(0.0)`. (`BORDER_WRAP` is refused by OpenCV too.)
 //!
-//! Implementation: one fused, row-streaming pass per band of rows ([`crate::par::row_bands`]), in `wide::f32x8`
-//! lanes (`corner_fused.rs`): source rows are converted to padded f32 rows in a small ring, the vertical Sobel
+//! Implementation: one fused, row-streaming pass per band of rows ([`crate::par::row_bands`]), in plain loops of
+//! compile-time arity that LLVM vectorizes, with 512-bit versions where the build has AVX-512 (`corner_fused.rs`): source rows are converted to padded f32 rows in a small ring, the vertical Sobel
 //! passes and the horizontal Sobel pass give `Dx, Dy` for one row, its products go into a ring of `block` product
 //! rows, and every output row sums its `block` product rows and then `block` columns directly (no running sums), so
 //! each output value is computed by the same operations in the same order wherever its band starts: the result is

@@ -1,4 +1,5 @@
-//! The fast corner response: one fused, row-streaming pass per band of output rows, in `f32x8` lanes.
+//! The fast corner response: one fused, row-streaming pass per band of output rows, in vector lanes (loops of
+//! compile-time arity that LLVM vectorizes, and AVX-512 intrinsics for them where the build has AVX-512).
 //!
 //! ```text
 //! for each output row y of the band:
@@ -62,7 +63,8 @@ fn wsum_fixed<const N: usize>(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32
     let n = dst.len();
     let rows: [&[f32]; N] = std::array::from_fn(|k| &buf[terms[k].0..terms[k].0 + n]);
     let ws: [f32; N] = std::array::from_fn(|k| terms[k].1);
-    for (x, d) in dst.iter_mut().enumerate() {
+    let x0 = z512::wsum(dst, &rows, &ws);
+    for (x, d) in dst.iter_mut().enumerate().skip(x0) {
         let mut acc = ws[0] * rows[0][x];
         for k in 1..N {
             acc += ws[k] * rows[k][x];
@@ -277,7 +279,8 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
 #[inline(always)]
 fn hsum_fixed<const B: usize>(dst: &mut [f32], s: &[f64]) {
     let s = &s[..dst.len() + B - 1];
-    for (x, d) in dst.iter_mut().enumerate() {
+    let x0 = z512::hsum::<B>(dst, s);
+    for (x, d) in dst.iter_mut().enumerate().skip(x0) {
         let mut acc = s[x];
         for j in 1..B {
             acc += s[x + j];
@@ -332,12 +335,108 @@ fn respond_row(r: Response, out: &mut [f32], a: &[f32], b: &[f32], c: &[f32]) {
 fn sum_fixed<const B: usize>(dst: &mut [f64], buf: &[f32], offs: &[usize]) {
     let n = dst.len();
     let rows: [&[f32]; B] = std::array::from_fn(|k| &buf[offs[k]..offs[k] + n]);
-    for (x, d) in dst.iter_mut().enumerate() {
+    let x0 = z512::sum(dst, &rows);
+    for (x, d) in dst.iter_mut().enumerate().skip(x0) {
         let mut acc = f64::from(rows[0][x]);
         for r in &rows[1..] {
             acc += f64::from(r[x]);
         }
         *d = acc;
+    }
+}
+
+/// 512-bit versions of the fixed-arity loops (the autovectorizer keeps to 256 bits on these CPUs): the same IEEE
+/// operations per element in the same order (f32→f64 conversion is exact, `cvtpd_ps` rounds to nearest-even as
+/// `as f32`), so results are bit-identical. Each returns how many leading elements it did; the caller's scalar loop
+/// finishes the rest. Without AVX-512 in the build they do nothing.
+mod z512 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    use core::arch::x86_64::*;
+
+    /// `dst[x] = Σ_k ws[k] · rows[k][x]` (f32, in order of `k`); every row is at least `dst.len()` long.
+    #[inline(always)]
+    pub(super) fn wsum<const N: usize>(dst: &mut [f32], rows: &[&[f32]; N], ws: &[f32; N]) -> usize {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        {
+            let n = dst.len();
+            assert!(rows.iter().all(|r| r.len() >= n));
+            // SAFETY: AVX-512F is enabled for the whole build (the cfg above).
+            let wv: [__m512; N] = std::array::from_fn(|k| unsafe { _mm512_set1_ps(ws[k]) });
+            let mut x = 0;
+            while x + 16 <= n {
+                // SAFETY: AVX-512F is in the build; x + 16 <= n <= the length of `dst` and of every row (asserted).
+                unsafe {
+                    let mut acc = _mm512_mul_ps(wv[0], _mm512_loadu_ps(rows[0].as_ptr().add(x)));
+                    for k in 1..N {
+                        acc = _mm512_add_ps(acc, _mm512_mul_ps(wv[k], _mm512_loadu_ps(rows[k].as_ptr().add(x))));
+                    }
+                    _mm512_storeu_ps(dst.as_mut_ptr().add(x), acc);
+                }
+                x += 16;
+            }
+            x
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+        {
+            let _ = (dst, rows, ws);
+            0
+        }
+    }
+
+    /// `dst[x] = Σ_k f64(rows[k][x])` (in order of `k`); every row is at least `dst.len()` long.
+    #[inline(always)]
+    pub(super) fn sum<const B: usize>(dst: &mut [f64], rows: &[&[f32]; B]) -> usize {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        {
+            let n = dst.len();
+            assert!(rows.iter().all(|r| r.len() >= n));
+            let mut x = 0;
+            while x + 8 <= n {
+                // SAFETY: AVX-512F is in the build; x + 8 <= n <= the length of `dst` and of every row (asserted).
+                unsafe {
+                    let mut acc = _mm512_cvtps_pd(_mm256_loadu_ps(rows[0].as_ptr().add(x)));
+                    for r in &rows[1..] {
+                        acc = _mm512_add_pd(acc, _mm512_cvtps_pd(_mm256_loadu_ps(r.as_ptr().add(x))));
+                    }
+                    _mm512_storeu_pd(dst.as_mut_ptr().add(x), acc);
+                }
+                x += 8;
+            }
+            x
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+        {
+            let _ = (dst, rows);
+            0
+        }
+    }
+
+    /// `dst[x] = f32(Σ_{j<B} s[x + j])` (f64, in order of `j`); `s` is at least `dst.len() + B − 1` long.
+    #[inline(always)]
+    pub(super) fn hsum<const B: usize>(dst: &mut [f32], s: &[f64]) -> usize {
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+        {
+            let n = dst.len();
+            assert!(s.len() + 1 >= n + B);
+            let mut x = 0;
+            while x + 8 <= n {
+                // SAFETY: AVX-512F is in the build; x + j + 8 <= n + B − 1 <= s.len() for j < B, x + 8 <= dst.len().
+                unsafe {
+                    let mut acc = _mm512_loadu_pd(s.as_ptr().add(x));
+                    for j in 1..B {
+                        acc = _mm512_add_pd(acc, _mm512_loadu_pd(s.as_ptr().add(x + j)));
+                    }
+                    _mm256_storeu_ps(dst.as_mut_ptr().add(x), _mm512_cvtpd_ps(acc));
+                }
+                x += 8;
+            }
+            x
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512f")))]
+        {
+            let _ = (dst, s);
+            0
+        }
     }
 }
 

@@ -101,15 +101,21 @@ fn candidates_rows(
         let mut x = 1;
         while x + L < w {
             let c = ld(t1, x);
+            let nz = c.simd_ne(zero).to_bitmask();
+            if nz == 0 {
+                x += L;
+                continue;
+            }
+            // Thresholded values are never NaN (`NaN > thr` is false), so the NaN-blind max is exact here.
             let m = ld(t0, x - 1)
-                .max(ld(t0, x))
-                .max(ld(t0, x + 1))
-                .max(ld(t1, x - 1))
-                .max(ld(t1, x + 1))
-                .max(ld(t2, x - 1))
-                .max(ld(t2, x))
-                .max(ld(t2, x + 1));
-            let mut bits = (c.simd_ge(m) & c.simd_ne(zero)).to_bitmask();
+                .fast_max(ld(t0, x))
+                .fast_max(ld(t0, x + 1))
+                .fast_max(ld(t1, x - 1))
+                .fast_max(ld(t1, x + 1))
+                .fast_max(ld(t2, x - 1))
+                .fast_max(ld(t2, x))
+                .fast_max(ld(t2, x + 1));
+            let mut bits = c.simd_ge(m).to_bitmask() & nz;
             while bits != 0 {
                 let j = bits.trailing_zeros() as usize;
                 push(x + j, y, t1[x + j], out);

@@ -11,9 +11,10 @@
 //!
 //! The CDF excludes the darkest bin (not the textbook `cdf/N`). Tolerance against OpenCV: exact.
 //!
-//! Fast path: the histogram uses four interleaved sub-histograms (breaking the store-to-load dependency on runs of
-//! equal pixels) and the bands run in parallel; the LUT is applied with plain indexing, which compiles to the
-//! fastest form there is on x86 (AVX2 has no byte gather, so `wide` lanes would not help). The scalar oracle is one
+//! Fast path: the histogram uses four interleaved sub-histograms fed from 8-byte loads (breaking the
+//! store-to-load dependency on runs of equal pixels) and the bands run in parallel; the LUT is applied with AVX-512
+//! VBMI byte permutes where the build has them (64 pixels per step, see `lut_row`), else with plain indexing. On one
+//! thread the output is written once, without a zero-fill first. The scalar oracle is one
 //! histogram, one pass.
 
 use crate::error::Result;
@@ -51,12 +52,19 @@ fn hist_rows_fast(src: ImageView<'_, u8>, rows: std::ops::Range<usize>) -> [u32;
     let mut h = [[0u32; 256]; 4];
     for y in rows {
         let r = src.row(y);
-        let mut chunks = r.chunks_exact(4);
+        // Eight pixels per load; pixel k goes to sub-histogram k % 4.
+        let mut chunks = r.chunks_exact(8);
         for c in &mut chunks {
-            h[0][c[0] as usize] += 1;
-            h[1][c[1] as usize] += 1;
-            h[2][c[2] as usize] += 1;
-            h[3][c[3] as usize] += 1;
+            let v = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+            let b = |k: u32| ((v >> (8 * k)) & 0xFF) as usize;
+            h[0][b(0)] += 1;
+            h[1][b(1)] += 1;
+            h[2][b(2)] += 1;
+            h[3][b(3)] += 1;
+            h[0][b(4)] += 1;
+            h[1][b(5)] += 1;
+            h[2][b(6)] += 1;
+            h[3][b(7)] += 1;
         }
         for &v in chunks.remainder() {
             h[0][v as usize] += 1;
@@ -94,6 +102,33 @@ fn equalize_lut(hist: &[u32; 256], total: u64) -> Option<[u8; 256]> {
     Some(lut)
 }
 
+/// Appends `lut[s]` for every pixel `s` of `row` to `out`. With AVX-512 VBMI in the build, 64 pixels at a time by
+/// two 128-entry byte permutes (`vpermt2b`, the low seven index bits) and a blend on the top bit; the same table
+/// lookup, so the same bytes.
+fn lut_row(row: &[u8], lut: &[u8; 256], out: &mut Vec<u8>) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512vbmi", target_feature = "avx512bw"))]
+    let row = {
+        use core::arch::x86_64::*;
+        // SAFETY: the four loads read lut[0..64], [64..128], [128..192], [192..256], inside the 256-byte table.
+        let t = [0usize, 64, 128, 192].map(|o| unsafe { _mm512_loadu_si512(lut.as_ptr().add(o).cast()) });
+        let mut chunks = row.chunks_exact(64);
+        for c in &mut chunks {
+            let mut a = [0u8; 64];
+            // SAFETY: AVX-512 F/BW/VBMI are enabled for the whole build (the cfg above); `c` and `a` are 64 bytes.
+            unsafe {
+                let idx = _mm512_loadu_si512(c.as_ptr().cast());
+                let lo = _mm512_permutex2var_epi8(t[0], idx, t[1]);
+                let hi = _mm512_permutex2var_epi8(t[2], idx, t[3]);
+                let r = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
+                _mm512_storeu_si512(a.as_mut_ptr().cast(), r);
+            }
+            out.extend_from_slice(&a);
+        }
+        chunks.remainder()
+    };
+    out.extend(row.iter().map(|&s| lut[s as usize]));
+}
+
 /// Equalizes the histogram of an 8-bit image (OpenCV `equalizeHist`).
 ///
 /// A single-valued image is returned unchanged, as in OpenCV. Errors on an empty image.
@@ -111,6 +146,14 @@ pub fn equalize_hist(src: ImageView<'_, u8>) -> Result<Image<u8>> {
         return Ok(src.to_image());
     };
     let w = src.width();
+    if par::threads() <= 1 {
+        // One thread: write the output once (no zero-fill first).
+        let mut data = Vec::with_capacity(w * src.height());
+        for r in src.rows() {
+            lut_row(r, &lut, &mut data);
+        }
+        return Image::from_vec(w, src.height(), data);
+    }
     let mut out = Image::<u8>::new(w, src.height());
     par::row_bands(out.as_mut_slice(), w, |rows, band| {
         for (i, y) in rows.enumerate() {
@@ -158,6 +201,19 @@ mod tests {
         let b = par::with_threads(3, || equalize_hist(v).unwrap());
         assert_eq!(a, b);
         assert_eq!(par::with_threads(3, || hist_fast(v)), hist_scalar(v));
+    }
+
+    #[test]
+    fn lut_row_equals_indexing() {
+        // Tolerance: exact. Every byte value through a scrambled table, lengths around the 64-byte chunks.
+        let lut: [u8; 256] = std::array::from_fn(|i| (i as u8).wrapping_mul(167).wrapping_add(13));
+        for n in [0, 1, 63, 64, 65, 200, 256, 333] {
+            let row: Vec<u8> = (0..n).map(|i| (i * 7 + n) as u8).collect();
+            let mut got = vec![9u8];
+            lut_row(&row, &lut, &mut got);
+            let want: Vec<u8> = std::iter::once(9).chain(row.iter().map(|&s| lut[s as usize])).collect();
+            assert_eq!(got, want, "n = {n}");
+        }
     }
 
     #[test]
