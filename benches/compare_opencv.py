@@ -99,7 +99,12 @@ def cv2_kernels(cv2, np):
         pts = cv2.goodFeaturesToTrack(img, 500, 0.01, 7)
         return lambda: timed(lambda: cv2.calcOpticalFlowPyrLK(img, nxt, pts, None, winSize=(21, 21), maxLevel=3))
 
+    def sift(img):
+        s = cv2.SIFT_create()
+        return lambda: timed(lambda: s.detectAndCompute(img, None))
+
     return {
+        "sift_detect_and_compute": sift,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
         "gaussian_blur_u8_sigma1.6": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (0, 0), 1.6)),

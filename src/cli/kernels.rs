@@ -21,6 +21,7 @@ use peregrine::kernels::filter::{ScharrParams, SobelParams, gaussian_blur, schar
 use peregrine::kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::pyramid::pyr_down;
+use peregrine::kernels::sift::{Sift, SiftParams};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -32,6 +33,8 @@ pub enum Family {
     Corners,
     /// Pyramids and Lucas-Kanade tracking (`benches/flow.rs`).
     Flow,
+    /// SIFT detection and description (`benches/sift.rs`).
+    Sift,
 }
 
 /// One timed call, returning the time it took.
@@ -230,6 +233,16 @@ pub const KERNELS: &[KernelSpec] = &[
                 .collect();
             let p = bench_lk_params();
             Ok(Box::new(move || timed(|| calc_optical_flow_pyr_lk(prev.view(), next.view(), &pts, None, &p))))
+        },
+    },
+    KernelSpec {
+        name: "sift_detect_and_compute",
+        what: "SIFT_create().detectAndCompute(u8, None)  (defaults, float descriptors)",
+        family: Family::Sift,
+        prepare: |img| {
+            let img = img.clone();
+            let sift = Sift::new(SiftParams::default())?;
+            Ok(Box::new(move || timed(|| sift.detect_and_compute(img.view(), None))))
         },
     },
 ];

@@ -42,6 +42,9 @@ pub struct Tolerance {
     /// `lk_points`: largest |err − err_cv| on the common points.
     #[serde(default)]
     pub err_abs: Option<f64>,
+    /// Kind-specific thresholds (e.g. `sift`'s), read by the family's compare module.
+    #[serde(flatten)]
+    pub extra: serde_json::Map<String, serde_json::Value>,
 }
 
 /// What was measured, in the tolerance's units.
@@ -55,6 +58,8 @@ pub enum Measure {
     SubPix { max: f64, median: f64 },
     /// LK: status agreement, fraction of common points within `value` px, worst px, worst err difference.
     Flow { status_agree: f64, within: f64, max_px: f64, max_err: f64, common: usize },
+    /// SIFT: recall, precision, relative count error, descriptor L2 median and p95.
+    Sift { recall: f64, precision: f64, count_err: f64, median: f64, p95: f64 },
     /// Nothing could be measured (the kernel failed or the shapes differ).
     None,
 }

@@ -8,8 +8,10 @@
 //! ```
 
 pub mod compare;
+pub mod compare_sift;
 pub mod flow;
 pub mod run;
+pub mod run_sift;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -44,6 +46,9 @@ pub struct Case {
     pub output_err: Option<String>,
     #[serde(default)]
     pub known_failure: Option<String>,
+    /// `sift`: OpenCV's descriptors.
+    #[serde(default)]
+    pub output_descriptors: Option<String>,
 }
 
 /// `fixtures/` of this repository.
@@ -103,6 +108,11 @@ fn evaluate(fixtures: &Path, case: &Case) -> Verdict {
             }
         }
         run::Output::Flow(f) => flow::compare_lk(fixtures, &f, &want, case),
+        run::Output::Sift(s) => match case.output_descriptors.as_deref().map(|d| read_golden(fixtures, d)) {
+            Some(Ok(d)) => compare_sift::compare(&s, &want, &d, &case.tolerance),
+            Some(Err(e)) => Verdict::fail(e),
+            None => Verdict::fail("manifest: sift case without output_descriptors".into()),
+        },
     }
 }
 
@@ -132,6 +142,8 @@ pub struct Row {
     subpix: Option<(f64, f64)>,
     /// min status agreement, min fraction within value, max px, max err diff, common points, total points.
     flow: Option<(f64, f64, f64, f64, usize)>,
+    /// min recall, min precision, max count error, max descriptor median, max p95.
+    sift: Option<(f64, f64, f64, f64, f64)>,
 }
 
 impl Row {
@@ -151,6 +163,10 @@ impl Row {
             Measure::Flow { status_agree, within, max_px, max_err, common } => {
                 let (a, w, m, e, c) = self.flow.unwrap_or((1.0, 1.0, 0.0, 0.0, 0));
                 self.flow = Some((a.min(status_agree), w.min(within), m.max(max_px), e.max(max_err), c + common));
+            }
+            Measure::Sift { recall, precision, count_err, median, p95 } => {
+                let (r, p, c, m, q) = self.sift.unwrap_or((1.0, 1.0, 0.0, 0.0, 0.0));
+                self.sift = Some((r.min(recall), p.min(precision), c.max(count_err), m.max(median), q.max(p95)));
             }
             Measure::None => self.unmeasured += 1,
         }
@@ -182,6 +198,12 @@ impl Row {
         if let Some((m, d)) = self.subpix {
             return format!("max {m:.2e} px, median {d:.2e} px");
         }
+        if let Some((r, p, c, m, q)) = self.sift {
+            let (r, p, c) = (r * 100.0, p * 100.0, c * 100.0);
+            return format!(
+                "min recall {r:.2}%, min precision {p:.2}%, count ±{c:.2}%, desc median ≤ {m:.2}, p95 ≤ {q:.2}"
+            );
+        }
         "none".into()
     }
 }
@@ -208,6 +230,20 @@ fn limit_text(t: &Tolerance) -> String {
             t.max_px.unwrap_or(0.0),
             t.err_abs.unwrap_or(0.0)
         ),
+        "sift" => {
+            let x = |k: &str| t.extra.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+            format!(
+                "recall ≥ {}%, precision ≥ {}% ({} px, {}% size, {}°); count ±{}%; desc L2 median ≤ {}, p95 ≤ {}",
+                x("min_recall") * 100.0,
+                x("min_precision") * 100.0,
+                t.value,
+                x("size_rel") * 100.0,
+                x("angle_deg"),
+                x("count_rel") * 100.0,
+                x("desc_median"),
+                x("desc_p95")
+            )
+        }
         k => k.to_string(),
     }
 }

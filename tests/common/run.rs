@@ -46,6 +46,8 @@ pub enum Output {
     Pyramid(super::flow::PyramidOut),
     /// Lucas-Kanade results.
     Flow(super::flow::FlowOut),
+    /// SIFT keypoints and descriptors.
+    Sift(super::run_sift::SiftOut),
 }
 
 pub type R<T> = Result<T, String>;
@@ -302,6 +304,7 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> R<Out
         }
         "build_optical_flow_pyramid" => super::flow::run_pyramid(fixtures, p, inputs),
         "calc_optical_flow_pyr_lk" => super::flow::run_lk(fixtures, p, inputs),
+        "sift" => super::run_sift::run(fixtures, p, inputs),
         other => Err(format!("manifest: unknown kernel {other:?}")),
     }
 }

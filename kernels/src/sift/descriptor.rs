@@ -16,7 +16,7 @@
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
-use super::mathf::{fast_atan2, floor_f32, round_f32};
+use super::mathf::{LANES, floor_f32, grad_ori_mag, round_f32};
 use crate::image::Image;
 
 const D: usize = 4;
@@ -35,10 +35,20 @@ pub(crate) struct Scratch {
     rbin: Vec<f32>,
     cbin: Vec<f32>,
     w: Vec<f32>,
+    ori: Vec<f32>,
+    mag: Vec<f32>,
 }
 
 /// `calcSIFTDescriptor(img, (px, py), ori, scl)` into `dst` (128 floats).
-pub(crate) fn calc_descriptor(img: &Image<f32>, px: f32, py: f32, ori: f32, scl: f32, s: &mut Scratch, dst: &mut [f32]) {
+pub(crate) fn calc_descriptor(
+    img: &Image<f32>,
+    px: f32,
+    py: f32,
+    ori: f32,
+    scl: f32,
+    s: &mut Scratch,
+    dst: &mut [f32],
+) {
     let (cols, rows) = img.size();
     let data = img.as_slice();
     let (ptx, pty) = (round_f32(px) as i64, round_f32(py) as i64);
@@ -70,7 +80,13 @@ pub(crate) fn calc_descriptor(img: &Image<f32>, px: f32, py: f32, ori: f32, scl:
             let rbin = r_rot + half - 0.5;
             let cbin = c_rot + half - 0.5;
             let c = ptx + j;
-            if rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32 && row_ok && c > 0 && c < cols as i64 - 1
+            if rbin > -1.0
+                && rbin < D as f32
+                && cbin > -1.0
+                && cbin < D as f32
+                && row_ok
+                && c > 0
+                && c < cols as i64 - 1
             {
                 let k = r as usize * cols + c as usize;
                 s.x.push(data[k + 1] - data[k - 1]);
@@ -82,12 +98,20 @@ pub(crate) fn calc_descriptor(img: &Image<f32>, px: f32, py: f32, ori: f32, scl:
         }
     }
 
+    let len = s.x.len();
+    // Pad to whole vectors; a zero gradient adds +0.0 to a valid bin, which changes nothing.
+    let padded = len.div_ceil(LANES) * LANES;
+    for v in [&mut s.x, &mut s.y, &mut s.rbin, &mut s.cbin, &mut s.w] {
+        v.resize(padded, 0.0);
+    }
+    s.ori.resize(padded, 0.0);
+    s.mag.resize(padded, 0.0);
+    grad_ori_mag(&s.x, &s.y, &s.w, &mut s.ori, &mut s.mag);
+
     const HL: usize = (D + 2) * (D + 2) * (N + 2);
     let mut hist = [0f32; HL];
-    for k in 0..s.x.len() {
-        let (dx, dy) = (s.x[k], s.y[k]);
-        let ori_k = fast_atan2(dy, dx);
-        let mag = (dx * dx + dy * dy).sqrt() * s.w[k].exp();
+    for k in 0..len {
+        let (ori_k, mag) = (s.ori[k], s.mag[k]);
         let (mut rbin, mut cbin) = (s.rbin[k], s.cbin[k]);
         let mut obin = (ori_k - ori) * bins_per_rad;
         let r0 = floor_f32(rbin);

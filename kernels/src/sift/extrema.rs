@@ -18,7 +18,7 @@
 use rayon::prelude::*;
 
 use super::keypoint::KeyPoint;
-use super::mathf::{fast_atan2, round_f32, round_f64};
+use super::mathf::{LANES, grad_ori_mag, round_f32, round_f64};
 use crate::image::Image;
 
 /// Border (pixels) in which no extremum is looked for (`SIFT_IMG_BORDER`).
@@ -54,10 +54,8 @@ pub(crate) fn find_scale_space_extrema(
             if h <= 2 * IMG_BORDER || w <= 2 * IMG_BORDER {
                 continue;
             }
-            let rows: Vec<Vec<KeyPoint>> = (IMG_BORDER..h - IMG_BORDER)
-                .into_par_iter()
-                .map(|r| scan_row(gauss, dog, o, layer, r, &p))
-                .collect();
+            let rows: Vec<Vec<KeyPoint>> =
+                (IMG_BORDER..h - IMG_BORDER).into_par_iter().map(|r| scan_row(gauss, dog, o, layer, r, &p)).collect();
             for r in rows {
                 out.extend(r);
             }
@@ -82,7 +80,14 @@ fn is_extremum(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, val:
     }
 }
 
-fn scan_row(gauss: &[Image<f32>], dog: &[Image<f32>], o: usize, layer: usize, r: usize, p: &ScanParams) -> Vec<KeyPoint> {
+fn scan_row(
+    gauss: &[Image<f32>],
+    dog: &[Image<f32>],
+    o: usize,
+    layer: usize,
+    r: usize,
+    p: &ScanParams,
+) -> Vec<KeyPoint> {
     let idx = o * (p.layers + 2) + layer;
     let img = &dog[idx];
     let (w, _) = img.size();
@@ -251,6 +256,7 @@ fn orientation_hist(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: 
     let expf_scale = -1.0 / (2.0 * sigma * sigma);
     let mut temp = [0f32; N + 4];
     let nd360 = N as f32 / 360.0;
+    let (mut gx, mut gy, mut gw) = (Vec::new(), Vec::new(), Vec::new());
     for i in -radius..=radius {
         let y = y0 as i64 + i as i64;
         if y <= 0 || y >= h as i64 - 1 {
@@ -263,20 +269,27 @@ fn orientation_hist(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: 
                 continue;
             }
             let k = row + x as usize;
-            let dx = data[k + 1] - data[k - 1];
-            let dy = data[k - w] - data[k + w];
-            let wgt = (((i * i + j * j) as f32) * expf_scale).exp();
-            let ori = fast_atan2(dy, dx);
-            let mag = (dx * dx + dy * dy).sqrt();
-            let mut bin = round_f32(nd360 * ori);
-            if bin >= N as i32 {
-                bin -= N as i32;
-            }
-            if bin < 0 {
-                bin += N as i32;
-            }
-            temp[2 + bin as usize] += wgt * mag;
+            gx.push(data[k + 1] - data[k - 1]);
+            gy.push(data[k - w] - data[k + w]);
+            gw.push(((i * i + j * j) as f32) * expf_scale);
         }
+    }
+    let len = gx.len();
+    let padded = len.div_ceil(LANES) * LANES;
+    for v in [&mut gx, &mut gy, &mut gw] {
+        v.resize(padded, 0.0);
+    }
+    let (mut ori, mut mag) = (vec![0f32; padded], vec![0f32; padded]);
+    grad_ori_mag(&gx, &gy, &gw, &mut ori, &mut mag);
+    for (&o, &m) in ori[..len].iter().zip(&mag[..len]) {
+        let mut bin = round_f32(nd360 * o);
+        if bin >= N as i32 {
+            bin -= N as i32;
+        }
+        if bin < 0 {
+            bin += N as i32;
+        }
+        temp[2 + bin as usize] += m;
     }
     temp[1] = temp[N + 1];
     temp[0] = temp[N];

@@ -20,6 +20,7 @@ const EPS: f32 = f64::EPSILON as f32;
 
 /// `cv::fastAtan2(y, x)` in degrees, in [0, 360).
 #[inline]
+#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) fn fast_atan2(y: f32, x: f32) -> f32 {
     let ax = x.abs();
     let ay = y.abs();
@@ -81,5 +82,40 @@ mod tests {
         assert_eq!(round_f32(-2.5), -2);
         assert_eq!(round_f64(0.5), 0);
         assert_eq!(floor_f32(-0.5), -1);
+    }
+}
+
+/// Lanes of the batched gradient helpers.
+pub(crate) const LANES: usize = 16;
+
+/// [`fast_atan2`] on 16 lanes: the same operations in the same order, so every lane equals the scalar result.
+#[inline]
+pub(crate) fn fast_atan2_x16(y: wide::f32x16, x: wide::f32x16) -> wide::f32x16 {
+    use wide::f32x16;
+    let (ax, ay) = (x.abs(), y.abs());
+    let c = ax.fast_min(ay) / (ax.fast_max(ay) + f32x16::splat(EPS));
+    let c2 = c * c;
+    let a = (((f32x16::splat(P7) * c2 + f32x16::splat(P5)) * c2 + f32x16::splat(P3)) * c2 + f32x16::splat(P1)) * c;
+    let zero = f32x16::ZERO;
+    let a = ax.simd_ge(ay).select(a, f32x16::splat(90.0) - a);
+    let a = x.simd_lt(zero).select(f32x16::splat(180.0) - a, a);
+    y.simd_lt(zero).select(f32x16::splat(360.0) - a, a)
+}
+
+/// For `n` gradient samples (`dx`, `dy`, exponent argument `w`, all padded to a multiple of [`LANES`]), writes
+/// `ori = fastAtan2(dy, dx)` (degrees) and `mag = sqrt(dx² + dy²)·exp(w)` (OpenCV's `fastAtan2`,
+/// `magnitude32f` and `exp32f` passes, fused).
+pub(crate) fn grad_ori_mag(dx: &[f32], dy: &[f32], w: &[f32], ori: &mut [f32], mag: &mut [f32]) {
+    use wide::f32x16;
+    let ld = |s: &[f32], i: usize| -> f32x16 {
+        let a: [f32; LANES] = s[i..i + LANES].try_into().unwrap_or([0.0; LANES]);
+        f32x16::from(a)
+    };
+    let n = dx.len().min(dy.len()).min(w.len()).min(ori.len()).min(mag.len()) / LANES * LANES;
+    for i in (0..n).step_by(LANES) {
+        let (x, y) = (ld(dx, i), ld(dy, i));
+        ori[i..i + LANES].copy_from_slice(&fast_atan2_x16(y, x).to_array());
+        let m = (x * x + y * y).sqrt() * ld(w, i).exp();
+        mag[i..i + LANES].copy_from_slice(&m.to_array());
     }
 }

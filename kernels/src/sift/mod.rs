@@ -130,7 +130,12 @@ impl Sift {
             return Err(Error::invalid(WHAT, "sigma", params.sigma, "must be > 0"));
         }
         if params.enable_precise_upscale {
-            return Err(Error::invalid(WHAT, "enable_precise_upscale", true, "only the default (false) is implemented"));
+            return Err(Error::invalid(
+                WHAT,
+                "enable_precise_upscale",
+                true,
+                "only the default (false) is implemented",
+            ));
         }
         Ok(Self { params })
     }
@@ -172,7 +177,11 @@ impl Sift {
         Ok((pyramid::gaussian_pyramid(base, n, layers, self.params.sigma)?, n))
     }
 
-    fn detect_in(&self, img: ImageView<'_, u8>, mask: Option<ImageView<'_, u8>>) -> Result<(Vec<KeyPoint>, Vec<Image<f32>>)> {
+    fn detect_in(
+        &self,
+        img: ImageView<'_, u8>,
+        mask: Option<ImageView<'_, u8>>,
+    ) -> Result<(Vec<KeyPoint>, Vec<Image<f32>>)> {
         self.check_input(img, mask)?;
         let layers = self.params.n_octave_layers as usize;
         let (gauss, octaves) = self.pyramid(img, 0)?;
@@ -231,7 +240,12 @@ impl Sift {
             }
             let (o, l, _) = k.unpack_octave();
             if o < -1 || l > layers + 2 {
-                return Err(Error::invalid(WHAT, "keypoint octave", k.octave, "octave must be >= -1 and layer <= n_octave_layers + 2"));
+                return Err(Error::invalid(
+                    WHAT,
+                    "keypoint octave",
+                    k.octave,
+                    "octave must be >= -1 and layer <= n_octave_layers + 2",
+                ));
             }
             first = first.min(o);
             max_oct = max_oct.max(o);
@@ -240,7 +254,12 @@ impl Sift {
             return Ok(Descriptors::default());
         }
         if first == 0 {
-            return Err(Error::invalid(WHAT, "keypoint octave", first, "only pyramids starting at octave -1 (the default) are supported"));
+            return Err(Error::invalid(
+                WHAT,
+                "keypoint octave",
+                first,
+                "only pyramids starting at octave -1 (the default) are supported",
+            ));
         }
         let octaves = (max_oct - first + 1) as usize;
         let (gauss, _) = self.pyramid(img, octaves)?;
@@ -260,7 +279,15 @@ impl Sift {
                 if (angle - 360.0).abs() < f32::EPSILON {
                     angle = 0.0;
                 }
-                descriptor::calc_descriptor(img, k.x * scale, k.y * scale, angle, k.size * scale * 0.5, &mut scratch, dst);
+                descriptor::calc_descriptor(
+                    img,
+                    k.x * scale,
+                    k.y * scale,
+                    angle,
+                    k.size * scale * 0.5,
+                    &mut scratch,
+                    dst,
+                );
             }
         });
         Ok(Descriptors { data })

@@ -5,7 +5,8 @@ use crate::par;
 
 fn textured(w: usize, h: usize) -> Image<u8> {
     Image::from_fn(w, h, |x, y| {
-        let v = ((x as f64 * 0.37).sin() * (y as f64 * 0.23).cos() * 90.0 + 128.0 + ((x * 7 + y * 13) % 17) as f64) as i32;
+        let v =
+            ((x as f64 * 0.37).sin() * (y as f64 * 0.23).cos() * 90.0 + 128.0 + ((x * 7 + y * 13) % 17) as f64) as i32;
         v.clamp(0, 255) as u8
     })
 }
