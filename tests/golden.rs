@@ -102,6 +102,7 @@ fn manifest_is_well_formed() {
         "subpix_px",
         "pyramid",
         "lk_points",
+        "sift",
     ];
     let mut problems = Vec::new();
     for c in &cases {

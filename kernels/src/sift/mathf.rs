@@ -57,34 +57,6 @@ pub(crate) fn floor_f32(v: f32) -> i32 {
     v.floor() as i32
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn fast_atan2_is_within_opencv_error_of_atan2() {
-        for i in 0..3600 {
-            let t = (i as f64 + 0.3) * std::f64::consts::PI / 1800.0;
-            let (y, x) = ((t.sin() * 50.0) as f32, (t.cos() * 50.0) as f32);
-            let want = (y as f64).atan2(x as f64).to_degrees().rem_euclid(360.0);
-            let got = fast_atan2(y, x) as f64;
-            let d = (got - want).abs().min(360.0 - (got - want).abs());
-            assert!(d < 0.011, "angle {want}: got {got}");
-        }
-        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
-        assert_eq!(fast_atan2(0.0, 1.0), 0.0);
-    }
-
-    #[test]
-    fn rounding_is_half_even() {
-        assert_eq!(round_f32(2.5), 2);
-        assert_eq!(round_f32(3.5), 4);
-        assert_eq!(round_f32(-2.5), -2);
-        assert_eq!(round_f64(0.5), 0);
-        assert_eq!(floor_f32(-0.5), -1);
-    }
-}
-
 /// Lanes of the batched gradient helpers.
 pub(crate) const LANES: usize = 16;
 
@@ -117,5 +89,43 @@ pub(crate) fn grad_ori_mag(dx: &[f32], dy: &[f32], w: &[f32], ori: &mut [f32], m
         ori[i..i + LANES].copy_from_slice(&fast_atan2_x16(y, x).to_array());
         let m = (x * x + y * y).sqrt() * ld(w, i).exp();
         mag[i..i + LANES].copy_from_slice(&m.to_array());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan2_is_within_opencv_error_of_atan2() {
+        for i in 0..3600 {
+            let t = (i as f64 + 0.3) * std::f64::consts::PI / 1800.0;
+            let (y, x) = ((t.sin() * 50.0) as f32, (t.cos() * 50.0) as f32);
+            let want = (y as f64).atan2(x as f64).to_degrees().rem_euclid(360.0);
+            let got = fast_atan2(y, x) as f64;
+            let d = (got - want).abs().min(360.0 - (got - want).abs());
+            assert!(d < 0.011, "angle {want}: got {got}");
+        }
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+        assert_eq!(fast_atan2(0.0, 1.0), 0.0);
+    }
+
+    #[test]
+    fn fast_atan2_x16_equals_scalar() {
+        let ys: [f32; LANES] = std::array::from_fn(|i| i as f32 * 3.7 - 25.0);
+        let xs: [f32; LANES] = std::array::from_fn(|i| 20.0 - i as f32 * 2.9);
+        let v = fast_atan2_x16(wide::f32x16::from(ys), wide::f32x16::from(xs)).to_array();
+        for i in 0..LANES {
+            assert_eq!(v[i].to_bits(), fast_atan2(ys[i], xs[i]).to_bits(), "lane {i}");
+        }
+    }
+
+    #[test]
+    fn rounding_is_half_even() {
+        assert_eq!(round_f32(2.5), 2);
+        assert_eq!(round_f32(3.5), 4);
+        assert_eq!(round_f32(-2.5), -2);
+        assert_eq!(round_f64(0.5), 0);
+        assert_eq!(floor_f32(-0.5), -1);
     }
 }
