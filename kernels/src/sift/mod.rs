@@ -253,14 +253,9 @@ impl Sift {
         if keypoints.is_empty() {
             return Ok(Descriptors::default());
         }
-        if first == 0 {
-            return Err(Error::invalid(
-                WHAT,
-                "keypoint octave",
-                first,
-                "only pyramids starting at octave -1 (the default) are supported",
-            ));
-        }
+        // OpenCV starts its pyramid at octave 0 (no upscale) when no keypoint is from octave -1; this port always
+        // builds the 2x pyramid, so descriptors equal those of `detect_and_compute` (documented difference).
+        let first = -1;
         let octaves = (max_oct - first + 1) as usize;
         let (gauss, _) = self.pyramid(img, octaves)?;
         self.descriptors(&gauss, keypoints, first)
