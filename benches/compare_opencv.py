@@ -171,9 +171,14 @@ def cv2_kernels(cv2, np):
         bf = cv2.BFMatcher(cv2.NORM_L2)
         return lambda: timed(lambda: bf.knnMatch(q, t, k=2))
 
+    def sift(img):
+        s = cv2.SIFT_create()
+        return lambda: timed(lambda: s.detectAndCompute(img, None))
+
     return {
         "bf_knn_match": bf_knn_sift,
         "bf_knn_match_2000x5000": bf_knn,
+        "sift_detect_and_compute": sift,
         "equalize_hist": lambda img: lambda: timed(lambda: cv2.equalizeHist(img)),
         "gaussian_blur_u8_5x5": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (5, 5), 0)),
         "gaussian_blur_u8_sigma1.6": lambda img: lambda: timed(lambda: cv2.GaussianBlur(img, (0, 0), 1.6)),

@@ -108,6 +108,7 @@ fn manifest_is_well_formed() {
         "pnp_ransac",
         "match_list",
         "inlier_jaccard",
+        "sift",
     ];
     let mut problems = Vec::new();
     for c in &cases {

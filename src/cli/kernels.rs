@@ -28,6 +28,7 @@ use peregrine::kernels::pyramid::pyr_down;
 use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
 use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
 use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
+use peregrine::kernels::sift::{Sift, SiftParams};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -45,6 +46,8 @@ pub enum Family {
     Stereo,
     /// Descriptor matching (`benches/matching.rs`).
     Matching,
+    /// SIFT detection and description (`benches/sift.rs`).
+    Sift,
 }
 
 /// One timed call, returning the time it took.
@@ -375,6 +378,16 @@ pub const KERNELS: &[KernelSpec] = &[
             let (q, t) = (bench_descriptors(2000, 1), bench_descriptors(5000, 2));
             let m = BfMatcher::default();
             Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
+        },
+    },
+    KernelSpec {
+        name: "sift_detect_and_compute",
+        what: "SIFT_create().detectAndCompute(u8, None)  (defaults, float descriptors)",
+        family: Family::Sift,
+        prepare: |img| {
+            let img = img.clone();
+            let sift = Sift::new(SiftParams::default())?;
+            Ok(Box::new(move || timed(|| sift.detect_and_compute(img.view(), None))))
         },
     },
 ];

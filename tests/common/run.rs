@@ -46,6 +46,8 @@ pub enum Output {
     Pyramid(super::flow::PyramidOut),
     /// Lucas-Kanade results.
     Flow(super::flow::FlowOut),
+    /// SIFT keypoints and descriptors.
+    Sift(super::run_sift::SiftOut),
 }
 
 pub type R<T> = Result<T, String>;
@@ -303,6 +305,7 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> R<Out
         "build_optical_flow_pyramid" => super::flow::run_pyramid(fixtures, p, inputs),
         "calc_optical_flow_pyr_lk" => super::flow::run_lk(fixtures, p, inputs),
         "stereo_sgbm" => super::run_sgbm::run(fixtures, p, inputs),
+        "sift" => super::run_sift::run(fixtures, p, inputs),
         other => super::run_pnp::run(fixtures, other, p, inputs)
             .or_else(|| super::run_stereo::run(fixtures, other, p, inputs))
             .unwrap_or_else(|| Err(format!("manifest: unknown kernel {other:?}"))),
