@@ -25,10 +25,9 @@ use peregrine::kernels::geometry::{
 use peregrine::kernels::hist::equalize_hist;
 use peregrine::kernels::matching::BfMatcher;
 use peregrine::kernels::pyramid::pyr_down;
+use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
 use peregrine::stereo::bm::{StereoBmParams, stereo_bm};
 use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
-use peregrine::kernels::sift::{DESCRIPTOR_SIZE, Sift, SiftParams};
-use peregrine::kernels::sift::{Sift, SiftParams};
 use peregrine::{Border, Image, Result};
 
 /// Which criterion bench file times a kernel.
@@ -337,9 +336,7 @@ pub const KERNELS: &[KernelSpec] = &[
         prepare: |img| {
             let (l, r) = stereo_shifted_pair(img);
             let p = bench_bm_params();
-            Ok(Box::new(move || {
-                timed(|| stereo_bm(l.view(), r.view(), &p).map_err(stereo_err))
-            }))
+            Ok(Box::new(move || timed(|| stereo_bm(l.view(), r.view(), &p).map_err(stereo_err))))
         },
     },
     KernelSpec {

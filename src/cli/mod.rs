@@ -17,10 +17,10 @@ pub mod ops;
 pub mod output;
 pub mod pnp;
 pub mod resize;
+pub mod sift;
+pub mod stereo;
 pub mod tof;
 pub mod tof_plot;
-pub mod stereo;
-pub mod sift;
 pub mod track;
 
 use std::process::ExitCode;

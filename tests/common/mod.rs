@@ -9,14 +9,14 @@
 
 pub mod compare;
 pub mod compare_pnp;
+pub mod compare_sift;
 pub mod flow;
 pub mod run;
-pub mod run_pnp;
-pub mod run_stereo;
-pub mod run_sgbm;
 pub mod run_match;
-pub mod compare_sift;
+pub mod run_pnp;
+pub mod run_sgbm;
 pub mod run_sift;
+pub mod run_stereo;
 
 use std::collections::BTreeMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
