@@ -190,11 +190,12 @@ fn corners_json_subpix_mask_and_draw() {
 fn bench_prints_one_json_line_per_kernel() {
     let d = tmp("bench");
     let (png, _) = write_inputs(&d);
+    // 128×96 and 96×72: the smallest sizes every entry accepts (StereoBM needs 64 disparities + a 15-px block).
     let o =
-        ok(&["bench", "--image", &png, "--runs", "2", "--warmup", "0", "--sizes", "64x48,32x24", "--threads", "1,2"]);
+        ok(&["bench", "--image", &png, "--runs", "2", "--warmup", "0", "--sizes", "128x96,96x72", "--threads", "1,2"]);
     let lines: Vec<serde_json::Value> = o.stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     let n_kernels = ok(&["bench", "--list"]).stdout.lines().count();
-    assert_eq!(n_kernels, 13);
+    assert_eq!(n_kernels, 23);
     assert_eq!(lines.len(), n_kernels * 2 * 2);
     for l in &lines {
         let o = l.as_object().unwrap();
@@ -204,8 +205,8 @@ fn bench_prints_one_json_line_per_kernel() {
         assert!(l["median_ms"].as_f64().unwrap() >= 0.0);
         assert_eq!(l["runs"], 2);
     }
-    assert_eq!((&lines[0]["width"], &lines[0]["height"], &lines[0]["threads"]), (&64.into(), &48.into(), &1.into()));
-    assert_eq!(lines.last().unwrap()["width"], 32);
+    assert_eq!((&lines[0]["width"], &lines[0]["height"], &lines[0]["threads"]), (&128.into(), &96.into(), &1.into()));
+    assert_eq!(lines.last().unwrap()["width"], 96);
     // Default image (the repository's or the embedded photo), one kernel.
     let o = ok(&[
         "bench",
