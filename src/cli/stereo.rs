@@ -5,13 +5,16 @@
 //!                                                   --png DISP.png (colour map of valid pixels + legend bar)
 //! sparse: --points FILE.json {"corners": [[x, y], ...]}  ->  JSON per point: disparity, depth (with --rig), confidence
 //! ```
-//! `--algo sgbm | sgbm-3way` reports that semi-global matching is not in this build yet (another branch).
+//! `--algo sgbm | sgbm-3way` runs StereoSGBM (MODE_SGBM / MODE_SGBM_3WAY) instead; the flags that both matchers
+//! share take each matcher's own OpenCV default when not given (BM: block 15 as the bench, cap 31, uniqueness 15,
+//! disp12MaxDiff −1; SGBM: block 5, cap 0, uniqueness 0, disp12MaxDiff 0, and `--p1`/`--p2` 0 = OpenCV's rule).
 
 use std::path::PathBuf;
 
 use peregrine::kernels::{Image, io};
 use peregrine::stereo::bm::{PreFilterType, StereoBmParams, stereo_bm};
 use peregrine::stereo::rig::StereoRig;
+use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
 use peregrine::stereo::sparse::{SparseParams, match_points};
 
 use super::CliError;
@@ -31,9 +34,9 @@ pub struct StereoArgs {
     /// numDisparities (positive multiple of 16).
     #[arg(long, default_value_t = 64, allow_negative_numbers = true)]
     num_disparities: i32,
-    /// blockSize (odd, 5..=255).
-    #[arg(long, default_value_t = 15, allow_negative_numbers = true)]
-    block_size: i32,
+    /// blockSize (odd; BM 5..=255, default 15; SGBM default 5).
+    #[arg(long, allow_negative_numbers = true)]
+    block_size: Option<i32>,
     /// minDisparity.
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     min_disparity: i32,
@@ -43,24 +46,30 @@ pub struct StereoArgs {
     /// preFilterSize (odd, 5..=255).
     #[arg(long, default_value_t = 9, allow_negative_numbers = true)]
     pre_filter_size: i32,
-    /// preFilterCap (1..=63).
-    #[arg(long, default_value_t = 31, allow_negative_numbers = true)]
-    pre_filter_cap: i32,
+    /// preFilterCap (BM 1..=63, default 31; SGBM 0..=63, default 0).
+    #[arg(long, allow_negative_numbers = true)]
+    pre_filter_cap: Option<i32>,
     /// textureThreshold.
     #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     texture_threshold: i32,
-    /// uniquenessRatio (percent).
-    #[arg(long, default_value_t = 15, allow_negative_numbers = true)]
-    uniqueness_ratio: i32,
+    /// uniquenessRatio (percent; BM default 15, SGBM default 0).
+    #[arg(long, allow_negative_numbers = true)]
+    uniqueness_ratio: Option<i32>,
     /// speckleWindowSize (0 = off).
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     speckle_window_size: i32,
-    /// speckleRange (1/16 px for BM).
+    /// speckleRange (BM: in 1/16 px, as OpenCV; SGBM: in px).
     #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     speckle_range: i32,
-    /// disp12MaxDiff (−1 = off).
-    #[arg(long, default_value_t = -1, allow_negative_numbers = true)]
-    disp12_max_diff: i32,
+    /// disp12MaxDiff (BM default −1 = off; SGBM default 0, which behaves as 1).
+    #[arg(long, allow_negative_numbers = true)]
+    disp12_max_diff: Option<i32>,
+    /// SGBM P1 (0 = OpenCV's default rule).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    p1: i32,
+    /// SGBM P2 (0 = OpenCV's default rule).
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+    p2: i32,
     /// Output disparity .npy (int16, 16 × disparity).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -120,16 +129,12 @@ fn colour_png(path: &PathBuf, d: &Image<i16>, invalid: i16) -> Result<(), CliErr
 
 /// Runs `peregrine stereo`.
 pub fn run(a: &StereoArgs) -> Result<(), CliError> {
-    match a.algo.as_str() {
-        "bm" => {}
-        "sgbm" | "sgbm-3way" => {
-            return Err(CliError::Runtime(format!(
-                "--algo {}: StereoSGBM is not yet available in this build (use --algo bm)",
-                a.algo
-            )));
-        }
+    let sgbm_mode = match a.algo.as_str() {
+        "bm" => None,
+        "sgbm" => Some(SgbmMode::Sgbm),
+        "sgbm-3way" => Some(SgbmMode::ThreeWay),
         other => return Err(CliError::Usage(format!("--algo {other}: use bm, sgbm or sgbm-3way"))),
-    }
+    };
     let l = io::load_gray_u8(&a.left)?;
     let r = io::load_gray_u8(&a.right)?;
     if let Some(pts) = &a.points {
@@ -169,6 +174,50 @@ pub fn run(a: &StereoArgs) -> Result<(), CliError> {
         println!("{}", serde_json::json!({ "points": rows }));
         return Ok(());
     }
+    if a.out.is_none() && a.png.is_none() {
+        return Err(CliError::Usage("give --out DISP.npy and/or --png DISP.png (or --points FILE.json)".into()));
+    }
+    let (d, invalid) = match sgbm_mode {
+        Some(mode) => dense_sgbm(a, mode, &l, &r)?,
+        None => dense_bm(a, &l, &r)?,
+    };
+    if let Some(out) = &a.out {
+        io::write_npy(out, &d)?;
+    }
+    if let Some(png) = &a.png {
+        colour_png(png, &d, invalid)?;
+    }
+    let valid = d.as_slice().iter().filter(|&&v| v != invalid).count();
+    println!(
+        "{}",
+        serde_json::json!({"width": d.width(), "height": d.height(), "valid": valid, "invalid_value": invalid})
+    );
+    Ok(())
+}
+
+/// StereoSGBM with the flags given and OpenCV's Python defaults for the others.
+fn dense_sgbm(a: &StereoArgs, mode: SgbmMode, l: &Image<u8>, r: &Image<u8>) -> Result<(Image<i16>, i16), CliError> {
+    let m = StereoSgbm {
+        min_disparity: a.min_disparity,
+        num_disparities: a.num_disparities,
+        block_size: a.block_size.unwrap_or(5),
+        p1: a.p1,
+        p2: a.p2,
+        disp12_max_diff: a.disp12_max_diff.unwrap_or(0),
+        pre_filter_cap: a.pre_filter_cap.unwrap_or(0),
+        uniqueness_ratio: a.uniqueness_ratio.unwrap_or(0),
+        speckle_window_size: a.speckle_window_size,
+        speckle_range: a.speckle_range,
+        mode,
+    };
+    let d = m.compute(l.view(), r.view()).map_err(rt)?;
+    // OpenCV's invalid value, (minDisparity − 1)·16, for a range compute() accepted.
+    let invalid = ((a.min_disparity - 1) * 16) as i16;
+    Ok((d, invalid))
+}
+
+/// StereoBM with the flags given and OpenCV's defaults for the others (block 15).
+fn dense_bm(a: &StereoArgs, l: &Image<u8>, r: &Image<u8>) -> Result<(Image<i16>, i16), CliError> {
     let pre_filter_type = match a.pre_filter_type.as_str() {
         "xsobel" => PreFilterType::XSobel,
         "normalized" | "normalized_response" => PreFilterType::NormalizedResponse,
@@ -177,30 +226,16 @@ pub fn run(a: &StereoArgs) -> Result<(), CliError> {
     let p = StereoBmParams {
         min_disparity: a.min_disparity,
         num_disparities: a.num_disparities,
-        block_size: a.block_size,
+        block_size: a.block_size.unwrap_or(15),
         pre_filter_type,
         pre_filter_size: a.pre_filter_size,
-        pre_filter_cap: a.pre_filter_cap,
+        pre_filter_cap: a.pre_filter_cap.unwrap_or(31),
         texture_threshold: a.texture_threshold,
-        uniqueness_ratio: a.uniqueness_ratio,
+        uniqueness_ratio: a.uniqueness_ratio.unwrap_or(15),
         speckle_window_size: a.speckle_window_size,
         speckle_range: a.speckle_range,
-        disp12_max_diff: a.disp12_max_diff,
+        disp12_max_diff: a.disp12_max_diff.unwrap_or(-1),
     };
     let d = stereo_bm(l.view(), r.view(), &p).map_err(rt)?;
-    if a.out.is_none() && a.png.is_none() {
-        return Err(CliError::Usage("give --out DISP.npy and/or --png DISP.png (or --points FILE.json)".into()));
-    }
-    if let Some(out) = &a.out {
-        io::write_npy(out, &d)?;
-    }
-    if let Some(png) = &a.png {
-        colour_png(png, &d, p.invalid_value())?;
-    }
-    let valid = d.as_slice().iter().filter(|&&v| v != p.invalid_value()).count();
-    println!(
-        "{}",
-        serde_json::json!({"width": d.width(), "height": d.height(), "valid": valid, "invalid_value": p.invalid_value()})
-    );
-    Ok(())
+    Ok((d, p.invalid_value()))
 }

@@ -25,7 +25,6 @@
 mod cost;
 mod median;
 mod sgbm5;
-mod speckle;
 #[cfg(test)]
 mod tests;
 mod three_way;
@@ -65,7 +64,8 @@ pub struct StereoSgbm {
     pub uniqueness_ratio: i32,
     /// Largest speckle region (pixels) to invalidate; 0 disables speckle filtering. Default 0.
     pub speckle_window_size: i32,
-    /// Largest disparity step inside a speckle region, in pixels (multiplied by 16 internally). Default 0.
+    /// Largest disparity step inside a speckle region, in pixels (multiplied by 16 internally). Default 0. A
+    /// negative range with speckle filtering on is refused (OpenCV would invalidate every region).
     pub speckle_range: i32,
     /// Aggregation mode. Default [`SgbmMode::Sgbm`].
     pub mode: SgbmMode,
@@ -231,12 +231,13 @@ impl StereoSgbm {
         };
         let mut disp = median::median3(&raw);
         if self.speckle_window_size > 0 {
-            speckle::filter_speckles(
-                &mut disp,
+            // SGBM gives the range in pixels; the map is in 1/16 px (BM passes its range raw).
+            crate::postprocess::filter_speckles(
+                &mut disp.view_mut(),
                 g.invalid(),
                 self.speckle_window_size as usize,
-                16 * self.speckle_range,
-            );
+                self.speckle_range.saturating_mul(16),
+            )?;
         }
         Ok(disp)
     }

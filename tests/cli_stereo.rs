@@ -1,0 +1,86 @@
+//! End-to-end tests of `peregrine stereo`: the dense matchers (BM, SGBM, 3WAY) write OpenCV's int16 ×16 map with
+//! the right size and invalid value, `--png` writes a picture, the sparse mode prints one JSON row per point, and bad
+//! parameters are one `error:` line. The disparities themselves are checked bit-exactly by the golden test.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+use peregrine::kernels::io::{self, AnyImage};
+
+const BIN: &str = env!("CARGO_BIN_EXE_peregrine");
+
+fn fixture(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/inputs").join(name).display().to_string()
+}
+
+fn tmp() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("peregrine-cli-stereo-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(BIN).args(args).output().expect("run peregrine");
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+#[test]
+fn dense_matchers_write_opencv_maps() {
+    let d = tmp();
+    let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
+    for (algo, block) in [("bm", "15"), ("sgbm", "5"), ("sgbm-3way", "5")] {
+        let out = d.join(format!("{algo}.npy")).display().to_string();
+        let png = d.join(format!("{algo}.png")).display().to_string();
+        let (code, stdout, stderr) = run(&[
+            "stereo",
+            &l,
+            &r,
+            "--algo",
+            algo,
+            "--num-disparities",
+            "32",
+            "--block-size",
+            block,
+            "--out",
+            &out,
+            "--png",
+            &png,
+        ]);
+        assert_eq!(code, 0, "{algo}: {stderr}");
+        let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+        assert_eq!((v["width"].as_u64(), v["height"].as_u64()), (Some(256), Some(192)), "{algo}");
+        assert_eq!(v["invalid_value"], -16, "{algo}: OpenCV's (minDisparity - 1) * 16");
+        assert!(v["valid"].as_u64().unwrap() > 1000, "{algo}: a real pair has many valid pixels: {v}");
+        match io::read_npy(&out).unwrap() {
+            AnyImage::I16(img) => assert_eq!(img.size(), (256, 192)),
+            other => panic!("{algo}: expected int16, got {:?}", other.depth()),
+        }
+        assert!(std::fs::metadata(&png).unwrap().len() > 0);
+    }
+}
+
+#[test]
+fn bad_stereo_parameters_are_one_line() {
+    let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
+    let out = tmp().join("x.npy").display().to_string();
+    for args in [
+        vec!["--num-disparities", "20"],
+        vec!["--block-size", "4"],
+        vec!["--algo", "sgbm", "--block-size", "4"],
+        vec!["--algo", "nope"],
+        vec!["--pre-filter-cap", "64"],
+    ] {
+        let mut all = vec!["stereo", &l, &r, "--out", &out];
+        all.extend(args.iter().copied());
+        let (code, _, stderr) = run(&all);
+        assert_ne!(code, 0, "{args:?} must fail");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+    }
+}
