@@ -8,8 +8,10 @@
 //! corners (cv2.goodFeaturesToTrack(1000, 0.01, 7)) with finite GT at the rounded pixel; median |error| and the
 //! share off by > 1 px among the points the matcher accepted.
 
+use peregrine_kernels::Image;
 use peregrine_kernels::io;
 use peregrine_stereo::bm::{StereoBmParams, stereo_bm};
+use peregrine_stereo::sgbm::StereoSgbm;
 use peregrine_stereo::sparse::{SparseParams, match_points};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -22,35 +24,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for bs in [15, 21] {
         let p = StereoBmParams { num_disparities: 64, block_size: bs, ..Default::default() };
         let d = stereo_bm(l.view(), r.view(), &p)?;
-        let (mut n, mut e1, mut e2, mut ngt) = (0usize, 0usize, 0usize, 0usize);
-        let mut errs = Vec::new();
-        for y in 0..h {
-            for x in 0..w {
-                let g = gt.data[y * w + x];
-                if !g.is_finite() {
-                    continue;
-                }
-                ngt += 1;
-                let v = d.row(y)[x];
-                if v == p.invalid_value() {
-                    continue;
-                }
-                let e = (f64::from(v) / 16.0 - g).abs();
-                n += 1;
-                e1 += usize::from(e > 1.0);
-                e2 += usize::from(e > 2.0);
-                errs.push(e);
-            }
-        }
-        errs.sort_by(f64::total_cmp);
-        println!(
-            "Peregrine StereoBM 64/{bs}: valid {n} px ({:.1}% of GT), >1 px {:.2}%, >2 px {:.2}%, median {:.3} px",
-            100.0 * n as f64 / ngt as f64,
-            100.0 * e1 as f64 / n as f64,
-            100.0 * e2 as f64 / n as f64,
-            errs[errs.len() / 2]
-        );
+        dense_stats(&format!("StereoBM 64/{bs}"), &d, p.invalid_value(), &gt.data);
     }
+    // As benches/stereo_gt.py: cv2.StereoSGBM_create(0, 64, 5), every other parameter at its default.
+    let sg = StereoSgbm { num_disparities: 64, block_size: 5, ..StereoSgbm::default() };
+    dense_stats("StereoSGBM 64/5", &sg.compute(l.view(), r.view())?, -16, &gt.data);
     let pts: Vec<[f32; 2]> = corners.data.chunks(2).map(|c| [c[0] as f32, c[1] as f32]).collect();
     let with_gt: Vec<([f32; 2], f64)> = pts
         .iter()
@@ -78,4 +56,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * e2 as f64 / n.max(1) as f64
     );
     Ok(())
+}
+
+/// Among pixels with finite GT and a valid disparity: the share off by > 1 px and > 2 px, and the median error.
+fn dense_stats(name: &str, d: &Image<i16>, invalid: i16, gt: &[f64]) {
+    let (w, h) = d.size();
+    let (mut e1, mut e2, mut ngt) = (0usize, 0usize, 0usize);
+    let mut errs = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let g = gt[y * w + x];
+            if !g.is_finite() {
+                continue;
+            }
+            ngt += 1;
+            let v = d.row(y)[x];
+            if v == invalid {
+                continue;
+            }
+            let e = (f64::from(v) / 16.0 - g).abs();
+            e1 += usize::from(e > 1.0);
+            e2 += usize::from(e > 2.0);
+            errs.push(e);
+        }
+    }
+    errs.sort_by(f64::total_cmp);
+    let n = errs.len().max(1) as f64;
+    println!(
+        "Peregrine {name}: valid {} px ({:.1}% of GT), >1 px {:.2}%, >2 px {:.2}%, median {:.3} px",
+        errs.len(),
+        100.0 * errs.len() as f64 / ngt.max(1) as f64,
+        100.0 * e1 as f64 / n,
+        100.0 * e2 as f64 / n,
+        errs.get(errs.len() / 2).copied().unwrap_or(f64::NAN)
+    );
 }
