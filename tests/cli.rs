@@ -7,27 +7,12 @@
 //! asserted it is one the CLI itself decides (dtype, size, JSON keys, a grey level the input fixes).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use peregrine::Image;
 use peregrine::kernels::io::{self, AnyImage};
 
-const BIN: &str = env!("CARGO_BIN_EXE_peregrine");
-
-struct Out {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
-
-fn run(args: &[&str]) -> Out {
-    let o = Command::new(BIN).args(args).output().expect("run peregrine");
-    Out {
-        code: o.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-    }
-}
+mod cli_support;
+use cli_support::{Out, fails, run};
 
 fn ok(args: &[&str]) -> Out {
     let o = run(args);
@@ -35,23 +20,9 @@ fn ok(args: &[&str]) -> Out {
     o
 }
 
-/// Runs a command that must fail with `code`, printing exactly one `error: ` line and no panic.
-fn fails(args: &[&str], code: i32) -> String {
-    let o = run(args);
-    assert_eq!(o.code, code, "peregrine {args:?}: exit {} (stderr {:?})", o.code, o.stderr);
-    assert!(!o.stderr.contains("panicked"), "panic in {args:?}: {}", o.stderr);
-    let lines: Vec<&str> = o.stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "peregrine {args:?} must print one line, got {:?}", o.stderr);
-    assert!(lines[0].starts_with("error: "), "{:?}", lines[0]);
-    lines[0].to_string()
-}
-
 /// A fresh temp dir per test.
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("peregrine-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    cli_support::tmp("cli", name)
 }
 
 /// A 64×48 grey test picture with corners (checkerboard of 8-px squares plus a gradient).

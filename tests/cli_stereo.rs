@@ -3,30 +3,18 @@
 //! parameters are one `error:` line. The disparities themselves are checked bit-exactly by the golden test.
 
 use std::path::PathBuf;
-use std::process::Command;
 
 use peregrine::kernels::io::{self, AnyImage};
 
-const BIN: &str = env!("CARGO_BIN_EXE_peregrine");
+mod cli_support;
+use cli_support::run;
 
 fn fixture(name: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/inputs").join(name).display().to_string()
 }
 
 fn tmp() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("peregrine-cli-stereo-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn run(args: &[&str]) -> (i32, String, String) {
-    let o = Command::new(BIN).args(args).output().expect("run peregrine");
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    cli_support::tmp("cli-stereo", "t")
 }
 
 #[test]
@@ -36,7 +24,7 @@ fn dense_matchers_write_opencv_maps() {
     for (algo, block) in [("bm", "15"), ("sgbm", "5"), ("sgbm-3way", "5")] {
         let out = d.join(format!("{algo}.npy")).display().to_string();
         let png = d.join(format!("{algo}.png")).display().to_string();
-        let (code, stdout, stderr) = run(&[
+        let o = run(&[
             "stereo",
             &l,
             &r,
@@ -51,8 +39,8 @@ fn dense_matchers_write_opencv_maps() {
             "--png",
             &png,
         ]);
-        assert_eq!(code, 0, "{algo}: {stderr}");
-        let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+        assert_eq!(o.code, 0, "{algo}: {}", o.stderr);
+        let v: serde_json::Value = serde_json::from_str(o.stdout.trim()).unwrap();
         assert_eq!((v["width"].as_u64(), v["height"].as_u64()), (Some(256), Some(192)), "{algo}");
         assert_eq!(v["invalid_value"], -16, "{algo}: OpenCV's (minDisparity - 1) * 16");
         assert!(v["valid"].as_u64().unwrap() > 1000, "{algo}: a real pair has many valid pixels: {v}");
@@ -77,10 +65,10 @@ fn bad_stereo_parameters_are_one_line() {
     ] {
         let mut all = vec!["stereo", &l, &r, "--out", &out];
         all.extend(args.iter().copied());
-        let (code, _, stderr) = run(&all);
-        assert_ne!(code, 0, "{args:?} must fail");
-        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
-        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
-        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+        let o = run(&all);
+        assert_ne!(o.code, 0, "{args:?} must fail");
+        assert!(!o.stderr.contains("panicked"), "{args:?}: {}", o.stderr);
+        assert_eq!(o.stderr.lines().count(), 1, "{args:?}: {}", o.stderr);
+        assert!(o.stderr.starts_with("error: "), "{args:?}: {}", o.stderr);
     }
 }

@@ -6,29 +6,14 @@
 //! One mapping run (180 frames, 2 loops of the laboratory) is simulated and mapped once and shared by the tests.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
 use peregrine::kernels::io::{read_npy_array, write_npy_array};
 use peregrine::localize::sim::Trajectory;
 use peregrine::localize::tof::{TofMap, TofParams, mapfile};
 
-const BIN: &str = env!("CARGO_BIN_EXE_peregrine");
-
-struct Out {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
-
-fn run(args: &[&str]) -> Out {
-    let o = Command::new(BIN).args(args).output().expect("run peregrine");
-    Out {
-        code: o.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-    }
-}
+mod cli_support;
+use cli_support::{fails, run};
 
 fn ok(args: &[&str]) -> serde_json::Value {
     let o = run(args);
@@ -36,26 +21,12 @@ fn ok(args: &[&str]) -> serde_json::Value {
     serde_json::from_str(o.stdout.trim()).unwrap_or_else(|e| panic!("{args:?}: not JSON ({e}): {}", o.stdout))
 }
 
-/// Runs a command that must fail with `code`, printing exactly one `error: ` line and no panic.
-fn fails(args: &[&str], code: i32) -> String {
-    let o = run(args);
-    assert_eq!(o.code, code, "peregrine {args:?}: exit {} (stderr {:?})", o.code, o.stderr);
-    assert!(!o.stderr.contains("panicked") && !o.stderr.contains("internal error"), "{args:?}: {}", o.stderr);
-    let lines: Vec<&str> = o.stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "peregrine {args:?} must print one line, got {:?}", o.stderr);
-    assert!(lines[0].starts_with("error: "), "{:?}", lines[0]);
-    lines[0].to_string()
-}
-
 fn s(p: &Path) -> String {
     p.display().to_string()
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("peregrine-cli-tof-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    cli_support::tmp("cli-tof", name)
 }
 
 /// The shared mapping run: (folder, map file).
