@@ -33,6 +33,7 @@ pub mod matching;
 pub mod optim;
 pub mod par;
 pub mod pyramid;
+mod sampling;
 pub mod sift;
 pub mod simd;
 #[cfg(test)]

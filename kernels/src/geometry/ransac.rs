@@ -23,6 +23,7 @@ use super::pnp::{PnpInit, PnpParams, PnpSolution, Pose, check_geometry, check_in
 use super::project::{Camera, Distortion, project_one, undistort_into};
 use super::rodrigues::rodrigues_unchecked;
 use crate::error::{Error, Result};
+use crate::sampling::{SplitMix64, ransac_iterations};
 
 /// Parameters of [`solve_pnp_ransac`]; `Default` is OpenCV's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,29 +59,9 @@ pub struct RansacSolution {
 
 const SAMPLE: usize = 5;
 
-struct SplitMix(u64);
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        ((self.next() >> 11) as f64 / (1u64 << 53) as f64 * n as f64) as usize % n
-    }
-}
-
-/// OpenCV's adaptive iteration count (`RANSACUpdateNumIters`).
-fn update_iterations(confidence: f64, outlier_ratio: f64, max: usize) -> usize {
-    let num = (1.0 - confidence).max(f64::MIN_POSITIVE).ln();
-    let denom = 1.0 - (1.0 - outlier_ratio).powi(SAMPLE as i32);
-    if denom < f64::MIN_POSITIVE {
-        return 0;
-    }
-    let denom = denom.ln();
-    if denom >= 0.0 || -num >= max as f64 * -denom { max } else { (num / denom).round() as usize }
+/// A uniform index below `n` from the top 53 bits.
+fn below(rng: &mut SplitMix64, n: usize) -> usize {
+    ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * n as f64) as usize % n
 }
 
 fn count_inliers(
@@ -151,7 +132,7 @@ pub fn solve_pnp_ransac(
     }
     let mut mn = Vec::with_capacity(n);
     undistort_into(image, cam, dist, &mut mn);
-    let mut rng = SplitMix(params.seed);
+    let mut rng = SplitMix64(params.seed);
     let thr2 = thr * thr;
     let mut mask = vec![false; n];
     let mut best_mask = vec![false; n];
@@ -166,7 +147,7 @@ pub fn solve_pnp_ransac(
         let mut idx = [0usize; SAMPLE];
         for k in 0..SAMPLE {
             loop {
-                let c = rng.below(n);
+                let c = below(&mut rng, n);
                 if !idx[..k].contains(&c) {
                     idx[k] = c;
                     break;
@@ -181,7 +162,7 @@ pub fn solve_pnp_ransac(
             best_count = count;
             best_pose = Some(pose);
             std::mem::swap(&mut mask, &mut best_mask);
-            niters = update_iterations(params.confidence, (n - count) as f64 / n as f64, niters);
+            niters = ransac_iterations(params.confidence, (n - count) as f64 / n as f64, SAMPLE as i32, niters);
         }
     }
     let Some(pose) = best_pose else {

@@ -35,6 +35,7 @@ mod real_tests;
 mod tests;
 
 use crate::error::{Error, Result};
+use crate::sampling::{SplitMix64, ransac_iterations};
 use glam::Vec2;
 
 /// How [`find_homography`] uses the correspondences (OpenCV's `method`).
@@ -190,33 +191,14 @@ fn check_subset(s: &[Vec2; 4], d: &[Vec2; 4]) -> bool {
     flipped == 0 || flipped == 4
 }
 
-/// SplitMix64: small, seeded, good enough for sampling.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next()) * n as u128) >> 64) as usize
-    }
+/// A uniform index below `n` (multiply-shift of 64 random bits).
+fn below(rng: &mut SplitMix64, n: usize) -> usize {
+    ((u128::from(rng.next_u64()) * n as u128) >> 64) as usize
 }
 
-/// OpenCV's `RANSACUpdateNumIters`: samples needed for `confidence` with outlier ratio `ep`, capped by `max`.
+/// OpenCV's `RANSACUpdateNumIters` for 4-point homography samples.
 fn update_num_iters(confidence: f64, ep: f64, max: usize) -> usize {
-    let p = confidence.clamp(0.0, 1.0);
-    let ep = ep.clamp(0.0, 1.0);
-    let num = (1.0 - p).max(f64::MIN_POSITIVE).ln();
-    let denom = 1.0 - (1.0 - ep).powi(4);
-    if denom < f64::MIN_POSITIVE {
-        return 0;
-    }
-    let denom = denom.ln();
-    if denom >= 0.0 || -num >= max as f64 * -denom { max } else { (num / denom).round() as usize }
+    ransac_iterations(confidence, ep, 4, max)
 }
 
 fn ransac(src: &[Vec2], dst: &[Vec2], p: &RansacParams) -> Result<(dlt::Mat3, Vec<bool>)> {
@@ -231,7 +213,7 @@ fn ransac(src: &[Vec2], dst: &[Vec2], p: &RansacParams) -> Result<(dlt::Mat3, Ve
     }
     let n = src.len();
     let thr2 = (p.reproj_threshold * p.reproj_threshold) as f32;
-    let mut rng = SplitMix(p.seed);
+    let mut rng = SplitMix64(p.seed);
     let mut best_mask = vec![false; n];
     let mut best_count = 0usize;
     let mut mask = vec![false; n];
@@ -245,7 +227,7 @@ fn ransac(src: &[Vec2], dst: &[Vec2], p: &RansacParams) -> Result<(dlt::Mat3, Ve
                 let mut idx = [0usize; 4];
                 for k in 0..4 {
                     idx[k] = loop {
-                        let c = rng.below(n);
+                        let c = below(&mut rng, n);
                         if !idx[..k].contains(&c) {
                             break c;
                         }
