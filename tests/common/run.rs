@@ -64,7 +64,7 @@ pub fn i64_of(p: &Value, key: &str) -> R<i64> {
 pub fn usize_of(p: &Value, key: &str) -> R<usize> {
     usize::try_from(i64_of(p, key)?).map_err(|_| format!("manifest: parameter {key:?} is negative"))
 }
-fn i32_of(p: &Value, key: &str) -> R<i32> {
+pub fn i32_of(p: &Value, key: &str) -> R<i32> {
     i32::try_from(i64_of(p, key)?).map_err(|_| format!("manifest: parameter {key:?} overflows i32"))
 }
 pub fn u32_of(p: &Value, key: &str) -> R<u32> {
@@ -112,11 +112,11 @@ pub fn load_input(fixtures: &Path, rel: &str) -> R<AnyImage> {
     io::load(fixtures.join(rel)).map_err(|e| format!("input {rel}: {e}"))
 }
 
-fn kerr(e: peregrine::kernels::Error) -> String {
+pub fn kerr(e: peregrine::kernels::Error) -> String {
     format!("kernel returned Err: {e}")
 }
 
-fn want_u8<'a>(img: &'a AnyImage, what: &str) -> R<&'a Image<u8>> {
+pub fn want_u8<'a>(img: &'a AnyImage, what: &str) -> R<&'a Image<u8>> {
     match img {
         AnyImage::U8(i) => Ok(i),
         other => Err(format!("{what}: expected a u8 input, got {:?}", other.depth())),

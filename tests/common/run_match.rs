@@ -19,7 +19,7 @@ use peregrine::kernels::matching::{BfMatcher, DMatch, Norm};
 use serde_json::Value;
 
 use super::compare::{self, Measure, Verdict};
-use super::run::{Dense, R, f64_of, load_input, points_of, usize_of};
+use super::run::{Dense, R, f64_of, kerr, load_input, points_of, usize_of};
 use super::{Case, read_golden};
 
 /// The verdict of a case of this family, or `None` when the kernel is not one of ours.
@@ -44,10 +44,6 @@ fn norm_of(p: &Value) -> R<Norm> {
         Some("hamming") => Ok(Norm::Hamming),
         other => Err(format!("manifest: unknown norm {other:?}")),
     }
-}
-
-fn kerr(e: peregrine::kernels::Error) -> String {
-    format!("kernel returned Err: {e}")
 }
 
 fn run_matcher(m: &BfMatcher, q: &AnyImage, t: &AnyImage, k: usize) -> R<Vec<Vec<DMatch>>> {

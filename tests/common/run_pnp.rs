@@ -18,7 +18,7 @@ use peregrine::kernels::geometry::{self, Camera, Distortion, PnpParams, RansacPa
 use peregrine::kernels::io;
 use serde_json::Value;
 
-use super::run::{Dense, Output, R, f64_of};
+use super::run::{Dense, Output, R, f64_of, kerr};
 
 fn row(data: Vec<f64>) -> Output {
     Output::Dense(Dense { width: data.len(), height: 1, depth: Depth::F64, data })
@@ -64,10 +64,6 @@ fn dist(p: &Value) -> R<Distortion> {
         .map(|x| x.as_f64().ok_or_else(|| "manifest: dist holds a non-number".to_string()))
         .collect::<R<_>>()?;
     Distortion::from_slice(&d).map_err(kerr)
-}
-
-fn kerr(e: peregrine::kernels::Error) -> String {
-    format!("kernel returned Err: {e}")
 }
 
 /// Runs a geometry case, or `None` when `kernel` is not one of this family's.

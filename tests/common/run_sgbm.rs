@@ -2,24 +2,16 @@
 
 use std::path::Path;
 
-use peregrine::kernels::Image;
-use peregrine::kernels::io::AnyImage;
 use peregrine::stereo::sgbm::{SgbmMode, StereoSgbm};
 use serde_json::Value;
 
-use super::run::{Dense, Output, R, i64_of, load_input};
-
-fn want_u8(img: AnyImage) -> R<Image<u8>> {
-    match img {
-        AnyImage::U8(i) => Ok(i),
-        other => Err(format!("stereo_sgbm: expected u8 inputs, got {:?}", other.depth())),
-    }
-}
+use super::run::{Dense, Output, R, i32_of, load_input, want_u8};
 
 pub fn run(fixtures: &Path, p: &Value, inputs: &[String]) -> R<Output> {
     let [l, r] = inputs else { return Err("stereo_sgbm: needs two inputs".into()) };
-    let (l, r) = (want_u8(load_input(fixtures, l)?)?, want_u8(load_input(fixtures, r)?)?);
-    let i = |k: &str| -> R<i32> { i32::try_from(i64_of(p, k)?).map_err(|e| format!("{k}: {e}")) };
+    let (l, r) = (load_input(fixtures, l)?, load_input(fixtures, r)?);
+    let (l, r) = (want_u8(&l, "stereo_sgbm")?, want_u8(&r, "stereo_sgbm")?);
+    let i = |k: &str| i32_of(p, k);
     let mode = match p.get("mode").and_then(Value::as_str) {
         Some("sgbm") => SgbmMode::Sgbm,
         Some("3way") => SgbmMode::ThreeWay,
