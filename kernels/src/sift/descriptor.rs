@@ -27,16 +27,17 @@ const SCL_FCTR: f32 = 3.0;
 const MAG_THR: f32 = 0.2;
 const INT_DESCR_FCTR: f32 = 512.0;
 
-/// Scratch buffers reused between keypoints of one thread.
+/// Scratch buffers reused between keypoints of one thread (also by the orientation histogram in `extrema.rs`,
+/// which uses the gradient, weight, orientation and magnitude buffers).
 #[derive(Default)]
 pub(crate) struct Scratch {
-    x: Vec<f32>,
-    y: Vec<f32>,
+    pub(super) x: Vec<f32>,
+    pub(super) y: Vec<f32>,
     rbin: Vec<f32>,
     cbin: Vec<f32>,
-    w: Vec<f32>,
-    ori: Vec<f32>,
-    mag: Vec<f32>,
+    pub(super) w: Vec<f32>,
+    pub(super) ori: Vec<f32>,
+    pub(super) mag: Vec<f32>,
 }
 
 /// `calcSIFTDescriptor(img, (px, py), ori, scl)` into `dst` (128 floats).

@@ -17,6 +17,7 @@
 
 use rayon::prelude::*;
 
+use super::descriptor::Scratch;
 use super::keypoint::KeyPoint;
 use super::mathf::{LANES, grad_ori_mag, round_f32, round_f64};
 use crate::image::Image;
@@ -93,6 +94,7 @@ fn scan_row(
     let (w, _) = img.size();
     let (cur, prev, next) = (img.as_slice(), dog[idx - 1].as_slice(), dog[idx + 1].as_slice());
     let mut out = Vec::new();
+    let mut scratch = Scratch::default();
     for c in IMG_BORDER..w - IMG_BORDER {
         let i = r * w + c;
         let val = cur[i];
@@ -111,6 +113,7 @@ fn scan_row(
             round_f32(ORI_RADIUS * scl_octv),
             ORI_SIG_FCTR * scl_octv,
             &mut hist,
+            &mut scratch,
         );
         let mag_thr = omax * ORI_PEAK_RATIO;
         let n = ORI_HIST_BINS;
@@ -249,14 +252,25 @@ fn adjust_local_extrema(
 }
 
 /// `calcOrientationHist`: the smoothed 36-bin gradient-orientation histogram around (x, y); returns its maximum.
-fn orientation_hist(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: f32, hist: &mut [f32; 36]) -> f32 {
+fn orientation_hist(
+    img: &Image<f32>,
+    x0: usize,
+    y0: usize,
+    radius: i32,
+    sigma: f32,
+    hist: &mut [f32; 36],
+    s: &mut Scratch,
+) -> f32 {
     const N: usize = ORI_HIST_BINS;
     let (w, h) = img.size();
     let data = img.as_slice();
     let expf_scale = -1.0 / (2.0 * sigma * sigma);
     let mut temp = [0f32; N + 4];
     let nd360 = N as f32 / 360.0;
-    let (mut gx, mut gy, mut gw) = (Vec::new(), Vec::new(), Vec::new());
+    let (gx, gy, gw) = (&mut s.x, &mut s.y, &mut s.w);
+    gx.clear();
+    gy.clear();
+    gw.clear();
     for i in -radius..=radius {
         let y = y0 as i64 + i as i64;
         if y <= 0 || y >= h as i64 - 1 {
@@ -276,12 +290,13 @@ fn orientation_hist(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: 
     }
     let len = gx.len();
     let padded = len.div_ceil(LANES) * LANES;
-    for v in [&mut gx, &mut gy, &mut gw] {
+    for v in [&mut *gx, &mut *gy, &mut *gw] {
         v.resize(padded, 0.0);
     }
-    let (mut ori, mut mag) = (vec![0f32; padded], vec![0f32; padded]);
-    grad_ori_mag(&gx, &gy, &gw, &mut ori, &mut mag);
-    for (&o, &m) in ori[..len].iter().zip(&mag[..len]) {
+    s.ori.resize(padded, 0.0);
+    s.mag.resize(padded, 0.0);
+    grad_ori_mag(&s.x, &s.y, &s.w, &mut s.ori, &mut s.mag);
+    for (&o, &m) in s.ori[..len].iter().zip(&s.mag[..len]) {
         let mut bin = round_f32(nd360 * o);
         if bin >= N as i32 {
             bin -= N as i32;
