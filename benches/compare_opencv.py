@@ -14,7 +14,8 @@ Both sides read the same temp PNG, so they time identical pixels. The kernel nam
 
 Usage:
     python3 benches/compare_opencv.py [--sizes 640x480,1920x1080] [--threads 1,2] [--rounds 3]
-        [--runs 30] [--warmup 3] [--kernels all] [--image FILE] [--markdown FILE] [--no-build] [--bin PATH]
+        [--runs 30] [--warmup 3] [--kernels all] [--image FILE] [--stereo LEFT,RIGHT] [--markdown FILE]
+        [--no-build] [--bin PATH]
 
 It installs opencv-python-headless==5.1.0.95 and numpy==2.4.6 with pip if they are missing, and runs
 `cargo build --release -p peregrine` (a no-op when up to date) unless --no-build.
@@ -133,15 +134,16 @@ def cv2_kernels(cv2, np):
         return np.concatenate([img[:, 8:], np.repeat(img[:, -1:], 8, axis=1)], axis=1)
 
     def stereo_bm(img):
-        right = shifted8(img)
+        # `img` is the bench image (paired with its copy shifted 8 px left) or, with --stereo, a (left, right) pair.
+        left, right = img if isinstance(img, tuple) else (img, shifted8(img))
         bm = cv2.StereoBM_create(64, 15)
-        return lambda: timed(lambda: bm.compute(img, right))
+        return lambda: timed(lambda: bm.compute(left, right))
 
     def sgbm(mode):
         def setup(img):
-            right = shifted8(img)
+            left, right = img if isinstance(img, tuple) else (img, shifted8(img))
             m = cv2.StereoSGBM.create(0, 64, 5, mode=mode)
-            return lambda: timed(lambda: m.compute(img, right))
+            return lambda: timed(lambda: m.compute(left, right))
 
         return setup
 
@@ -209,12 +211,16 @@ def time_cv2(setup, img, warmup: int, runs: int) -> float:
     return statistics.median(run() for _ in range(runs)) * 1e3
 
 
-def run_peregrine(exe: Path, png: Path, w: int, h: int, t: int, kernels: list[str], runs: int, warmup: int):
-    """Returns {kernel: median_ms or error string}. Falls back to one call per kernel if a call fails."""
+def run_peregrine(exe: Path, png: Path, w: int, h: int, t: int, kernels: list[str], runs: int, warmup: int,
+                  stereo: str | None = None):
+    """Returns {kernel: median_ms or error string}. Falls back to one call per kernel if a call fails.
+    With `stereo` ("LEFT,RIGHT"), the stereo kernels run on that pair, whose size is (w, h)."""
 
     def call(names):
         cmd = [str(exe), "bench", "--image", str(png), "--sizes", f"{w}x{h}", "--threads", str(t),
                "--kernels", ",".join(names), "--runs", str(runs), "--warmup", str(warmup)]
+        if stereo:
+            cmd += ["--stereo", stereo]
         p = subprocess.run(cmd, capture_output=True, text=True)
         out = {}
         for line in p.stdout.splitlines():
@@ -234,6 +240,16 @@ def run_peregrine(exe: Path, png: Path, w: int, h: int, t: int, kernels: list[st
             one, e = call([k])
             out[k] = one.get(k, e or "no output")
     return out
+
+
+def record(results: dict, w: int, h: int, t: int, pg: dict):
+    """Adds one Peregrine call's medians (or its error) to `results[(kernel, w, h, t)]`."""
+    for k, v in pg.items():
+        rec = results.setdefault((k, w, h, t), {"cv": [], "pg": [], "err": None})
+        if isinstance(v, str):
+            rec["err"] = v
+        else:
+            rec["pg"].append(v)
 
 
 def cpu_model() -> str:
@@ -272,6 +288,9 @@ def main():
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--image", default=str(REPO / "fixtures" / "inputs" / "bench.png"))
+    ap.add_argument("--stereo", metavar="LEFT,RIGHT",
+                    help="time the stereo kernels on this rectified pair at its own size (default: the bench image "
+                         "and its copy shifted 8 px left, at each --sizes)")
     ap.add_argument("--markdown", help="also write the table as markdown to this file")
     ap.add_argument("--no-build", action="store_true", help="do not run cargo build --release")
     ap.add_argument("--bin", help="peregrine binary to use (implies --no-build)")
@@ -295,6 +314,19 @@ def main():
     if base.dtype != np.uint8:
         sys.exit(f"error: {args.image} is {base.dtype}, the bench needs an 8-bit image")
 
+    pair = None
+    on_pair = []
+    if args.stereo:
+        paths = args.stereo.split(",")
+        if len(paths) != 2:
+            sys.exit(f"error: --stereo expects LEFT,RIGHT, got {args.stereo!r}")
+        pair = tuple(cv2.imread(p, cv2.IMREAD_GRAYSCALE) for p in paths)
+        if any(im is None for im in pair) or pair[0].shape != pair[1].shape:
+            sys.exit(f"error: --stereo {args.stereo}: unreadable images or different sizes")
+        on_pair = [k for k in kernels if k.startswith("stereo_")]
+        kernels = [k for k in kernels if k not in on_pair]
+    ph, pw = pair[0].shape if pair else (0, 0)
+
     info = subprocess.run([str(exe), "bench", "--info"], capture_output=True, text=True).stdout.strip()
     results: dict[tuple, dict[str, list]] = {}
     with tempfile.TemporaryDirectory(prefix="peregrine-cmp-") as tmp:
@@ -312,12 +344,16 @@ def main():
                     for k in kernels:
                         rec = results.setdefault((k, w, h, t), {"cv": [], "pg": [], "err": None})
                         rec["cv"].append(time_cv2(table[k], img, args.warmup, args.runs))
-                    for k, v in run_peregrine(exe, png, w, h, t, kernels, args.runs, args.warmup).items():
-                        rec = results.setdefault((k, w, h, t), {"cv": [], "pg": [], "err": None})
-                        if isinstance(v, str):
-                            rec["err"] = v
-                        else:
-                            rec["pg"].append(v)
+                    record(results, w, h, t, run_peregrine(exe, png, w, h, t, kernels, args.runs, args.warmup))
+            for t in threads if on_pair else []:
+                print(f"round {r + 1}/{args.rounds}: stereo pair {pw}x{ph}, {t} thread(s)", file=sys.stderr)
+                cv2.setNumThreads(t)
+                for k in on_pair:
+                    rec = results.setdefault((k, pw, ph, t), {"cv": [], "pg": [], "err": None})
+                    rec["cv"].append(time_cv2(table[k], pair, args.warmup, args.runs))
+                png0 = next(iter(imgs.values()))[0]
+                record(results, pw, ph, t,
+                       run_peregrine(exe, png0, pw, ph, t, on_pair, args.runs, args.warmup, args.stereo))
 
     header = [
         f"date: {datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}",
@@ -327,11 +363,11 @@ def main():
         f"peregrine --info: {info}",
         f"image: {args.image} resized with cv2.INTER_AREA; {args.rounds} rounds x {args.runs} runs "
         f"(+{args.warmup} warm-up); medians; ratio = Peregrine ms / OpenCV ms (< 1: Peregrine faster)",
-    ]
+    ] + ([f"stereo kernels: on the pair {args.stereo} ({pw}x{ph})"] if on_pair else [])
     cols = ["kernel", "size", "threads", "OpenCV ms", "Peregrine ms", "ratio"]
     rows = []
-    for k in kernels:
-        for w, h in sizes:
+    for k, ksizes in [(k, sizes) for k in kernels] + [(k, [(pw, ph)]) for k in on_pair]:
+        for w, h in ksizes:
             for t in threads:
                 rec = results[(k, w, h, t)]
                 cv = statistics.median(rec["cv"])

@@ -72,3 +72,43 @@ fn bad_stereo_parameters_are_one_line() {
         assert!(o.stderr.starts_with("error: "), "{args:?}: {}", o.stderr);
     }
 }
+
+#[test]
+fn bench_times_the_stereo_entries_on_a_given_pair_at_its_size() {
+    let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
+    let pair = format!("{l},{r}");
+    let o = run(&[
+        "bench",
+        "--stereo",
+        &pair,
+        "--kernels",
+        "stereo_bm,stereo_sgbm_3way,sobel_dx_i16",
+        "--sizes",
+        "64x48",
+        "--threads",
+        "1,2",
+        "--runs",
+        "1",
+        "--warmup",
+        "0",
+    ]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let lines: Vec<serde_json::Value> = o.stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    // sobel at 64x48 (two thread counts), then the two stereo entries at the pair's own size (two thread counts).
+    assert_eq!(lines.len(), 2 + 4, "{}", o.stdout);
+    for v in &lines {
+        let size = (v["width"].as_u64().unwrap(), v["height"].as_u64().unwrap());
+        if v["kernel"].as_str().unwrap().starts_with("stereo_") {
+            assert_eq!(size, (256, 192), "{v}");
+        } else {
+            assert_eq!(size, (64, 48), "{v}");
+        }
+    }
+    // A pair of two sizes, a missing file and a malformed list are refused with one line.
+    let small = fixture("camera_192x144.png");
+    for (bad, code) in [(format!("{l},{small}"), 2), (format!("{l},/nonexistent.png"), 1), (l.clone(), 2)] {
+        let o = run(&["bench", "--stereo", &bad, "--kernels", "stereo_bm", "--runs", "1"]);
+        assert_eq!(o.code, code, "{bad}: {}", o.stderr);
+        assert_eq!(o.stderr.lines().count(), 1, "{bad}: {}", o.stderr);
+    }
+}

@@ -6,6 +6,8 @@
 //!   for t in --threads:   in a rayon pool of t threads (par::with_threads):
 //!     for k in --kernels: runner = k.prepare(img); warm-up × --warmup; times = runner() × --runs
 //!                         print {"kernel", "width", "height", "threads", "median_ms", "runs"}
+//! with --stereo LEFT,RIGHT: the stereo entries leave the size loop and run once per thread count on that pair,
+//!                         at its own size (printed as its width and height)
 //! ```
 
 use std::io::Write;
@@ -17,7 +19,7 @@ use peregrine::kernels::par::with_threads;
 
 use super::CliError;
 use super::args::{parse_list, parse_sizes, parse_threads};
-use super::kernels::{KERNELS, KernelSpec, find};
+use super::kernels::{Family, KERNELS, KernelSpec, Runner, find, stereo_runner};
 use super::resize::resize_area;
 
 /// The default bench and demo photo (grey), embedded so the binary works from any directory.
@@ -34,6 +36,10 @@ pub struct BenchArgs {
     /// (area average when shrinking, bilinear when enlarging).
     #[arg(long, default_value = "640x480,1920x1080", value_parser = parse_sizes)]
     pub sizes: std::vec::Vec<(usize, usize)>,
+    /// A rectified stereo pair for the stereo entries (`stereo_bm`, `stereo_sgbm`, `stereo_sgbm_3way`), timed at
+    /// its own size instead of on the bench image and its copy shifted 8 px left.
+    #[arg(long, value_name = "LEFT,RIGHT", value_parser = parse_pair)]
+    pub stereo: Option<(PathBuf, PathBuf)>,
     /// Thread counts of the rayon pool, comma-separated.
     #[arg(long, default_value = "1,2", value_parser = parse_threads)]
     pub threads: std::vec::Vec<usize>,
@@ -63,8 +69,34 @@ OUTPUT (a stable interface, one JSON object per line on stdout):
 
 KERNELS: `peregrine bench --list` prints each name and the OpenCV call it matches (OpenCV defaults elsewhere).
 
-EXAMPLE:
-  peregrine bench --sizes 640x480 --threads 1 --kernels gaussian_blur_u8_5x5,sobel_dx_i16 --runs 50";
+EXAMPLES:
+  peregrine bench --sizes 640x480 --threads 1 --kernels gaussian_blur_u8_5x5,sobel_dx_i16 --runs 50
+  peregrine bench --kernels stereo_bm,stereo_sgbm --stereo left.png,right.png --runs 5";
+
+/// `LEFT,RIGHT` → two paths.
+fn parse_pair(s: &str) -> Result<(PathBuf, PathBuf), String> {
+    match s.split_once(',') {
+        Some((l, r)) if !l.is_empty() && !r.is_empty() && !r.contains(',') => Ok((l.into(), r.into())),
+        _ => Err(format!("expected LEFT,RIGHT (two image paths), got {s:?}")),
+    }
+}
+
+/// Loads the `--stereo` pair as grey images of one size.
+pub fn stereo_pair(left: &PathBuf, right: &PathBuf) -> Result<(Image<u8>, Image<u8>), CliError> {
+    let (l, r) = (io::load_gray_u8(left)?, io::load_gray_u8(right)?);
+    if l.size() != r.size() {
+        return Err(CliError::Usage(format!(
+            "--stereo: {} is {}x{} but {} is {}x{}",
+            left.display(),
+            l.width(),
+            l.height(),
+            right.display(),
+            r.width(),
+            r.height()
+        )));
+    }
+    Ok((l, r))
+}
 
 /// Loads the bench base image: `--image`, else `fixtures/inputs/bench.png`, else the embedded copy.
 pub fn base_image(image: Option<&PathBuf>) -> Result<Image<u8>, CliError> {
@@ -140,8 +172,19 @@ pub fn time_kernel(
     warmup: usize,
     runs: usize,
 ) -> Result<f64, CliError> {
+    time_runner(k.name, || (k.prepare)(img), threads, warmup, runs)
+}
+
+/// Builds a runner with `prepare` (untimed) and times it as [`time_kernel`] does.
+fn time_runner(
+    name: &str,
+    prepare: impl FnOnce() -> peregrine::Result<Runner> + Send,
+    threads: usize,
+    warmup: usize,
+    runs: usize,
+) -> Result<f64, CliError> {
     let r: peregrine::Result<f64> = with_threads(threads, || {
-        let mut run = (k.prepare)(img)?;
+        let mut run = prepare()?;
         for _ in 0..warmup {
             run()?;
         }
@@ -151,7 +194,7 @@ pub fn time_kernel(
         }
         Ok(median_ms(times))
     });
-    r.map_err(|e| CliError::Runtime(format!("{}: {e}", k.name)))
+    r.map_err(|e| CliError::Runtime(format!("{name}: {e}")))
 }
 
 /// `peregrine bench`.
@@ -169,20 +212,36 @@ pub fn run(a: &BenchArgs) -> Result<(), CliError> {
     if a.runs == 0 {
         return Err(CliError::Usage("--runs must be at least 1".into()));
     }
-    let kernels = select(&a.kernels)?;
-    let base = base_image(a.image.as_ref())?;
+    let mut kernels = select(&a.kernels)?;
+    let pair = a.stereo.as_ref().map(|(l, r)| stereo_pair(l, r)).transpose()?;
+    let on_pair: Vec<&KernelSpec> = match pair {
+        Some(_) => kernels.iter().copied().filter(|k| k.family == Family::Stereo).collect(),
+        None => Vec::new(),
+    };
+    kernels.retain(|k| !on_pair.iter().any(|p| p.name == k.name));
+    let base = if kernels.is_empty() { None } else { Some(base_image(a.image.as_ref())?) };
     let mut out = std::io::stdout().lock();
-    for &(w, h) in &a.sizes {
-        let img = resize_area(&base, w, h);
+    let mut emit = |name: &str, (w, h): (usize, usize), t: usize, m: f64| {
+        let line = serde_json::json!({
+            "kernel": name, "width": w, "height": h, "threads": t, "median_ms": m, "runs": a.runs,
+        });
+        writeln!(out, "{line}").and_then(|_| out.flush()).map_err(|e| CliError::Runtime(format!("stdout: {e}")))
+    };
+    if let Some(base) = &base {
+        for &(w, h) in &a.sizes {
+            let img = resize_area(base, w, h);
+            for &t in &a.threads {
+                for k in &kernels {
+                    emit(k.name, (w, h), t, time_kernel(k, &img, t, a.warmup, a.runs)?)?;
+                }
+            }
+        }
+    }
+    if let Some((left, right)) = &pair {
         for &t in &a.threads {
-            for k in &kernels {
-                let m = time_kernel(k, &img, t, a.warmup, a.runs)?;
-                let line = serde_json::json!({
-                    "kernel": k.name, "width": w, "height": h, "threads": t, "median_ms": m, "runs": a.runs,
-                });
-                writeln!(out, "{line}")
-                    .and_then(|_| out.flush())
-                    .map_err(|e| CliError::Runtime(format!("stdout: {e}")))?;
+            for k in &on_pair {
+                let prepare = || stereo_runner(k.name, left.clone(), right.clone());
+                emit(k.name, left.size(), t, time_runner(k.name, prepare, t, a.warmup, a.runs)?)?;
             }
         }
     }

@@ -333,23 +333,19 @@ pub const KERNELS: &[KernelSpec] = &[
         name: "stereo_bm",
         what: "StereoBM(64, 15).compute(left, right) on the image and a copy shifted 8 px left",
         family: Family::Stereo,
-        prepare: |img| {
-            let (l, r) = stereo_shifted_pair(img);
-            let p = bench_bm_params();
-            Ok(Box::new(move || timed(|| stereo_bm(l.view(), r.view(), &p).map_err(stereo_err))))
-        },
+        prepare: |img| shifted_pair_entry("stereo_bm", img),
     },
     KernelSpec {
         name: "stereo_sgbm",
         what: "StereoSGBM(0, 64, 5).compute(img, img shifted 8 px left)  (MODE_SGBM, other parameters default)",
         family: Family::Stereo,
-        prepare: |img| sgbm_runner(img, SgbmMode::Sgbm),
+        prepare: |img| shifted_pair_entry("stereo_sgbm", img),
     },
     KernelSpec {
         name: "stereo_sgbm_3way",
         what: "StereoSGBM(0, 64, 5, mode=MODE_SGBM_3WAY).compute(img, img shifted 8 px left)",
         family: Family::Stereo,
-        prepare: |img| sgbm_runner(img, SgbmMode::ThreeWay),
+        prepare: |img| shifted_pair_entry("stereo_sgbm_3way", img),
     },
     KernelSpec {
         name: "bf_knn_match",
@@ -402,10 +398,33 @@ fn stereo_err(e: peregrine::stereo::Error) -> peregrine::Error {
     }
 }
 
-fn sgbm_runner(img: &Image<u8>, mode: SgbmMode) -> Result<Runner> {
-    let (left, right) = stereo_shifted_pair(img);
-    let m = StereoSgbm { num_disparities: 64, block_size: 5, mode, ..StereoSgbm::default() };
-    Ok(Box::new(move || timed(|| m.compute(left.view(), right.view()).map_err(stereo_err))))
+/// The runner of a stereo entry (`stereo_bm`, `stereo_sgbm`, `stereo_sgbm_3way`) on a given rectified pair, as
+/// `peregrine bench --stereo LEFT,RIGHT` times it; an error for any other name.
+pub fn stereo_runner(name: &str, left: Image<u8>, right: Image<u8>) -> Result<Runner> {
+    let sgbm = |mode, left: Image<u8>, right: Image<u8>| -> Result<Runner> {
+        let m = StereoSgbm { num_disparities: 64, block_size: 5, mode, ..StereoSgbm::default() };
+        Ok(Box::new(move || timed(|| m.compute(left.view(), right.view()).map_err(stereo_err))))
+    };
+    match name {
+        "stereo_bm" => {
+            let p = bench_bm_params();
+            Ok(Box::new(move || timed(|| stereo_bm(left.view(), right.view(), &p).map_err(stereo_err))))
+        }
+        "stereo_sgbm" => sgbm(SgbmMode::Sgbm, left, right),
+        "stereo_sgbm_3way" => sgbm(SgbmMode::ThreeWay, left, right),
+        _ => Err(peregrine::Error::InvalidParameter {
+            what: "stereo bench",
+            name: "kernel",
+            value: name.to_string(),
+            reason: "is not a stereo entry",
+        }),
+    }
+}
+
+/// A stereo entry on the bench image and its copy shifted 8 px left.
+fn shifted_pair_entry(name: &str, img: &Image<u8>) -> Result<Runner> {
+    let (l, r) = stereo_shifted_pair(img);
+    stereo_runner(name, l, r)
 }
 
 /// `n` seeded descriptors of 128 integer values in 0..=255 (SIFT-like), the same as `benches/compare_opencv.py`
