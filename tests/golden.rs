@@ -97,6 +97,7 @@ fn manifest_is_well_formed() {
         "ulp",
         "abs_vs_max_input",
         "rel",
+        "rtol",
         "abs_vs_max_output",
         "corner_list",
         "subpix_px",

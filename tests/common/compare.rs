@@ -122,6 +122,7 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
             None => return Verdict::fail("abs_vs_max_input: no input to scale by".into()),
         },
         "rel" => max_want.max(1.0),
+        "rtol" => 1.0, // per element below
         "abs_vs_max_output" => max_want,
         k => {
             return Verdict::fail(format!("manifest: tolerance kind {k:?} does not apply to an array"));
@@ -131,7 +132,9 @@ pub fn dense(got: &Dense, want: &NpyArray, tol: &Tolerance, max_input: Option<f6
     let mut bad = 0usize;
     for (i, (&g, &wv)) in got.data.iter().zip(&want.data).enumerate() {
         let e = elem_err(&tol.kind, g, wv);
-        let e = if e == 0.0 { 0.0 } else { e / scale }; // scale 0 with e > 0 gives +inf: a failure
+        // rtol: |got − want| / max(|want|, 1) per element. scale 0 with e > 0 gives +inf: a failure.
+        let scale = if tol.kind == "rtol" { wv.abs().max(1.0) } else { scale };
+        let e = if e == 0.0 { 0.0 } else { e / scale };
         let over = if tol.kind == "exact" { e > 0.0 } else { e > tol.value || e.is_nan() };
         bad += usize::from(over);
         if e > worst || (e.is_nan() && !worst.is_nan()) {
@@ -323,6 +326,10 @@ mod tests {
         assert!(!dense(&bad, &want, &tol("rel", 1e-6), None).pass);
         assert!(dense(&ok, &want, &tol("abs_vs_max_output", 1e-6), None).pass);
         assert!(!dense(&ok, &want, &tol("abs_vs_max_input", 1e-6), Some(10.0)).pass);
+        // rtol scales each element by its own |want| (floor 1): 1e-4 on 100 passes, 1e-4 on the 0 fails.
+        assert!(dense(&ok, &want, &tol("rtol", 1e-6), None).pass);
+        assert!(!dense(&dn(2, 1, Depth::F32, vec![100.0, 1.1e-6]), &want, &tol("rtol", 1e-6), None).pass);
+        assert!(!dense(&bad, &want, &tol("rtol", 1e-6), None).pass);
         let nan = dn(2, 1, Depth::F32, vec![f64::NAN, 0.0]);
         assert!(!dense(&nan, &want, &tol("rel", 1.0), None).pass);
         // max|want| = 0: any difference fails.

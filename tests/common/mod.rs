@@ -222,6 +222,7 @@ fn limit_text(t: &Tolerance) -> String {
         "ulp" => format!("≤ {} ulp", t.value),
         "abs_vs_max_input" => format!("abs ≤ {:e}·max|x|", t.value),
         "rel" => format!("abs ≤ {:e}·max(1, max|want|)", t.value),
+        "rtol" => format!("|Δ| ≤ {:e}·max(1, |want|) per element", t.value),
         "abs_vs_max_output" => format!("abs ≤ {:e}·max|want|", t.value),
         "corner_list" => format!(
             "same list/order; swaps only if |Δr| < {:e}·max r; overlap ≥ {}%",

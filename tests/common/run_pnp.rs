@@ -28,7 +28,8 @@ fn table(data: Vec<f64>, width: usize) -> Output {
     Output::Dense(Dense { width, height: data.len() / width.max(1), depth: Depth::F64, data })
 }
 
-fn array(fixtures: &Path, inputs: &[String], i: usize, cols: usize) -> R<Vec<f64>> {
+/// Input `i` of a case as a flat f64 list; its shape must end in `cols`.
+pub fn array(fixtures: &Path, inputs: &[String], i: usize, cols: usize) -> R<Vec<f64>> {
     let rel = inputs.get(i).ok_or_else(|| format!("manifest: input {i} missing"))?;
     let a = io::read_npy_array(fixtures.join(rel)).map_err(|e| format!("input {rel}: {e}"))?;
     if a.shape.last() != Some(&cols) {

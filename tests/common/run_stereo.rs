@@ -1,11 +1,13 @@
-//! Golden dispatch for the stereo kernels (issue 6): `stereo_bm`, `filter_speckles`, `validate_disparity`.
+//! Golden dispatch for the stereo kernels (issue 6): `stereo_bm`, `filter_speckles`, `validate_disparity`,
+//! `triangulate_points` (output N×3: X/W, Y/W, Z/W) and `reproject_image_to_3d` (H×W×3 f32).
 
 use std::path::Path;
 
+use peregrine::kernels::Depth;
 use peregrine::kernels::Image;
 use peregrine::kernels::io::AnyImage;
 use peregrine::stereo::bm::{self, PreFilterType, StereoBmParams};
-use peregrine::stereo::postprocess;
+use peregrine::stereo::{postprocess, triangulate};
 use serde_json::Value;
 
 use super::run::{Dense, Output, R, i32_of, i64_of, load_input, usize_of, want_u8};
@@ -51,6 +53,36 @@ pub fn run(fixtures: &Path, kernel: &str, p: &Value, inputs: &[String]) -> Optio
             let (l, r) = (want_u8(&l, kernel)?, want_u8(&r, kernel)?);
             let d = bm::stereo_bm(l.view(), r.view(), &bm_params(p)?).map_err(kerr)?;
             Ok(Output::Dense(Dense::from_image(&d)))
+        })(),
+        "triangulate_points" => (|| {
+            let mat = |i| -> R<[[f64; 4]; 3]> {
+                let v = super::run_pnp::array(fixtures, inputs, i, 4)?;
+                let rows: Vec<[f64; 4]> = v.chunks_exact(4).map(|r| [r[0], r[1], r[2], r[3]]).collect();
+                <[[f64; 4]; 3]>::try_from(rows).map_err(|r| format!("{kernel}: a 3×4 matrix, got {} rows", r.len()))
+            };
+            let pts = |i| -> R<Vec<[f64; 2]>> {
+                Ok(super::run_pnp::array(fixtures, inputs, i, 2)?.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+            };
+            let h = triangulate::triangulate_points(&mat(0)?, &mat(1)?, &pts(2)?, &pts(3)?).map_err(kerr)?;
+            let data: Vec<f64> = h.iter().flat_map(|x| [x[0] / x[3], x[1] / x[3], x[2] / x[3]]).collect();
+            Ok(Output::Dense(Dense { width: 3, height: h.len(), depth: Depth::F64, data }))
+        })(),
+        "reproject_image_to_3d" => (|| {
+            let disp = match load(0)? {
+                AnyImage::F32(i) => i,
+                other => return Err(format!("{kernel}: expected f32 disparity, got {:?}", other.depth())),
+            };
+            let q = p.get("q").and_then(Value::as_array).ok_or("manifest: q is not a list")?;
+            let mut qm = [[0.0f64; 4]; 4];
+            for (r, row) in q.iter().enumerate().take(4) {
+                for (k, v) in row.as_array().ok_or("manifest: q row")?.iter().enumerate().take(4) {
+                    qm[r][k] = v.as_f64().ok_or("manifest: q entry")?;
+                }
+            }
+            let missing = p.get("handle_missing_values").and_then(Value::as_bool).unwrap_or(false);
+            let xyz = triangulate::reproject_image_to_3d(disp.view(), &qm, missing).map_err(kerr)?;
+            let data: Vec<f64> = xyz.iter().flatten().map(|&v| f64::from(v)).collect();
+            Ok(Output::Dense(Dense { width: disp.width() * 3, height: disp.height(), depth: Depth::F32, data }))
         })(),
         "filter_speckles" => (|| {
             let mut d = i16_in(load(0)?, kernel)?;
