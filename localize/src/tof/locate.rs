@@ -44,7 +44,7 @@ use super::corners::{CornerDetector, FrameStats, ObservedCorner, detect_corners_
 use super::map::TofMap;
 use super::params::{TofParams, Variant};
 use super::pose::{chebyshev_filter, median_pose, pose_from_pair};
-use super::refine::LandmarkGrid;
+use super::refine::{LandmarkGrid, RefineSchedule};
 use super::relations::{RelationIndex, identifies, relations, tolerances};
 use crate::error::{Error, Result};
 use crate::sim::{Pose2, TofFrame};
@@ -205,7 +205,7 @@ impl Localizer {
                 best = Some((ids, pose, 0, 0.0));
                 break;
             }
-            let r = super::refine::refine(pose, &res.corners, &self.map, &self.grid, &p.refine_radii);
+            let r = super::refine::refine(pose, &res.corners, &self.map, &self.grid, &RefineSchedule::of(p));
             if prior.is_some() && k + 1 == n_sets {
                 tracked = Some((ids, r.pose, r.inliers, r.rms));
                 continue;

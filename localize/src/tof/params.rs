@@ -100,6 +100,13 @@ pub struct TofParams {
     pub verify_cells: usize,
     /// Correspondence radii of the refinement passes, metres, each ≤ 0.15 (0.15, 0.08, 0.05).
     pub refine_radii: [f64; 3],
+    /// Fits at most this many times at each radius, re-pairing corners and landmarks after each fit, until the pose
+    /// stops moving (5; 1 = one fit a radius).
+    pub refine_iterations: usize,
+    /// Scale c of the Cauchy weights `1 / (1 + (e / c)²)` of the final reweighted fits at the last radius, metres
+    /// (0.01; 0 turns them off). A wrong correspondence inside the radius then pulls the pose far less than a
+    /// right one.
+    pub refine_cauchy: f64,
     /// Invariant variant with `refine` only: use the previous frame's pose as a prior in sequences (true; our
     /// addition, see `locate`). Single frames ([`crate::tof::Localizer::locate`]) have no prior.
     pub track: bool,
@@ -145,6 +152,8 @@ impl Default for TofParams {
             refine: true,
             verify_cells: 3,
             refine_radii: [0.15, 0.08, 0.05],
+            refine_iterations: 5,
+            refine_cauchy: 0.01,
             track: true,
             track_ratio: 0.8,
             variant: Variant::Faithful,
@@ -205,6 +214,12 @@ impl TofParams {
                 self.verify_cells,
                 "need >= 1 cell, radii in (0, 0.15]",
             ));
+        }
+        if !(1..=50).contains(&self.refine_iterations) {
+            return Err(Error::param("refine_iterations", self.refine_iterations, "must be in 1..=50"));
+        }
+        if !(self.refine_cauchy.is_finite() && self.refine_cauchy >= 0.0) {
+            return Err(Error::param("refine_cauchy", self.refine_cauchy, "must be finite and >= 0 (0 = off)"));
         }
         if !(self.track_ratio.is_finite() && self.track_ratio > 0.0) {
             return Err(Error::param("track_ratio", self.track_ratio, "must be finite and > 0"));

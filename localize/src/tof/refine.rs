@@ -6,9 +6,12 @@
 //! for each of the `verify_cells` best-supported, mutually distinct consensus cells:
 //!     pose_0 = median(chebyshev_filter(estimates of the cell's identifications, k))      (the paper's step 5)
 //!     for radius in refine_radii (0.15, 0.08, 0.05 m):
-//!         pairs = { (robot(c), landmark) : c observed corner, landmark = nearest usable landmark to
-//!                   pose ⊕ robot(c) in 3D, within radius }
-//!         stop when |pairs| < 3;  pose = procrustes(pairs)   (closed-form 2D rigid least squares)
+//!         repeat up to refine_iterations (5) times, until the pose stops moving:
+//!             pairs = { (robot(c), landmark) : c observed corner, landmark = nearest usable landmark to
+//!                       pose ⊕ robot(c) in 3D, within radius }
+//!             stop when |pairs| < 3;  pose = procrustes(pairs)   (closed-form 2D rigid least squares)
+//!     if refine_cauchy = c > 0: 5 times at the last radius:
+//!         pairs as above; w_i = 1 / (1 + (|pose ⊕ r_i − m_i| / c)²);  pose = weighted procrustes(pairs, w)
 //!     inliers = |pairs| at the last radius,  rms = their residual
 //! pose = the candidate with the most inliers (then the smaller rms)
 //! ```
@@ -19,9 +22,16 @@
 //! same correspondences verify a hypothesis: a wrong consensus cell (identical chairs) explains the two or
 //! three corners of its chair but not the rest of the room, so counting inliers over the few best cells removes
 //! most of the gross errors that the Chebyshev filter cannot (it filters within one cell's identifications).
+//!
+//! Re-pairing after each fit (ICP-style) and the Cauchy weights came from the σ = 1 cm evaluation (EVAL.md):
+//! with the true pose and the nearest landmark within 8 cm, a fit over a frame's pairs is 1.0–1.1 cm off (median),
+//! while one fit per radius gave 1.6–1.9 cm on the loops: a few pairs inside the radius belong to another corner
+//! (a chair leg beside a table leg) and a plain least-squares fit follows them. Weighting by 1/(1 + (e/c)²) with
+//! c = 1 cm (about the corner noise) keeps their pull small; the pooled median went from 2.2 to 1.8 cm.
 
 use super::corners::ObservedCorner;
 use super::map::TofMap;
+use super::params::TofParams;
 use crate::sim::Pose2;
 use glam::{DVec2, DVec3};
 use std::collections::HashMap;
@@ -90,17 +100,31 @@ impl LandmarkGrid {
 /// ```
 #[must_use]
 pub fn procrustes(pairs: &[(DVec2, DVec2)]) -> Option<Pose2> {
-    if pairs.len() < 2 {
+    rigid_fit(pairs, |_| 1.0)
+}
+
+/// [`procrustes`] with a weight per pair: `argmin Σ w_i |m_i − (R(θ) r_i + t)|²`; `None` when the lengths differ,
+/// a weight is negative or non-finite, or the weights sum to zero.
+#[must_use]
+pub fn procrustes_weighted(pairs: &[(DVec2, DVec2)], w: &[f64]) -> Option<Pose2> {
+    if pairs.len() != w.len() || !w.iter().all(|&x| x.is_finite() && x >= 0.0) {
         return None;
     }
-    let n = pairs.len() as f64;
-    let rc = pairs.iter().map(|p| p.0).sum::<DVec2>() / n;
-    let mc = pairs.iter().map(|p| p.1).sum::<DVec2>() / n;
+    rigid_fit(pairs, |i| w[i])
+}
+
+fn rigid_fit(pairs: &[(DVec2, DVec2)], w: impl Fn(usize) -> f64) -> Option<Pose2> {
+    let n: f64 = (0..pairs.len()).map(&w).sum();
+    if pairs.len() < 2 || n.is_nan() || n <= 0.0 {
+        return None;
+    }
+    let rc = pairs.iter().enumerate().map(|(i, p)| p.0 * w(i)).sum::<DVec2>() / n;
+    let mc = pairs.iter().enumerate().map(|(i, p)| p.1 * w(i)).sum::<DVec2>() / n;
     let (mut dot, mut cross) = (0.0, 0.0);
-    for &(r, m) in pairs {
+    for (i, &(r, m)) in pairs.iter().enumerate() {
         let (a, b) = (r - rc, m - mc);
-        dot += a.x * b.x + a.y * b.y;
-        cross += a.x * b.y - a.y * b.x;
+        dot += w(i) * (a.x * b.x + a.y * b.y);
+        cross += w(i) * (a.x * b.y - a.y * b.x);
     }
     if !(dot.is_finite() && cross.is_finite()) || dot.hypot(cross) < 1e-12 {
         return None;
@@ -143,19 +167,72 @@ fn pairs_at(
     (pairs, sq)
 }
 
-/// Refines `start` by nearest-landmark correspondences at each radius of `radii` in turn (module doc).
+/// How [`refine`] iterates: the radii, the fits per radius and the Cauchy scale of the final reweighted fits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefineSchedule {
+    /// Correspondence radii, metres, each ≤ 0.15, in the order used.
+    pub radii: [f64; 3],
+    /// Fits at most at each radius (≥ 1).
+    pub iterations: usize,
+    /// Cauchy scale of the final reweighted fits, metres (0: none).
+    pub cauchy: f64,
+}
+
+impl RefineSchedule {
+    /// The schedule of a parameter set (`refine_radii`, `refine_iterations`, `refine_cauchy`).
+    #[must_use]
+    pub fn of(p: &TofParams) -> Self {
+        RefineSchedule { radii: p.refine_radii, iterations: p.refine_iterations, cauchy: p.refine_cauchy }
+    }
+}
+
+/// Reweighted fits at the last radius when the Cauchy scale is > 0.
+const CAUCHY_FITS: usize = 5;
+
+/// Refines `start` by nearest-landmark correspondences at each radius of the schedule in turn, then by
+/// Cauchy-reweighted fits at the last radius (module doc).
 #[must_use]
-pub fn refine(start: Pose2, corners: &[ObservedCorner], map: &TofMap, grid: &LandmarkGrid, radii: &[f64]) -> Refined {
+pub fn refine(
+    start: Pose2,
+    corners: &[ObservedCorner],
+    map: &TofMap,
+    grid: &LandmarkGrid,
+    s: &RefineSchedule,
+) -> Refined {
+    let (radii, iters, irls) = (&s.radii, s.iterations.max(1), s.cauchy);
     let mut out = Refined { pose: start, inliers: 0, rms: f64::INFINITY };
-    for &r in radii {
-        let (pairs, _) = pairs_at(out.pose, corners, map, grid, r);
-        if pairs.len() < 3 {
-            break;
+    'radii: for &r in radii {
+        for _ in 0..iters {
+            let (pairs, _) = pairs_at(out.pose, corners, map, grid, r);
+            if pairs.len() < 3 {
+                break 'radii;
+            }
+            let Some(p) = procrustes(&pairs) else { break 'radii };
+            let moved = (p.x - out.pose.x).hypot(p.y - out.pose.y) + (p.theta - out.pose.theta).abs();
+            out.pose = p;
+            if moved < 1e-7 {
+                break;
+            }
         }
-        let Some(p) = procrustes(&pairs) else { break };
-        out.pose = p;
     }
     let last = radii.last().copied().unwrap_or(0.05);
+    if irls > 0.0 {
+        for _ in 0..CAUCHY_FITS {
+            let (pairs, _) = pairs_at(out.pose, corners, map, grid, last);
+            if pairs.len() < 3 {
+                break;
+            }
+            let w: Vec<f64> = pairs
+                .iter()
+                .map(|&(rp, m)| {
+                    let e = (out.pose.apply(rp) - m).length() / irls;
+                    1.0 / (1.0 + e * e)
+                })
+                .collect();
+            let Some(p) = procrustes_weighted(&pairs, &w) else { break };
+            out.pose = p;
+        }
+    }
     let (pairs, sq) = pairs_at(out.pose, corners, map, grid, last);
     out.inliers = pairs.len();
     out.rms = if pairs.is_empty() { f64::INFINITY } else { (sq / pairs.len() as f64).sqrt() };
@@ -193,12 +270,44 @@ mod tests {
         let grid = LandmarkGrid::new(&map, 3);
         // Start 6 cm and 1.5° off: the lattice is far coarser than the radii, so every corner finds its own.
         let start = Pose2::new(2.04, 1.46, 0.7 + 0.026);
-        let r = refine(start, &corners, &map, &grid, &[0.15, 0.08, 0.05]);
-        // Tolerance: noise-free points, so only rounding (1e-9).
-        assert!((r.pose.x - 2.0).abs() < 1e-9 && (r.pose.y - 1.5).abs() < 1e-9 && (r.pose.theta - 0.7).abs() < 1e-9);
-        assert_eq!(r.inliers, 24);
-        assert!(r.rms < 1e-9);
+        for schedule in [
+            RefineSchedule { radii: [0.15, 0.08, 0.05], iterations: 1, cauchy: 0.0 },
+            RefineSchedule::of(&TofParams::default()),
+        ] {
+            let r = refine(start, &corners, &map, &grid, &schedule);
+            // Tolerance: noise-free points, so only rounding (1e-9).
+            assert!(
+                (r.pose.x - 2.0).abs() < 1e-9 && (r.pose.y - 1.5).abs() < 1e-9 && (r.pose.theta - 0.7).abs() < 1e-9,
+                "{schedule:?}: {:?}",
+                r.pose
+            );
+            assert_eq!(r.inliers, 24);
+            assert!(r.rms < 1e-9);
+        }
         // Landmarks seen too rarely are not indexed.
         assert!(LandmarkGrid::new(&map, 6).nearest(&map, lm[0].pos, 0.1).is_none());
+        // A wrong correspondence inside the last radius: one corner 4 cm off its landmark. The plain fit is pulled
+        // towards it; the Cauchy-reweighted fit much less.
+        let mut bad = corners.clone();
+        bad[7].robot.x += 0.04;
+        let err = |s: &RefineSchedule| {
+            let p = refine(truth, &bad, &map, &grid, s).pose;
+            (p.x - truth.x).hypot(p.y - truth.y)
+        };
+        let plain = err(&RefineSchedule { radii: [0.15, 0.08, 0.05], iterations: 5, cauchy: 0.0 });
+        let robust = err(&RefineSchedule::of(&TofParams::default()));
+        assert!(plain > 1e-3 && robust < 0.25 * plain, "plain {plain}, robust {robust}");
+    }
+
+    #[test]
+    fn weighted_procrustes_checks_its_weights() {
+        let pairs = [(DVec2::ZERO, DVec2::X), (DVec2::Y, DVec2::new(1.0, 1.0))];
+        assert!(procrustes_weighted(&pairs, &[1.0]).is_none());
+        assert!(procrustes_weighted(&pairs, &[1.0, f64::NAN]).is_none());
+        assert!(procrustes_weighted(&pairs, &[-1.0, 1.0]).is_none());
+        assert!(procrustes_weighted(&pairs, &[0.0, 0.0]).is_none());
+        let p = procrustes_weighted(&pairs, &[2.0, 0.5]).unwrap();
+        // Tolerance: an exact translation by (1, 0), so rounding only.
+        assert!((p.x - 1.0).abs() < 1e-12 && p.y.abs() < 1e-12 && p.theta.abs() < 1e-12);
     }
 }
