@@ -24,8 +24,13 @@ pub(crate) trait Acc: Copy + Default + Send + Sync + Ord {
     fn add(self, o: Self) -> Self;
     fn sub(self, o: Self) -> Self;
     fn to_i32(self) -> i32;
+    /// The largest lane value.
+    const MAX: Self;
+    /// `v` clamped to the lane's range (so that `s <= saturating_from_i32(t)` equals `s as i32 <= t`).
+    fn saturating_from_i32(v: i32) -> Self;
 }
 impl Acc for u16 {
+    const MAX: Self = u16::MAX;
     #[inline(always)]
     fn from_u16(v: u16) -> Self {
         v
@@ -42,8 +47,13 @@ impl Acc for u16 {
     fn to_i32(self) -> i32 {
         i32::from(self)
     }
+    #[inline(always)]
+    fn saturating_from_i32(v: i32) -> Self {
+        v.clamp(0, i32::from(u16::MAX)) as u16
+    }
 }
 impl Acc for i32 {
+    const MAX: Self = i32::MAX;
     #[inline(always)]
     fn from_u16(v: u16) -> Self {
         i32::from(v)
@@ -59,6 +69,10 @@ impl Acc for i32 {
     #[inline(always)]
     fn to_i32(self) -> i32 {
         self
+    }
+    #[inline(always)]
+    fn saturating_from_i32(v: i32) -> Self {
+        v
     }
 }
 
@@ -134,7 +148,7 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
             let rrow = &right[y * w + rc..y * w + rc + nd];
             let hs = &mut hsad[r * nd..(r + 1) * nd];
             for (h, &rv) in hs.iter_mut().zip(rrow) {
-                *h = h.add(A::from_u16(u16::from(lv.abs_diff(rv))));
+                *h = h.add(A::from_u16(absdiff(lv, rv)));
             }
             htext[r] += tab(lv);
         }
@@ -152,7 +166,7 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
             let rr0 = &right[y * w + r0c..y * w + r0c + nd];
             let hs = &mut hsad[r * nd..(r + 1) * nd];
             for ((h, &a), &b) in hs.iter_mut().zip(rr1).zip(rr0) {
-                *h = h.add(A::from_u16(u16::from(l1.abs_diff(a)))).sub(A::from_u16(u16::from(l0.abs_diff(b))));
+                *h = h.add(A::from_u16(absdiff(l1, a))).sub(A::from_u16(absdiff(l0, b)));
             }
             htext[r] += tab(l1) - tab(l0);
         }
@@ -168,17 +182,7 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
         for (i, y) in (b0..b1).enumerate() {
             let ra = i + 2 * w2; // row added
             let add = &hsad[ra * nd..(ra + 1) * nd];
-            let mut minsad = A::from_u16(u16::MAX);
-            let mut any = false;
-            for (s, &h) in sad.iter_mut().zip(add) {
-                *s = s.add(h);
-            }
-            for &s in sad.iter() {
-                if !any || s < minsad {
-                    minsad = s;
-                    any = true;
-                }
-            }
+            let minsad = add_and_min(&mut sad, add);
             tsum += htext[ra];
             let (dv, cv) = decide(g, &sad, minsad);
             col_out[i] = if tsum < g.texture_threshold { INVALID_MARK } else { dv };
@@ -201,6 +205,60 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
     }
 }
 
+/// |a − b| of two bytes as two saturating subtractions (byte lanes when vectorised, rather than 32-bit lanes).
+#[inline(always)]
+fn absdiff(a: u8, b: u8) -> u16 {
+    u16::from(a.saturating_sub(b) | b.saturating_sub(a))
+}
+
+/// `sad[d] += add[d]` for every d, returning the least new `sad[d]`: one pass with 16 independent lane minima
+/// (numDisparities is a multiple of 16, so there is no tail in practice; one is handled anyway). Tracking where
+/// each lane's minimum is in the same pass measured slower than [`first_index_of`] afterwards.
+#[inline]
+fn add_and_min<A: Acc>(sad: &mut [A], add: &[A]) -> A {
+    let mut m = [A::MAX; 16];
+    let mut sc = sad.chunks_exact_mut(16);
+    let mut ac = add.chunks_exact(16);
+    for (s16, a16) in (&mut sc).zip(&mut ac) {
+        for k in 0..16 {
+            s16[k] = s16[k].add(a16[k]);
+            m[k] = m[k].min(s16[k]);
+        }
+    }
+    for (s, &a) in sc.into_remainder().iter_mut().zip(ac.remainder()) {
+        *s = s.add(a);
+        m[0] = m[0].min(*s);
+    }
+    m.iter().copied().min().unwrap_or(A::MAX)
+}
+
+/// The first `d` with `sad[d] == v` (0 when none): a lane-wise compare on 32-wide chunks, then a scalar search in
+/// the first chunk that holds it.
+#[inline]
+fn first_index_of<A: Acc>(sad: &[A], v: A) -> usize {
+    let mut base = 0;
+    for chunk in sad.chunks(32) {
+        if chunk.iter().fold(false, |f, &s| f | (s == v)) {
+            return base + chunk.iter().position(|&s| s == v).unwrap_or(0);
+        }
+        base += chunk.len();
+    }
+    0
+}
+
+/// How many `v[d] ≤ t`, with 16 independent u16 lane counters (a row has at most a few thousand disparities).
+#[inline]
+fn count_le<A: Acc>(v: &[A], t: A) -> usize {
+    let mut n = [0u16; 16];
+    let mut c = v.chunks_exact(16);
+    for c16 in &mut c {
+        for k in 0..16 {
+            n[k] += u16::from(c16[k] <= t);
+        }
+    }
+    c.remainder().iter().filter(|&&s| s <= t).count() + n.iter().map(|&k| usize::from(k)).sum::<usize>()
+}
+
 /// Marks a pixel the texture or uniqueness test rejected (the caller leaves the invalid value there).
 const INVALID_MARK: i16 = i16::MIN;
 
@@ -208,14 +266,17 @@ const INVALID_MARK: i16 = i16::MIN;
 #[inline]
 fn decide<A: Acc>(g: &Geometry, sad: &[A], minsad: A) -> (i16, i32) {
     let nd = g.ndisp;
-    let mind = sad.iter().position(|&s| s == minsad).unwrap_or(0);
+    let mind = first_index_of(sad, minsad);
     let ms = minsad.to_i32();
     if g.uniqueness_ratio > 0 {
         let thresh = ms + ms * g.uniqueness_ratio / 100;
         let lo = mind.saturating_sub(1);
-        let hi = mind + 1;
-        let bad = sad.iter().enumerate().any(|(d, &s)| (d < lo || d > hi) && s.to_i32() <= thresh);
-        if bad {
+        let hi = (mind + 1).min(nd - 1);
+        // Some d outside [mind − 1, mind + 1] with sad[d] ≤ thresh: count them all (16 u16 lane counters), then
+        // take away the (at most 3) inside the window.
+        let t = A::saturating_from_i32(thresh);
+        let inside = sad[lo..=hi].iter().filter(|&&s| s <= t).count();
+        if count_le(sad, t) > inside {
             return (INVALID_MARK, 0);
         }
     }
