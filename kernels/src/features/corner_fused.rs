@@ -74,7 +74,7 @@ fn wsum_fixed<const N: usize>(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32
 }
 
 /// `dst[x] = Σ_k w_k · buf[o_k + x]` for `x in 0..dst.len()`.
-fn weighted_rows(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32)]) {
+pub(super) fn weighted_rows(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32)]) {
     match terms.len() {
         1 => return wsum_fixed::<1>(dst, buf, terms),
         2 => return wsum_fixed::<2>(dst, buf, terms),
@@ -97,24 +97,24 @@ fn weighted_rows(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32)]) {
 }
 
 /// A ring of `n` cached rows keyed by image row, plus one extra slot holding the constant row.
-struct Ring {
-    data: Vec<f32>,
-    len: usize,
-    tags: Vec<usize>,
+pub(super) struct Ring {
+    pub(super) data: Vec<f32>,
+    pub(super) len: usize,
+    pub(super) tags: Vec<usize>,
 }
 
 impl Ring {
-    fn new(n: usize, len: usize, constant: f32) -> Self {
+    pub(super) fn new(n: usize, len: usize, constant: f32) -> Self {
         let mut data = vec![0.0; (n + 1) * len];
         data[n * len..].fill(constant);
         Ring { data, len, tags: vec![usize::MAX; n] }
     }
     /// Offset of the constant row.
-    fn constant(&self) -> usize {
+    pub(super) fn constant(&self) -> usize {
         self.tags.len() * self.len
     }
     /// Offset of row `key`, computing it with `fill` on a miss.
-    fn get(&mut self, key: usize, fill: impl FnOnce(&mut [f32])) -> usize {
+    pub(super) fn get(&mut self, key: usize, fill: impl FnOnce(&mut [f32])) -> usize {
         let slot = key % self.tags.len();
         let off = slot * self.len;
         if self.tags[slot] != key {
@@ -480,13 +480,17 @@ fn respond_s(r: Response, a: f32, b: f32, c: f32) -> f32 {
     }
 }
 
-/// Computes rows `rows` of the response into `out` (packed, `width` per row).
+/// Computes rows `rows` of the response into `out` (packed, `width` per row); specs that
+/// [`super::corner_exact::eligible`] accepts take the exact-integer path.
 pub(crate) fn response_rows<T: CornerInput>(
     src: ImageView<'_, T>,
     spec: &CornerSpec,
     rows: std::ops::Range<usize>,
     out: &mut [f32],
 ) {
+    if super::corner_exact::eligible::<T>(spec) {
+        return super::corner_exact::response_rows(src, spec, rows, out);
+    }
     let w = src.width();
     let mut band = Band::new(src, spec);
     let mut va = vec![0.0f64; 3 * (w + spec.block - 1)];

@@ -151,3 +151,34 @@ fn invalid_input_is_an_error() {
     let r = corner_min_eigen_val(Image::filled(9, 4, 77u8).view(), 3, 3, Border::Reflect101).unwrap();
     assert!(r.as_slice().iter().all(|&v| v == 0.0));
 }
+
+#[test]
+fn exact_path_eligibility_and_band_start() {
+    let img = Image::<u8>::new(8, 8);
+    let v = img.view();
+    let spec = |block, ks, border| CornerSpec::new("t", &v, block, ks, border, Response::MinEig).unwrap();
+    let ok = |s: &CornerSpec| crate::features::corner_exact::eligible::<u8>(s);
+    // ksize 3: 1020² · block² < 2^24 up to block 4; ksize 1: up to 16; Scharr (max |Dx| 4080): block 1 only.
+    assert!(ok(&spec(3, 3, Border::Reflect101)) && ok(&spec(4, 3, Border::Reflect101)));
+    assert!(!ok(&spec(5, 3, Border::Reflect101)) && !ok(&spec(3, 5, Border::Reflect101)));
+    assert!(ok(&spec(16, 1, Border::Reflect101)) && !ok(&spec(17, 1, Border::Reflect101)));
+    assert!(ok(&spec(1, -1, Border::Replicate)) && !ok(&spec(2, -1, Border::Replicate)));
+    assert!(ok(&spec(3, 3, Border::Constant(37.0))) && !ok(&spec(3, 3, Border::Constant(0.5))));
+    assert!(!ok(&spec(3, 3, Border::Constant(256.0))) && !ok(&spec(3, 3, Border::Constant(-1.0))));
+    let f = Image::<f32>::new(8, 8);
+    let fs = CornerSpec::new("t", &f.view(), 3, 3, Border::Reflect101, Response::MinEig).unwrap();
+    assert!(!crate::features::corner_exact::eligible::<f32>(&fs));
+    // The exact path gives the same rows wherever a band starts.
+    let (w, h) = (45, 33);
+    let buf = noise(w * h, 9);
+    let v = ImageView::from_slice(&buf, w, h).unwrap();
+    for (block, ks) in [(3, 3), (4, 3), (2, 1)] {
+        let spec = CornerSpec::new("t", &v, block, ks, Border::Reflect, Response::Harris(0.04)).unwrap();
+        let full = corner_fused::response(v, &spec);
+        for y0 in [0, 1, 2, 5, 17, 31] {
+            let mut part = vec![0.0f32; (h - y0) * w];
+            corner_fused::response_rows(v, &spec, y0..h, &mut part);
+            assert_eq!(&full.as_slice()[y0 * w..], &part[..], "b{block} k{ks}: band from row {y0}");
+        }
+    }
+}

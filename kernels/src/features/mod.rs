@@ -1,6 +1,7 @@
 //! Corner responses, good-features-to-track and sub-pixel corner refinement.
 
 pub mod corner;
+mod corner_exact;
 mod corner_fused;
 mod corner_scalar;
 pub mod gftt;
