@@ -79,6 +79,8 @@ struct Band<'s, 'a, T> {
     ts: Vec<(usize, f32)>,
     td: Vec<(usize, f32)>,
     offs: Vec<usize>,
+    /// The taps are ksize 3's `[1, 2, 1]` and `[−1, 0, 1]`: the fused two-pass Sobel below.
+    sobel3: bool,
 }
 
 impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
@@ -107,6 +109,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
             ts: Vec::new(),
             td: Vec::new(),
             offs: Vec::new(),
+            sobel3: spec.taps.smooth == [1.0, 2.0, 1.0] && spec.taps.deriv == [-1.0, 0.0, 1.0],
         }
     }
 
@@ -145,27 +148,37 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
             *row = self.src_row(pi as isize + i as isize - r);
         }
         let spec = self.spec;
-        for (taps, terms) in [(&spec.taps.smooth, &mut self.ts), (&spec.taps.deriv, &mut self.td)] {
-            let off0 = self.r - taps.len() / 2;
-            terms.clear();
-            terms.extend(taps.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, &v)| (rows[off0 + i], v)));
-        }
-        weighted_rows(&mut self.vs, &self.src_ring.data, &self.ts);
-        weighted_rows(&mut self.vd, &self.src_ring.data, &self.td);
         let w = self.src.width();
         let block = spec.block;
         let ax = block / 2;
         let wb = w + block - 1;
-        weighted_rows(&mut self.dx, &self.vs, &self.hx);
-        weighted_rows(&mut self.dy, &self.vd, &self.hy);
+        if self.sobel3 {
+            let d = &self.src_ring.data;
+            let len = self.src_ring.len;
+            let (r0, r1, r2) = (&d[rows[0]..rows[0] + len], &d[rows[1]..rows[1] + len], &d[rows[2]..rows[2] + len]);
+            sobel3_vertical(r0, r1, r2, &mut self.vs, &mut self.vd);
+            sobel3_products(&self.vs, &self.vd, &mut self.prod, w, ax, wb);
+        } else {
+            for (taps, terms) in [(&spec.taps.smooth, &mut self.ts), (&spec.taps.deriv, &mut self.td)] {
+                let off0 = self.r - taps.len() / 2;
+                terms.clear();
+                terms.extend(taps.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, &v)| (rows[off0 + i], v)));
+            }
+            weighted_rows(&mut self.vs, &self.src_ring.data, &self.ts);
+            weighted_rows(&mut self.vd, &self.src_ring.data, &self.td);
+            weighted_rows(&mut self.dx, &self.vs, &self.hx);
+            weighted_rows(&mut self.dy, &self.vd, &self.hy);
+            let (pa, rest) = self.prod.split_at_mut(wb);
+            let (pb, pc) = rest.split_at_mut(wb);
+            let prods = pa[ax..].iter_mut().zip(&mut pb[ax..]).zip(&mut pc[ax..]);
+            for ((&gx, &gy), ((a, b), c)) in self.dx.iter().zip(&self.dy).zip(prods) {
+                *a = gx * gx;
+                *b = gx * gy;
+                *c = gy * gy;
+            }
+        }
         let (pa, rest) = self.prod.split_at_mut(wb);
         let (pb, pc) = rest.split_at_mut(wb);
-        for (((&gx, &gy), (a, b)), c) in self.dx.iter().zip(&self.dy).zip(pa[ax..].iter_mut().zip(&mut pb[ax..])).zip(&mut pc[ax..])
-        {
-            *a = gx * gx;
-            *b = gx * gy;
-            *c = gy * gy;
-        }
         let border = spec.border;
         for ch in [pa, pb, pc] {
             for i in (0..ax).chain(ax + w..wb) {
@@ -192,6 +205,49 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
         let s2 = (self.spec.scale * self.spec.scale) as f32;
         respond_row(self.spec.response, out, &self.box_ring.data, &offs, self.src.width(), s2);
         self.offs = offs;
+    }
+}
+
+/// `vs = r0 + 2·r1 + r2`, `vd = r2 − r0` over the padded rows (exact integer sums).
+fn sobel3_vertical(r0: &[f32], r1: &[f32], r2: &[f32], vs: &mut [f32], vd: &mut [f32]) {
+    let n = vs.len();
+    let (r0, r1, r2, vd) = (&r0[..n], &r1[..n], &r2[..n], &mut vd[..n]);
+    let mut x = 0;
+    while x + L <= n {
+        let (a, b, c) = (ld(r0, x), ld(r1, x), ld(r2, x));
+        st(vs, x, (a + c) + (b + b));
+        st(vd, x, c - a);
+        x += L;
+    }
+    for x in x..n {
+        vs[x] = (r0[x] + r2[x]) + (r1[x] + r1[x]);
+        vd[x] = r2[x] - r0[x];
+    }
+}
+
+/// `Dx = vs[x + 2] − vs[x]`, `Dy = vd[x] + 2·vd[x + 1] + vd[x + 2]` and their products into `prod`
+/// (`[a | b | c]`, each `wb` long, the `w` values at offset `ax`); exact integers.
+fn sobel3_products(vs: &[f32], vd: &[f32], prod: &mut [f32], w: usize, ax: usize, wb: usize) {
+    let (pa, rest) = prod.split_at_mut(wb);
+    let (pb, pc) = rest.split_at_mut(wb);
+    let (pa, pb, pc) = (&mut pa[ax..ax + w], &mut pb[ax..ax + w], &mut pc[ax..ax + w]);
+    let (vs, vd) = (&vs[..w + 2], &vd[..w + 2]);
+    let mut x = 0;
+    while x + L <= w {
+        let gx = ld(vs, x + 2) - ld(vs, x);
+        let m = ld(vd, x + 1);
+        let gy = (ld(vd, x) + ld(vd, x + 2)) + (m + m);
+        st(pa, x, gx * gx);
+        st(pb, x, gx * gy);
+        st(pc, x, gy * gy);
+        x += L;
+    }
+    for x in x..w {
+        let gx = vs[x + 2] - vs[x];
+        let gy = (vd[x] + vd[x + 2]) + (vd[x + 1] + vd[x + 1]);
+        pa[x] = gx * gx;
+        pb[x] = gx * gy;
+        pc[x] = gy * gy;
     }
 }
 

@@ -6,16 +6,16 @@
 //!             for 1 <= y < h−1, 1 <= x < w−1                 (OpenCV skips the 1-px frame, so the dilate's
 //!                                                              own border rule is never read)
 //! ```
-//! `t(v) >= max(neighbours)` is the same test as OpenCV's `eig == dilate(eig)`. The fast path thresholds three
-//! rows at a time in `f32x8` lanes, compares the centre with the lane-wise max of its neighbours, and walks the
-//! bitmask; bands of rows run in parallel and are concatenated in raster order, so the list is the same for any
+//! `t(v) >= max(neighbours)` is the same test as OpenCV's `eig == dilate(eig)`. The fast path thresholds each row
+//! once in `f32x16` lanes, takes its horizontal 3-max once, compares the centre with the max of three such rows
+//! (the 3×3 dilate, separable), and walks the bitmask; bands of rows run in parallel and are concatenated in raster order, so the list is the same for any
 //! thread count. Candidates are `(value, y·w + x)`.
 
 use crate::ImageView;
 use rayon::prelude::*;
-use wide::f32x8;
+use wide::f32x16;
 
-const L: usize = 8;
+const L: usize = 16;
 
 #[inline(always)]
 fn thr_at(v: f32, thr: f32) -> f32 {
@@ -51,13 +51,12 @@ pub(crate) fn candidates_scalar(e: ImageView<'_, f32>, mask: Option<ImageView<'_
 }
 
 fn threshold_row(src: &[f32], dst: &mut [f32], thr: f32) {
-    let t = f32x8::splat(thr);
-    let zero = f32x8::splat(0.0);
+    let t = f32x16::splat(thr);
+    let zero = f32x16::splat(0.0);
     let mut x = 0;
     while x + L <= src.len() {
-        let a: [f32; L] = src[x..x + L].try_into().expect("8");
-        let v = f32x8::from(a);
-        dst[x..x + L].copy_from_slice(&v.simd_gt(t).select(v, zero).to_array());
+        let v = ld(src, x);
+        st(dst, x, v.simd_gt(t).select(v, zero));
         x += L;
     }
     for x in x..src.len() {
@@ -65,13 +64,33 @@ fn threshold_row(src: &[f32], dst: &mut [f32], thr: f32) {
     }
 }
 
-#[inline(always)]
-fn ld(s: &[f32], i: usize) -> f32x8 {
-    let a: [f32; L] = s[i..i + L].try_into().expect("8");
-    f32x8::from(a)
+/// `h[x] = max(t[x − 1], t[x], t[x + 1])` for `1 <= x < w − 1` (the horizontal half of the 3×3 dilate; `t` holds
+/// thresholded values, never NaN, so the NaN-blind `fast_max` is exact).
+fn hmax_row(t: &[f32], h: &mut [f32]) {
+    let w = t.len();
+    let mut x = 1;
+    while x + L < w {
+        st(h, x, ld(t, x - 1).fast_max(ld(t, x)).fast_max(ld(t, x + 1)));
+        x += L;
+    }
+    for x in x..w.saturating_sub(1) {
+        h[x] = t[x - 1].max(t[x]).max(t[x + 1]);
+    }
 }
 
-/// Candidates of rows `rows` (each within 1..h−1), fast path.
+#[inline(always)]
+fn ld(s: &[f32], i: usize) -> f32x16 {
+    let a: [f32; L] = s[i..i + L].try_into().expect("16");
+    f32x16::from(a)
+}
+
+#[inline(always)]
+fn st(s: &mut [f32], i: usize, v: f32x16) {
+    s[i..i + L].copy_from_slice(&v.to_array());
+}
+
+/// Candidates of rows `rows` (each within 1..h−1), fast path: the dilate is separable (a max of three
+/// horizontal 3-maxima), each row's threshold and horizontal max computed once.
 fn candidates_rows(
     e: ImageView<'_, f32>,
     mask: Option<ImageView<'_, u8>>,
@@ -81,23 +100,28 @@ fn candidates_rows(
 ) {
     let w = e.width();
     let mut t = [vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]];
-    let zero = f32x8::splat(0.0);
+    let mut hm = [vec![0.0f32; w], vec![0.0f32; w], vec![0.0f32; w]];
+    let zero = f32x16::splat(0.0);
     let push = |x: usize, y: usize, v: f32, out: &mut Vec<(f32, usize)>| {
         if mask_ok(mask, x, y) {
             out.push((v, y * w + x));
         }
     };
     for y in rows.clone() {
-        // t[k] holds thresholded row y − 1 + k (recomputed per row when the band starts, then rotated).
+        // t[k], hm[k] hold thresholded row y − 1 + k and its horizontal max (computed per row when the band
+        // starts, then rotated).
         if y == rows.start {
             for k in 0..3 {
                 threshold_row(e.row(y - 1 + k), &mut t[k], thr);
+                hmax_row(&t[k], &mut hm[k]);
             }
         } else {
             t.rotate_left(1);
+            hm.rotate_left(1);
             threshold_row(e.row(y + 1), &mut t[2], thr);
+            hmax_row(&t[2], &mut hm[2]);
         }
-        let (t0, t1, t2) = (&t[0], &t[1], &t[2]);
+        let (t1, h0, h1, h2) = (&t[1], &hm[0], &hm[1], &hm[2]);
         let mut x = 1;
         while x + L < w {
             let c = ld(t1, x);
@@ -106,15 +130,7 @@ fn candidates_rows(
                 x += L;
                 continue;
             }
-            // Thresholded values are never NaN (`NaN > thr` is false), so the NaN-blind max is exact here.
-            let m = ld(t0, x - 1)
-                .fast_max(ld(t0, x))
-                .fast_max(ld(t0, x + 1))
-                .fast_max(ld(t1, x - 1))
-                .fast_max(ld(t1, x + 1))
-                .fast_max(ld(t2, x - 1))
-                .fast_max(ld(t2, x))
-                .fast_max(ld(t2, x + 1));
+            let m = ld(h0, x).fast_max(ld(h1, x)).fast_max(ld(h2, x));
             let mut bits = c.simd_ge(m).to_bitmask() & nz;
             while bits != 0 {
                 let j = bits.trailing_zeros() as usize;
@@ -125,14 +141,7 @@ fn candidates_rows(
         }
         for x in x..w - 1 {
             let val = t1[x];
-            if val == 0.0 {
-                continue;
-            }
-            let mut dil = val;
-            for row in [t0, t1, t2] {
-                dil = dil.max(row[x - 1]).max(row[x]).max(row[x + 1]);
-            }
-            if val == dil {
+            if val != 0.0 && val == h0[x].max(h1[x]).max(h2[x]) {
                 push(x, y, val, out);
             }
         }

@@ -18,7 +18,7 @@ fn noise(len: usize, seed: u64, levels: u64) -> Vec<f32> {
 
 #[test]
 fn fast_candidates_equal_oracle_exactly() {
-    for w in 1..=3 * 8 + 3 {
+    for w in 1..=3 * 16 + 3 {
         for h in 1..=5 {
             let stride = w + 3;
             let buf = noise(stride * h + 1, (w * 17 + h) as u64, 6);

@@ -96,8 +96,9 @@ impl<B, P: Default> Default for Band<B, P> {
     }
 }
 
-/// [`run`] that builds its output image without zero-filling it (see [`super::vfirst::build_rows`]): the same
-/// ring, the same row and column passes, the same results for every thread count.
+/// [`run`] that builds its output image without zero-filling it and without a staging row (see
+/// [`super::vfirst::build_rows_uninit`]): `col_pass(rows, out)` must write every element of the uninitialised
+/// output row `out`. The same ring, the same row and column passes, the same results for every thread count.
 pub(crate) fn run_image<B, U, P, R, C>(
     width: usize,
     height: usize,
@@ -111,11 +112,11 @@ where
     U: crate::image::Pixel,
     P: Default,
     R: Fn(&mut P, Option<usize>, &mut [B]) + Sync + Send,
-    C: Fn(&Rows<'_, B>, &mut [U]) + Sync + Send,
+    C: Fn(&Rows<'_, B>, &mut [std::mem::MaybeUninit<U>]) + Sync + Send,
 {
     debug_assert!(ky_len > 0);
     let anchor = (ky_len / 2) as isize;
-    super::vfirst::build_rows(width, height, |st: &mut Band<B, P>, y, out: &mut [U]| {
+    super::vfirst::build_rows_uninit(width, height, |st: &mut Band<B, P>, y, out| {
         if st.tags.is_empty() {
             st.ring = vec![B::default(); ky_len * width];
             st.tags = vec![None; ky_len];

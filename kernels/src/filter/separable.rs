@@ -17,10 +17,42 @@ use super::engine::{self, Rows, Symmetry, symmetry};
 use crate::border::Border;
 use crate::image::{Image, ImageView, Pixel};
 use crate::simd::SimdLevel;
+use std::mem::MaybeUninit;
 use wide::f32x16;
 
 /// Lanes of the `wide` path (AVX-512 registers with `target-cpu=native` here).
 const L: usize = 16;
+
+/// An output slot a pass writes: an `f32`, or an uninitialised `f32` of an image being built (no zero-fill).
+pub(crate) trait Slot: Send + Sized {
+    /// Stores `v`.
+    fn put(&mut self, v: f32);
+    /// The slots as a raw `f32` pointer (both types have the layout of `f32`), for vector stores only.
+    fn f32_ptr(s: &mut [Self]) -> *mut f32;
+}
+
+impl Slot for f32 {
+    #[inline(always)]
+    fn put(&mut self, v: f32) {
+        *self = v;
+    }
+    #[inline(always)]
+    fn f32_ptr(s: &mut [Self]) -> *mut f32 {
+        s.as_mut_ptr()
+    }
+}
+
+impl Slot for MaybeUninit<f32> {
+    #[inline(always)]
+    fn put(&mut self, v: f32) {
+        *self = MaybeUninit::new(v);
+    }
+    #[inline(always)]
+    fn f32_ptr(s: &mut [Self]) -> *mut f32 {
+        // `MaybeUninit<f32>` is `repr(transparent)` over `f32`.
+        s.as_mut_ptr().cast()
+    }
+}
 
 #[inline(always)]
 fn ld(s: &[f32], i: usize) -> f32x16 {
@@ -31,12 +63,12 @@ fn ld(s: &[f32], i: usize) -> f32x16 {
 /// One 1-D pass over `n` outputs: `out[x] = init + Σ_i k[i]·src(i)[x]`, with `src(i)` the i-th input line, folded
 /// per `sym`. Scalar oracle.
 #[inline(always)]
-fn pass_scalar<'a>(
+fn pass_scalar<'a, O: Slot>(
     k: &[f32],
     sym: Symmetry,
     init: f32,
     src: &dyn Fn(usize) -> &'a [f32],
-    out: &mut [f32],
+    out: &mut [O],
     from: usize,
 ) {
     let n = k.len();
@@ -65,7 +97,7 @@ fn pass_scalar<'a>(
                 s
             }
         };
-        out[x] = s;
+        out[x].put(s);
     }
 }
 
@@ -73,7 +105,13 @@ fn pass_scalar<'a>(
 /// least 16 (the last vector overlaps the previous one and recomputes a few outputs to the same values), else 0
 /// and the caller runs the scalar code.
 #[inline(always)]
-fn pass_wide<'a>(k: &[f32], sym: Symmetry, init: f32, src: &dyn Fn(usize) -> &'a [f32], out: &mut [f32]) -> usize {
+fn pass_wide<'a, O: Slot>(
+    k: &[f32],
+    sym: Symmetry,
+    init: f32,
+    src: &dyn Fn(usize) -> &'a [f32],
+    out: &mut [O],
+) -> usize {
     if out.len() < L {
         return 0;
     }
@@ -82,9 +120,13 @@ fn pass_wide<'a>(k: &[f32], sym: Symmetry, init: f32, src: &dyn Fn(usize) -> &'a
 }
 
 #[inline(always)]
-fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f32]], out: &mut [f32]) {
+fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f32]], out: &mut [impl Slot]) {
     let k = engine::fixed::<_, N>(k);
     let lines = engine::fixed::<_, N>(lines);
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+    if N > 0 && sym != Symmetry::General {
+        return z512::folded::<N>(k, sym == Symmetry::Symmetric, init, lines, out);
+    }
     let n = k.len();
     let c = n / 2;
     let vinit = f32x16::splat(init);
@@ -114,13 +156,74 @@ fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f
                 s
             }
         };
-        out[x..x + L].copy_from_slice(&s.to_array());
+        for (d, v) in out[x..x + L].iter_mut().zip(s.to_array()) {
+            d.put(v);
+        }
+    }
+}
+
+/// The folded passes of [`pass_wide_n`] in AVX-512 intrinsics with the line pointers hoisted out of the loop (the
+/// `wide` loop reloaded and bounds-checked every line per vector and split each store in two): the same f32
+/// multiplies and adds in the same order, so the results are bit-identical.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
+mod z512 {
+    use super::{L, Slot};
+    use core::arch::x86_64::*;
+
+    /// `out[x] = k[c]·l[c][x] + init + Σ_i k[c+i]·(l[c+i][x] + l[c−i][x])` (symmetric) or
+    /// `init + Σ_i k[c+i]·(l[c+i][x] − l[c−i][x])` (antisymmetric), `N` taps; `out.len() >= 16`, the last vector
+    /// overlapping the previous one.
+    #[inline(always)]
+    pub(super) fn folded<const N: usize>(k: &[f32], symmetric: bool, init: f32, lines: &[&[f32]], out: &mut [impl Slot]) {
+        let n_out = out.len();
+        assert!(k.len() == N && lines.len() == N && n_out >= L && lines.iter().all(|l| l.len() >= n_out));
+        let c = N / 2;
+        let p: [*const f32; N] = std::array::from_fn(|i| lines[i].as_ptr());
+        let dst = Slot::f32_ptr(out);
+        // SAFETY: AVX-512F is enabled for the whole build (the cfg above).
+        let (kv, vinit): ([__m512; N], __m512) =
+            unsafe { (std::array::from_fn(|i| _mm512_set1_ps(k[i])), _mm512_set1_ps(init)) };
+        let mut x = 0;
+        loop {
+            let xs = x.min(n_out - L);
+            // SAFETY: AVX-512F is in the build; xs + 16 <= n_out <= every line's length (asserted) and the length
+            // of `out`, whose slots have the layout of f32.
+            unsafe {
+                let s = if symmetric {
+                    let mut s = _mm512_add_ps(_mm512_mul_ps(kv[c], _mm512_loadu_ps(p[c].add(xs))), vinit);
+                    for i in 1..=c {
+                        let pair = _mm512_add_ps(_mm512_loadu_ps(p[c + i].add(xs)), _mm512_loadu_ps(p[c - i].add(xs)));
+                        s = _mm512_add_ps(s, _mm512_mul_ps(kv[c + i], pair));
+                    }
+                    s
+                } else {
+                    let mut s = vinit;
+                    for i in 1..=c {
+                        let pair = _mm512_sub_ps(_mm512_loadu_ps(p[c + i].add(xs)), _mm512_loadu_ps(p[c - i].add(xs)));
+                        s = _mm512_add_ps(s, _mm512_mul_ps(kv[c + i], pair));
+                    }
+                    s
+                };
+                _mm512_storeu_ps(dst.add(xs), s);
+            }
+            if xs + L >= n_out {
+                break;
+            }
+            x += L;
+        }
     }
 }
 
 /// Runs one pass at `level`.
 #[inline]
-fn pass<'a>(level: SimdLevel, k: &[f32], sym: Symmetry, init: f32, src: &dyn Fn(usize) -> &'a [f32], out: &mut [f32]) {
+fn pass<'a, O: Slot>(
+    level: SimdLevel,
+    k: &[f32],
+    sym: Symmetry,
+    init: f32,
+    src: &dyn Fn(usize) -> &'a [f32],
+    out: &mut [O],
+) {
     let from = match level {
         SimdLevel::Scalar => 0,
         SimdLevel::Wide => pass_wide(k, sym, init, src, out),
@@ -134,8 +237,15 @@ pub(crate) fn row_pass(level: SimdLevel, k: &[f32], sym: Symmetry, pad: &[f32], 
     pass(level, k, sym, 0.0, &|i| &pad[i..i + w], out);
 }
 
-/// Vertical pass over a window of ring rows.
-pub(crate) fn col_pass(level: SimdLevel, k: &[f32], sym: Symmetry, delta: f32, rows: &Rows<'_, f32>, out: &mut [f32]) {
+/// Vertical pass over a window of ring rows (writes every element of `out`).
+pub(crate) fn col_pass<O: Slot>(
+    level: SimdLevel,
+    k: &[f32],
+    sym: Symmetry,
+    delta: f32,
+    rows: &Rows<'_, f32>,
+    out: &mut [O],
+) {
     debug_assert_eq!(rows.len(), k.len());
     pass(level, k, sym, delta, &|j| rows.get(j), out);
 }
@@ -223,7 +333,7 @@ pub(crate) fn filter_f32_src(
 }
 
 /// The `wide` f32 engine: row passes into the ring (in place from `f32_row(y)` when it gives the source row as
-/// f32, else through a converted padded copy), column passes into an output that is never zero-filled.
+/// f32, else through a converted padded copy), column passes straight into an output that is never zero-filled.
 fn filter_f32_wide<'a, T: Pixel>(
     src: ImageView<'a, T>,
     kx: &[f32],
@@ -253,7 +363,7 @@ fn filter_f32_wide<'a, T: Pixel>(
             row_pass(SimdLevel::Wide, kx, sx, &s.pad, buf);
         }
     };
-    let col = |rows: &Rows<'_, f32>, dst: &mut [f32]| col_pass(SimdLevel::Wide, ky, sy, delta, rows, dst);
+    let col = |rows: &Rows<'_, f32>, dst: &mut [MaybeUninit<f32>]| col_pass(SimdLevel::Wide, ky, sy, delta, rows, dst);
     engine::run_image::<f32, f32, Scratch, _, _>(w, h, ky.len(), border, row, col)
 }
 
