@@ -174,7 +174,13 @@ mod z512 {
     /// `init + Σ_i k[c+i]·(l[c+i][x] − l[c−i][x])` (antisymmetric), `N` taps; `out.len() >= 16`, the last vector
     /// overlapping the previous one.
     #[inline(always)]
-    pub(super) fn folded<const N: usize>(k: &[f32], symmetric: bool, init: f32, lines: &[&[f32]], out: &mut [impl Slot]) {
+    pub(super) fn folded<const N: usize>(
+        k: &[f32],
+        symmetric: bool,
+        init: f32,
+        lines: &[&[f32]],
+        out: &mut [impl Slot],
+    ) {
         let n_out = out.len();
         assert!(k.len() == N && lines.len() == N && n_out >= L && lines.iter().all(|l| l.len() >= n_out));
         let c = N / 2;
