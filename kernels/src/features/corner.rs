@@ -26,6 +26,11 @@
 //! bit-identical for any thread count. No full-size intermediate image is made. The scalar oracle
 //! (`corner_scalar.rs`) computes each stage separately in f64.
 //!
+//! For `u8` input with ksize 1 / 3 (or Scharr with block 1) and blocks small enough that every gradient product
+//! and block sum is an integer below 2^24 (ksize 3: block ≤ 4, which covers GFTT's defaults), the products are
+//! summed exactly in f32 lanes instead of in f64 (`corner_exact.rs`: integer Sobel, products and box sums, one
+//! scale by s² at the end): 640×480 min-eig / Harris went from 0.76 to 0.45 ms at 1 thread (loaded machine).
+//!
 //! Measured against cv2 5.1 on skimage's motorcycle (640×480 and 1920×1080, u8 and f32/255, blocks 1–7, ksize
 //! 1/3/5/7/Scharr, all four borders): max |Δ|/max|R| = 1.7e-6. (With block 1 the min-eigen response is 0 in exact
 //! arithmetic, a rank-1 tensor, so both sides are rounding noise: |Δ| ≤ 1.6e-7 of the largest half-trace.)
