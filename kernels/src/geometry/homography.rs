@@ -5,8 +5,9 @@
 //! AᵀA = Σ over points of the two DLT rows' outer products (9×9, never forming A)
 //! h = eigenvector of AᵀA's smallest eigenvalue;  H = T_dst⁻¹ · H' · T_src;  H /= H₂₂
 //! ```
-//! OpenCV's `findHomography(method = 0)` runs the same least-squares estimate and then refines it with LM; we skip
-//! that refinement because the pose LM that follows starts from this H and converges to the same minimum.
+//! OpenCV's `findHomography(method = 0)` rounds the points to f32, runs the same least-squares estimate and then
+//! refines it with 10 LevMarq iterations; we keep f64 and skip that refinement because the pose LM that follows
+//! starts from this H and converges to the same minimum (an f64 start is also closer to it on exact data).
 
 use glam::DVec2;
 

@@ -9,17 +9,25 @@
 //!                                t = h₃·2/(|h₁| + |h₂|);  R = orthonormalise[h₁ h₂ h₁×h₂];  t += R·Tₜ;  R = R·Rₜ
 //!      else (≥ 6 points) DLT:    L (2N×12) rows from M and mn;  p = eigenvector of LᵀL's smallest eigenvalue
 //!                                [RR | tt] = p (negated if det RR < 0);  R = U·Vᵀ of RR;  t = tt·|R|/|RR|
-//! LM on the 2N reprojection residuals, analytic 2×6 Jacobian per point, normal equations accumulated on the fly:
+//! LM on the 2N reprojection residuals, analytic 2×6 Jacobian per point, normal equations accumulated on the fly
+//! (a pinhole-only loop when there is no distortion: same numbers, fewer operations):
 //!      (JᵀJ + λ·clamp(diag JᵀJ, 1e-6, 1e32)) δ = −Jᵀr;  accept if the cost falls (λ /= 3) else λ *= 10
 //!      stop: relative cost decrease ≤ 1e-14, step ≤ 1e-14·(|x| + 1e-14), zero cost, λ > 1e32 or max_iterations
 //! ```
 //!
-//! **Differences from OpenCV, on purpose.** OpenCV's LevMarq stops after at most 20 iterations with thresholds of
-//! 1e-6, a little before the minimum (the reference notes measure up to 6.5e-4° on planar problems); we iterate to
-//! the minimum, so our RMS is never above OpenCV's and the poses agree within the issue's tolerance. The planar
-//! homography is the normalised least-squares DLT without OpenCV's extra LM refinement of H (the pose LM absorbs
-//! it). Coincident or collinear object points, and image points that are all equal or collinear, are errors
-//! (OpenCV returns a meaningless pose or throws from deep inside).
+//! **Differences from OpenCV, on purpose.** OpenCV 5.1 refines with its LevMarq (geodesic acceleration, h = 1e-4;
+//! λ₀ = 1e-4, ×2 doubling up, ×max(1/3, 1 − (2q − 1)³) down; at most 20 iterations) and stops after the first accepted
+//! step with |δ|² < 1e-6, max|Jᵀr| < 1e-6 or a relative energy drop < 1e-6, a little before the minimum; its planar
+//! start comes from `findHomography`, which rounds the points to f32 and refines H with 10 such iterations. We run
+//! the LM to the minimum from an f64 homography, so our RMS is never above OpenCV's and noisy poses agree within the
+//! tolerance below. On noise-free planar data OpenCV's pose is 3e-9 to 6e-7 from the exact one and ours is exact
+//! (≤ 1e-14): a re-implementation of OpenCV's start and LevMarq on cv2's own primitives reproduces cv2 to ≤ 1.2e-12,
+//! and a 1-ulp change of that LM start moves its result by 2.5e-8 to 7.4e-7 (the geodesic term divides residual
+//! rounding by h² = 1e-8), so matching it to 1e-9 would take OpenCV's exact rounding, not only its algorithm; those
+//! goldens are measured known failures (`fixtures/cases_pnp.py`). The planar homography is the normalised
+//! least-squares DLT without OpenCV's LM refinement of H (the pose LM absorbs it). Coincident or collinear object
+//! points, and image points that are all equal or collinear, are errors (OpenCV returns a meaningless pose or
+//! throws from deep inside).
 //!
 //! Tolerance vs `cv2.solvePnP(flags=SOLVEPNP_ITERATIVE)` (goldens `solve_pnp/*`): noise-free poses 1e-9; noisy
 //! data: reprojected points within 1e-3 px of OpenCV's, rotation within 1e-3°, translation within 1e-5 relative,
@@ -219,14 +227,40 @@ pub(crate) fn evaluate(
     x: &[f64; 6],
     normal: Option<(&mut [[f64; 6]; 6], &mut [f64; 6])>,
 ) -> f64 {
+    // Without distortion the projection is the pinhole one and ∂(xd, yd)/∂(x, y) = I, so the loop below skips the
+    // distortion polynomial and the Jacobian's known zeros; with k = 0 the general path computes the same numbers
+    // (1·a + 0·b = a, a + 0 = a), so both give identical bits.
+    if dist.is_zero() {
+        accumulate::<false>(object, image, cam, dist, x, normal)
+    } else {
+        accumulate::<true>(object, image, cam, dist, x, normal)
+    }
+}
+
+/// [`evaluate`]'s loop; `DIST = false` is the pinhole-only path (valid only for zero distortion).
+#[inline(always)]
+pub(crate) fn accumulate<const DIST: bool>(
+    object: &[DVec3],
+    image: &[DVec2],
+    cam: &Camera,
+    dist: &Distortion,
+    x: &[f64; 6],
+    normal: Option<(&mut [[f64; 6]; 6], &mut [f64; 6])>,
+) -> f64 {
     let rot = rodrigues_unchecked([x[0], x[1], x[2]]);
+    let rm = &rot.matrix;
     let t = [x[3], x[4], x[5]];
     let mut cost = 0.0;
     match normal {
         None => {
             for (p, q) in object.iter().zip(image) {
-                let pr = project_one(&rot.matrix, t, cam, &dist.k, *p);
-                let (du, dv) = (pr.u - q.x, pr.v - q.y);
+                let (du, dv) = if DIST {
+                    let pr = project_one(rm, t, cam, &dist.k, *p);
+                    (pr.u - q.x, pr.v - q.y)
+                } else {
+                    let (u, v, _, _, _) = pinhole(rm, t, cam, *p);
+                    (u - q.x, v - q.y)
+                };
                 cost += du * du + dv * dv;
             }
         }
@@ -234,21 +268,67 @@ pub(crate) fn evaluate(
             *a = [[0.0; 6]; 6];
             *g = [0.0; 6];
             for (p, q) in object.iter().zip(image) {
-                let pr = project_one(&rot.matrix, t, cam, &dist.k, *p);
-                let (du, dv) = (pr.u - q.x, pr.v - q.y);
-                cost += du * du + dv * dv;
-                let j = pose_jacobian(&pr, &rot.jacobian, cam, *p);
-                for i in 0..6 {
-                    let (ju, jv) = (j[0][i], j[1][i]);
-                    g[i] += ju * du + jv * dv;
-                    for k in i..6 {
-                        a[i][k] += ju * j[0][k] + jv * j[1][k];
+                if DIST {
+                    let pr = project_one(rm, t, cam, &dist.k, *p);
+                    let (du, dv) = (pr.u - q.x, pr.v - q.y);
+                    cost += du * du + dv * dv;
+                    let j = pose_jacobian(&pr, &rot.jacobian, cam, *p);
+                    for i in 0..6 {
+                        let (ju, jv) = (j[0][i], j[1][i]);
+                        g[i] += ju * du + jv * dv;
+                        for k in i..6 {
+                            a[i][k] += ju * j[0][k] + jv * j[1][k];
+                        }
                     }
+                } else {
+                    let (u, v, iz, xn, yn) = pinhole(rm, t, cam, *p);
+                    let (du, dv) = (u - q.x, v - q.y);
+                    cost += du * du + dv * dv;
+                    // Rows u and v of the 2×6 Jacobian; ju[4] = jv[3] = 0.
+                    let mut ju = [0.0; 6];
+                    let mut jv = [0.0; 6];
+                    for j in 0..3 {
+                        let d = &rot.jacobian[j];
+                        let dx0 = d[0] * p.x + d[1] * p.y + d[2] * p.z;
+                        let dy0 = d[3] * p.x + d[4] * p.y + d[5] * p.z;
+                        let dz0 = d[6] * p.x + d[7] * p.y + d[8] * p.z;
+                        ju[j] = cam.fx * (iz * (dx0 - xn * dz0));
+                        jv[j] = cam.fy * (iz * (dy0 - yn * dz0));
+                    }
+                    ju[3] = cam.fx * iz;
+                    ju[5] = cam.fx * (-xn * iz);
+                    jv[4] = cam.fy * iz;
+                    jv[5] = cam.fy * (-yn * iz);
+                    for i in 0..3 {
+                        g[i] += ju[i] * du + jv[i] * dv;
+                        for k in i..6 {
+                            a[i][k] += ju[i] * ju[k] + jv[i] * jv[k];
+                        }
+                    }
+                    g[3] += ju[3] * du;
+                    g[4] += jv[4] * dv;
+                    g[5] += ju[5] * du + jv[5] * dv;
+                    a[3][3] += ju[3] * ju[3];
+                    a[3][5] += ju[3] * ju[5];
+                    a[4][4] += jv[4] * jv[4];
+                    a[4][5] += jv[4] * jv[5];
+                    a[5][5] += ju[5] * ju[5] + jv[5] * jv[5];
                 }
             }
         }
     }
     0.5 * cost
+}
+
+/// The undistorted projection of one point: (u, v, 1/z, x, y) with the same operations as `project_one` at k = 0.
+#[inline(always)]
+fn pinhole(rm: &[[f64; 3]; 3], t: [f64; 3], cam: &Camera, p: DVec3) -> (f64, f64, f64, f64, f64) {
+    let xc = rm[0][0] * p.x + rm[0][1] * p.y + rm[0][2] * p.z + t[0];
+    let yc = rm[1][0] * p.x + rm[1][1] * p.y + rm[1][2] * p.z + t[1];
+    let zc = rm[2][0] * p.x + rm[2][1] * p.y + rm[2][2] * p.z + t[2];
+    let iz = if zc != 0.0 { 1.0 / zc } else { 1.0 };
+    let (x, y) = (xc * iz, yc * iz);
+    (x * cam.fx + cam.cx, y * cam.fy + cam.cy, iz, x, y)
 }
 
 /// LM on the pose; returns (pose, final cost ½Σr², iterations).

@@ -109,3 +109,24 @@ fn bad_input_is_an_error() {
     let r = RansacParams { confidence: 1.0, ..Default::default() };
     refuses(solve_pnp_ransac(&obj, &img, &cam(), &none, &r), "confidence");
 }
+
+#[test]
+fn pinhole_path_gives_the_general_paths_bits() {
+    // The no-distortion loop must compute exactly what the distortion loop computes at k = 0.
+    let d = Distortion::none();
+    for (n, planar) in [(7, false), (40, true)] {
+        let (obj, img, truth) = problem(n, planar, 21 + n as u64, &d);
+        let img: Vec<DVec2> =
+            img.iter().enumerate().map(|(i, p)| *p + DVec2::new(0.3 * (i % 3) as f64, -0.2)).collect();
+        let x = [truth.rvec[0] + 0.01, truth.rvec[1], truth.rvec[2] - 0.02, truth.tvec[0], truth.tvec[1] + 0.1, 5.2];
+        let (mut a0, mut g0, mut a1, mut g1) = ([[0.0; 6]; 6], [0.0; 6], [[0.0; 6]; 6], [0.0; 6]);
+        let c0 = super::pnp::accumulate::<true>(&obj, &img, &cam(), &d, &x, Some((&mut a0, &mut g0)));
+        let c1 = super::pnp::accumulate::<false>(&obj, &img, &cam(), &d, &x, Some((&mut a1, &mut g1)));
+        assert_eq!(c0.to_bits(), c1.to_bits());
+        assert_eq!(a0.map(|r| r.map(f64::to_bits)), a1.map(|r| r.map(f64::to_bits)));
+        assert_eq!(g0.map(f64::to_bits), g1.map(f64::to_bits));
+        let c2 = super::pnp::accumulate::<false>(&obj, &img, &cam(), &d, &x, None);
+        assert_eq!(c0.to_bits(), c2.to_bits());
+        assert!(c0 > 0.0);
+    }
+}
