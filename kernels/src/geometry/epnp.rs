@@ -4,19 +4,21 @@
 //! control points c₀ = centroid, c₁..₃ = c₀ + √(λₖ/n)·axisₖ  (principal axes of the object points)
 //! αᵢ = barycentric coordinates of each point in the control points (pseudo-inverse on a flat axis)
 //! M (2n×12): [αᵢⱼ, 0, −αᵢⱼ·uᵢ] and [0, αᵢⱼ, −αᵢⱼ·vᵢ] per point, (u, v) normalised image coordinates
-//! v₁..v₄ = eigenvectors of MᵀM's four smallest eigenvalues
+//! MᵀM (12×12) summed in 3×3 blocks from αᵢⱼαᵢₖ·{1, u, v, u² + v²}, never forming M
+//! v₁..v₄ = eigenvectors of MᵀM's four smallest eigenvalues (Householder + QL, `linalg::sym_eigen_ql`)
 //! for N in {4, 2, 3} kernel vectors: linearised β from the control-point distances (L·b = ρ, 6×10 subsets),
 //!     5 Gauss-Newton steps on β;  camera control points Σ βₖ vₖ (sign: depth of the first point > 0)
-//!     R, t by Horn/Umeyama (SVD of the 3×3 cross-covariance);  mean reprojection error
-//! keep the (R, t) with the smallest error
+//!     R, t by Horn/Umeyama (SVD of the 3×3 cross-covariance Σⱼ ccsⱼ Bⱼᵀ, Bⱼ = Σᵢ αᵢⱼ (pwᵢ − c₀));
+//!     mean reprojection error
+//! keep the (R, t) with the smallest error; only that one is turned into a rotation vector
 //! ```
 //! Why EPnP and not P3P: it is what OpenCV's solvePnPRansac runs (5-point samples), so the samples, the inlier
 //! test and the iteration count follow the same statistics; it also returns one pose per sample (P3P gives up to
-//! four and needs a fourth point to choose). Deterministic, no allocation beyond the per-call α list.
+//! four and needs a fourth point to choose). Deterministic, no heap allocation.
 
 use glam::{DVec2, DVec3};
 
-use super::linalg::{M3, cholesky_solve, det3, mul3, svd3, sym_eigen, transpose3};
+use super::linalg::{M3, cholesky_solve, det3, mul3, svd3, sym_eigen, sym_eigen_ql, transpose3};
 use super::pnp::Pose;
 use super::rodrigues::rodrigues_inverse_unchecked;
 
@@ -67,9 +69,15 @@ pub(crate) fn epnp(pw: &[DVec3], uv: &[DVec2]) -> Option<Pose> {
     if scale[0] <= 0.0 || scale[1] <= 1e-9 * scale[0] {
         return None;
     }
-    let mut alphas = Vec::with_capacity(n);
-    let mut mtm = [[0.0; 12]; 12];
-    for (p, q) in pw.iter().zip(uv) {
+    // MᵀM in 3×3 blocks: block (j, k) = Σᵢ αᵢⱼαᵢₖ [[1, 0, −u], [0, 1, −v], [−u, −v, u² + v²]], so only the ten
+    // products αᵢⱼαᵢₖ (j ≤ k) weighted by 1, u, v and u² + v² are summed. For Horn's step the point-side sums
+    // ᾱ = mean αᵢ, α₀ (the first point's, for the depth sign) and Bⱼ = Σᵢ αᵢⱼ (pwᵢ − p̄w) are kept as well, so the
+    // camera-frame points never need to be stored.
+    let mut sums = [[0.0; 4]; 10];
+    let mut alpha_mean = [0.0; 4];
+    let mut alpha0 = [0.0; 4];
+    let mut bw = [[0.0; 3]; 4];
+    for (i, (p, q)) in pw.iter().zip(uv).enumerate() {
         let d = [p.x - c0.x, p.y - c0.y, p.z - c0.z];
         let mut a = [0.0; 4];
         for k in 0..3 {
@@ -78,22 +86,48 @@ pub(crate) fn epnp(pw: &[DVec3], uv: &[DVec2]) -> Option<Pose> {
             }
         }
         a[0] = 1.0 - a[1] - a[2] - a[3];
-        alphas.push(a);
-        let mut r1 = [0.0; 12];
-        let mut r2 = [0.0; 12];
-        for j in 0..4 {
-            r1[3 * j] = a[j];
-            r1[3 * j + 2] = -a[j] * q.x;
-            r2[3 * j + 1] = a[j];
-            r2[3 * j + 2] = -a[j] * q.y;
+        if i == 0 {
+            alpha0 = a;
         }
-        for i in 0..12 {
-            for j in i..12 {
-                mtm[i][j] += r1[i] * r1[j] + r2[i] * r2[j];
+        let w4 = [1.0, q.x, q.y, q.x * q.x + q.y * q.y];
+        let mut pair = 0;
+        for j in 0..4 {
+            alpha_mean[j] += a[j];
+            for c in 0..3 {
+                bw[j][c] += a[j] * d[c];
+            }
+            for k in j..4 {
+                let ajk = a[j] * a[k];
+                for (s, w) in sums[pair].iter_mut().zip(w4) {
+                    *s += ajk * w;
+                }
+                pair += 1;
             }
         }
     }
-    let (_, ev) = sym_eigen(mtm);
+    for a in alpha_mean.iter_mut() {
+        *a /= nf;
+    }
+    let mut mtm = [[0.0; 12]; 12];
+    let mut pair = 0;
+    for j in 0..4 {
+        for k in j..4 {
+            let [s1, su, sv, sr] = sums[pair];
+            pair += 1;
+            let (r, c) = (3 * j, 3 * k);
+            mtm[r][c] = s1;
+            mtm[r + 1][c + 1] = s1;
+            mtm[r][c + 2] = -su;
+            mtm[r + 1][c + 2] = -sv;
+            mtm[r + 2][c + 2] = sr;
+            if k != j {
+                // The lower-left entries of an off-diagonal block are in the upper triangle too.
+                mtm[r + 2][c] = -su;
+                mtm[r + 2][c + 1] = -sv;
+            }
+        }
+    }
+    let (_, ev) = sym_eigen_ql(mtm);
     let vk: [[f64; 12]; 4] = std::array::from_fn(|k| std::array::from_fn(|i| ev[i][k]));
     // L (6×10) and ρ.
     let mut l = [[0.0; 10]; 6];
@@ -115,7 +149,9 @@ pub(crate) fn epnp(pw: &[DVec3], uv: &[DVec2]) -> Option<Pose> {
         ];
         rho[r] = (0..3).map(|c| (cw[a][c] - cw[b][c]).powi(2)).sum();
     }
-    let mut best: Option<(f64, Pose)> = None;
+    // Bⱼ is summed around c₀, the centroid of the object points, as Horn's step needs.
+    let horn = Horn { alpha_mean, alpha0, bw, pw0: [c0.x, c0.y, c0.z] };
+    let mut best: Option<(f64, M3, [f64; 3])> = None;
     for variant in 0..3 {
         let mut beta = [0.0; 4];
         match variant {
@@ -164,13 +200,13 @@ pub(crate) fn epnp(pw: &[DVec3], uv: &[DVec2]) -> Option<Pose> {
             continue;
         }
         gauss_newton(&l, &rho, &mut beta);
-        if let Some((err, pose)) = pose_from_betas(&vk, &beta, &alphas, pw, uv)
-            && best.as_ref().is_none_or(|(e, _)| err < *e)
+        if let Some((err, r, t)) = pose_from_betas(&vk, &beta, &horn, pw, uv)
+            && best.as_ref().is_none_or(|(e, _, _)| err < *e)
         {
-            best = Some((err, pose));
+            best = Some((err, r, t));
         }
     }
-    best.map(|(_, p)| p)
+    best.map(|(_, r, t)| Pose { rvec: rodrigues_inverse_unchecked(&r).rvec, tvec: t })
 }
 
 fn gauss_newton(l: &[[f64; 10]; 6], rho: &[f64; 6], beta: &mut [f64; 4]) {
@@ -210,44 +246,42 @@ fn gauss_newton(l: &[[f64; 10]; 6], rho: &[f64; 6], beta: &mut [f64; 4]) {
     }
 }
 
+/// What Horn's step needs from the points, independent of β (see the MᵀM loop in [`epnp`]).
+struct Horn {
+    alpha_mean: [f64; 4],
+    alpha0: [f64; 4],
+    bw: [[f64; 3]; 4],
+    pw0: [f64; 3],
+}
+
+/// (mean reprojection error, R, t) of the camera control points Σ βₖ vₖ.
 fn pose_from_betas(
     vk: &[[f64; 12]; 4],
     beta: &[f64; 4],
-    alphas: &[[f64; 4]],
+    h: &Horn,
     pw: &[DVec3],
     uv: &[DVec2],
-) -> Option<(f64, Pose)> {
+) -> Option<(f64, M3, [f64; 3])> {
     let mut ccs = [[0.0; 3]; 4];
     for j in 0..4 {
         for c in 0..3 {
             ccs[j][c] = (0..4).map(|k| beta[k] * vk[k][3 * j + c]).sum();
         }
     }
-    let mut pcs: Vec<[f64; 3]> =
-        alphas.iter().map(|a| std::array::from_fn(|c| (0..4).map(|j| a[j] * ccs[j][c]).sum())).collect();
-    if pcs[0][2] < 0.0 {
-        for p in pcs.iter_mut() {
-            *p = p.map(|x| -x);
+    // Camera-frame point i is Σⱼ αᵢⱼ ccsⱼ; the first one must lie in front of the camera.
+    let z0: f64 = (0..4).map(|j| h.alpha0[j] * ccs[j][2]).sum();
+    if z0 < 0.0 {
+        for c in ccs.iter_mut() {
+            *c = c.map(|x| -x);
         }
     }
-    // Horn / Umeyama.
-    let n = pw.len() as f64;
-    let mut pc0 = [0.0; 3];
-    let mut pw0 = [0.0; 3];
-    for (c, w) in pcs.iter().zip(pw) {
-        for i in 0..3 {
-            pc0[i] += c[i] / n;
-        }
-        pw0[0] += w.x / n;
-        pw0[1] += w.y / n;
-        pw0[2] += w.z / n;
-    }
+    // Horn / Umeyama: centroid Σⱼ ᾱⱼ ccsⱼ, cross-covariance Σᵢ (pcᵢ − p̄c)(pwᵢ − p̄w)ᵀ = Σⱼ ccsⱼ Bⱼᵀ.
+    let pc0: [f64; 3] = std::array::from_fn(|c| (0..4).map(|j| h.alpha_mean[j] * ccs[j][c]).sum());
     let mut abt: M3 = [[0.0; 3]; 3];
-    for (c, w) in pcs.iter().zip(pw) {
-        let wv = [w.x - pw0[0], w.y - pw0[1], w.z - pw0[2]];
+    for (cc, b) in ccs.iter().zip(&h.bw) {
         for i in 0..3 {
             for j in 0..3 {
-                abt[i][j] += (c[i] - pc0[i]) * wv[j];
+                abt[i][j] += cc[i] * b[j];
             }
         }
     }
@@ -256,6 +290,7 @@ fn pose_from_betas(
     if det3(&r) < 0.0 {
         r[2] = r[2].map(|x| -x);
     }
+    let pw0 = h.pw0;
     let t: [f64; 3] = std::array::from_fn(|i| pc0[i] - (r[i][0] * pw0[0] + r[i][1] * pw0[1] + r[i][2] * pw0[2]));
     let mut err = 0.0;
     for (w, q) in pw.iter().zip(uv) {
@@ -265,11 +300,11 @@ fn pose_from_betas(
         let iz = 1.0 / z;
         err += ((q.x - x * iz).powi(2) + (q.y - y * iz).powi(2)).sqrt();
     }
-    let err = err / n;
+    let err = err / pw.len() as f64;
     if !err.is_finite() || !r.iter().flatten().chain(&t).all(|v| v.is_finite()) {
         return None;
     }
-    Some((err, Pose { rvec: rodrigues_inverse_unchecked(&r).rvec, tvec: t }))
+    Some((err, r, t))
 }
 
 #[cfg(test)]

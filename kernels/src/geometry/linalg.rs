@@ -82,6 +82,170 @@ pub(crate) fn sym_eigen<const N: usize>(mut a: [[f64; N]; N]) -> ([f64; N], [[f6
     (vals, vecs)
 }
 
+/// The same decomposition as [`sym_eigen`] (ascending eigenvalues, unit eigenvectors as columns, upper triangle
+/// read) by Householder tridiagonalisation and implicit QL with Wilkinson-type shifts: about 10× fewer operations
+/// than cyclic Jacobi at N = 12, for the EPnP 12×12 MᵀM of every RANSAC sample.
+///
+/// ```text
+/// for k in 0..N−2:  v = Householder vector zeroing A[k+2.., k];  A ← H A H;  Z ← H Z      (Z = Qᵀ)
+/// d = diag(A), e = sub-diagonal
+/// for l in 0..N:  while e[l] is not negligible (|e[m]| ≤ ε(|d[m]| + |d[m+1]|) splits the block at m):
+///     shift from the leading 2×2 block, chase the bulge with Givens rotations from m−1 down to l, rotate Z's rows
+/// sort (d, Z) ascending by value, ties by index
+/// ```
+///
+/// Entries must be finite and well below 1e150 in magnitude (the plane rotations use `√(f² + g²)` without
+/// scaling); a block that does not converge in 60 QL steps is left as it is (deterministic, no panic).
+pub(crate) fn sym_eigen_ql<const N: usize>(mut a: [[f64; N]; N]) -> ([f64; N], [[f64; N]; N]) {
+    for i in 0..N {
+        for j in 0..i {
+            a[i][j] = a[j][i];
+        }
+    }
+    // z[i] is the i-th column of Q (A = Q T Qᵀ) while reducing, then the i-th eigenvector.
+    let mut z = [[0.0; N]; N];
+    for (i, row) in z.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for k in 0..N.saturating_sub(2) {
+        let mut sigma = 0.0;
+        for row in &a[k + 2..] {
+            sigma += row[k] * row[k];
+        }
+        if sigma == 0.0 {
+            continue;
+        }
+        let x0 = a[k + 1][k];
+        let norm = (sigma + x0 * x0).sqrt();
+        let alpha = if x0 > 0.0 { -norm } else { norm };
+        let mut v = [0.0; N];
+        v[k + 1] = x0 - alpha;
+        for i in k + 2..N {
+            v[i] = a[i][k];
+        }
+        // |v|² = σ + (x₀ − α)²; H = I − β v vᵀ.
+        let beta = 2.0 / (sigma + v[k + 1] * v[k + 1]);
+        // p = β A v, w = p − (β/2)(vᵀp) v, A ← A − v wᵀ − w vᵀ on the trailing block.
+        let mut p = [0.0; N];
+        for i in k + 1..N {
+            let mut s = 0.0;
+            for j in k + 1..N {
+                s += a[i][j] * v[j];
+            }
+            p[i] = beta * s;
+        }
+        let mut vp = 0.0;
+        for i in k + 1..N {
+            vp += v[i] * p[i];
+        }
+        let half = 0.5 * beta * vp;
+        let mut w = [0.0; N];
+        for i in k + 1..N {
+            w[i] = p[i] - half * v[i];
+        }
+        for i in k + 1..N {
+            for j in k + 1..N {
+                a[i][j] -= v[i] * w[j] + w[i] * v[j];
+            }
+        }
+        a[k + 1][k] = alpha;
+        a[k][k + 1] = alpha;
+        for i in k + 2..N {
+            a[i][k] = 0.0;
+            a[k][i] = 0.0;
+        }
+        // Z ← H Z (rows k+1.. change): z[j] -= β v[j] (Σᵢ v[i] z[i]).
+        let mut s = [0.0; N];
+        for i in k + 1..N {
+            for c in 0..N {
+                s[c] += v[i] * z[i][c];
+            }
+        }
+        for j in k + 1..N {
+            let f = beta * v[j];
+            for c in 0..N {
+                z[j][c] -= f * s[c];
+            }
+        }
+    }
+    let mut d = [0.0; N];
+    let mut e = [0.0; N];
+    for i in 0..N {
+        d[i] = a[i][i];
+        if i + 1 < N {
+            e[i] = a[i + 1][i];
+        }
+    }
+    for l in 0..N {
+        let mut steps = 0;
+        loop {
+            let mut m = l;
+            while m + 1 < N {
+                let dd = d[m].abs() + d[m + 1].abs();
+                if e[m].abs() <= f64::EPSILON * dd {
+                    break;
+                }
+                m += 1;
+            }
+            if m == l || steps == 60 {
+                break;
+            }
+            steps += 1;
+            let mut g = (d[l + 1] - d[l]) / (2.0 * e[l]);
+            let r = (g * g + 1.0).sqrt();
+            g = d[m] - d[l] + e[l] / (g + if g >= 0.0 { r } else { -r });
+            let (mut s, mut c, mut p) = (1.0, 1.0, 0.0);
+            let mut deflated = false;
+            for i in (l..m).rev() {
+                let f = s * e[i];
+                let b = c * e[i];
+                let r = (f * f + g * g).sqrt();
+                e[i + 1] = r;
+                if r == 0.0 {
+                    d[i + 1] -= p;
+                    e[m] = 0.0;
+                    deflated = true;
+                    break;
+                }
+                s = f / r;
+                c = g / r;
+                g = d[i + 1] - p;
+                let r = (d[i] - g) * s + 2.0 * c * b;
+                p = s * r;
+                d[i + 1] = g + p;
+                g = c * r - b;
+                let (lo, hi) = z.split_at_mut(i + 1);
+                let (zi, zi1) = (&mut lo[i], &mut hi[0]);
+                for k in 0..N {
+                    let f = zi1[k];
+                    zi1[k] = s * zi[k] + c * f;
+                    zi[k] = c * zi[k] - s * f;
+                }
+            }
+            if deflated {
+                continue;
+            }
+            d[l] -= p;
+            e[l] = g;
+            e[m] = 0.0;
+        }
+    }
+    let mut idx = [0usize; N];
+    for (i, x) in idx.iter_mut().enumerate() {
+        *x = i;
+    }
+    idx.sort_by(|&i, &j| d[i].total_cmp(&d[j]).then(i.cmp(&j)));
+    let mut vals = [0.0; N];
+    let mut vecs = [[0.0; N]; N];
+    for (k, &i) in idx.iter().enumerate() {
+        vals[k] = d[i];
+        for r in 0..N {
+            vecs[r][k] = z[i][r];
+        }
+    }
+    (vals, vecs)
+}
+
 pub(crate) fn mul3(a: &M3, b: &M3) -> M3 {
     let mut c = [[0.0; 3]; 3];
     for i in 0..3 {
@@ -223,6 +387,41 @@ mod tests {
                 let s: f64 = (0..4).map(|k| v[i][k] * w[k] * v[j][k]).sum();
                 assert!((s - a[i][j]).abs() < 1e-13, "{i} {j}");
             }
+        }
+    }
+
+    /// QL against the definition (A v = λ v, VᵀV = I) and against Jacobi's eigenvalues, on a full-rank matrix, a
+    /// rank-10 MᵀM (two exact zero eigenvalues, as EPnP's 5-point samples give), a diagonal and a repeated-value one.
+    #[test]
+    fn ql_eigen_matches_definition_and_jacobi() {
+        let mut s: u64 = 7;
+        let mut uni = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut cases: Vec<[[f64; 12]; 12]> = Vec::new();
+        for rows in [16, 10] {
+            let m: Vec<[f64; 12]> = (0..rows).map(|_| std::array::from_fn(|_| uni())).collect();
+            cases.push(std::array::from_fn(|i| std::array::from_fn(|j| m.iter().map(|r| r[i] * r[j]).sum())));
+        }
+        cases.push(std::array::from_fn(|i| std::array::from_fn(|j| if i == j { (i % 5) as f64 } else { 0.0 })));
+        cases.push(std::array::from_fn(|i| std::array::from_fn(|j| if i == j { 2.0 } else { 1.0 })));
+        for a in cases {
+            let (w, v) = sym_eigen_ql(a);
+            let (wj, _) = sym_eigen(a);
+            let scale = w.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
+            for k in 0..12 {
+                assert!((w[k] - wj[k]).abs() < 1e-13 * scale, "value {k}: {} vs {}", w[k], wj[k]);
+                for i in 0..12 {
+                    let av: f64 = (0..12).map(|j| a[i][j] * v[j][k]).sum();
+                    assert!((av - w[k] * v[i][k]).abs() < 1e-13 * scale, "A v = λ v, {k} {i}");
+                }
+                for l in 0..12 {
+                    let d: f64 = (0..12).map(|i| v[i][k] * v[i][l]).sum();
+                    assert!((d - if k == l { 1.0 } else { 0.0 }).abs() < 1e-13, "orthonormal {k} {l}");
+                }
+            }
+            assert!(w.windows(2).all(|p| p[0] <= p[1]));
         }
     }
 

@@ -17,6 +17,7 @@
 //! are refused like OpenCV's DLT refuses them.
 
 use glam::{DVec2, DVec3};
+use wide::f64x4;
 
 use super::epnp::epnp;
 use super::pnp::{PnpInit, PnpParams, PnpSolution, Pose, check_geometry, check_inputs, finish, solve_pnp};
@@ -64,25 +65,121 @@ fn below(rng: &mut SplitMix64, n: usize) -> usize {
     ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * n as f64) as usize % n
 }
 
-fn count_inliers(
-    object: &[DVec3],
-    image: &[DVec2],
-    cam: &Camera,
-    dist: &Distortion,
-    pose: &Pose,
-    thr2: f64,
-    mask: &mut [bool],
-) -> usize {
-    let rm = rodrigues_unchecked(pose.rvec).matrix;
-    let mut n = 0;
-    for ((p, q), m) in object.iter().zip(image).zip(mask.iter_mut()) {
-        let pr = project_one(&rm, pose.tvec, cam, &dist.k, *p);
-        let (du, dv) = (pr.u - q.x, pr.v - q.y);
-        *m = du * du + dv * dv <= thr2;
-        n += usize::from(*m);
-    }
-    n
+/// The points of one [`solve_pnp_ransac`] call in structure-of-arrays form, for scoring every hypothesis four
+/// points at a time.
+struct Scorer {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
 }
+
+impl Scorer {
+    fn new(object: &[DVec3], image: &[DVec2]) -> Self {
+        Scorer {
+            x: object.iter().map(|p| p.x).collect(),
+            y: object.iter().map(|p| p.y).collect(),
+            z: object.iter().map(|p| p.z).collect(),
+            u: image.iter().map(|p| p.x).collect(),
+            v: image.iter().map(|p| p.y).collect(),
+        }
+    }
+
+    /// Marks in `mask` the points whose squared reprojection error under `pose` is ≤ `thr2` and returns their
+    /// count, or stops early (returning a count ≤ `limit`, `mask` partly written) as soon as the count can no
+    /// longer exceed `limit`. The test is `project_one`'s arithmetic in the same order, four lanes at a time.
+    fn count(&self, cam: &Camera, dist: &Distortion, pose: &Pose, thr2: f64, limit: usize, mask: &mut [bool]) -> usize {
+        let rm = rodrigues_unchecked(pose.rvec).matrix;
+        let n = self.x.len();
+        // The most points that may fail before the model can no longer beat `limit`.
+        let allowed = n.saturating_sub(limit);
+        let mut misses = 0;
+        let distorted = dist.k.iter().any(|&c| c != 0.0);
+        let chunks = n / LANES;
+        for c in 0..chunks {
+            let i = c * LANES;
+            let bits = if distorted {
+                self.lanes::<true>(i, &rm, pose.tvec, cam, &dist.k, thr2)
+            } else {
+                self.lanes::<false>(i, &rm, pose.tvec, cam, &dist.k, thr2)
+            };
+            for (l, m) in mask[i..i + LANES].iter_mut().enumerate() {
+                *m = bits >> l & 1 == 1;
+            }
+            misses += LANES - bits.count_ones() as usize;
+            if misses >= allowed {
+                return n - misses;
+            }
+        }
+        for i in chunks * LANES..n {
+            let p = DVec3::new(self.x[i], self.y[i], self.z[i]);
+            let pr = project_one(&rm, pose.tvec, cam, &dist.k, p);
+            let (du, dv) = (pr.u - self.u[i], pr.v - self.v[i]);
+            mask[i] = du * du + dv * dv <= thr2;
+            misses += usize::from(!mask[i]);
+        }
+        n - misses
+    }
+
+    /// The pixel projections of points `i..i + 4` (`project_one`'s formulas; the distortion terms only when
+    /// `DISTORTED`, which is exact: with all coefficients zero they add exact zeros).
+    #[inline(always)]
+    fn project<const DISTORTED: bool>(
+        &self,
+        i: usize,
+        rm: &[[f64; 3]; 3],
+        t: [f64; 3],
+        cam: &Camera,
+        k: &[f64; 8],
+    ) -> (f64x4, f64x4) {
+        let ld = |s: &[f64]| f64x4::from(<[f64; LANES]>::try_from(&s[i..i + LANES]).unwrap_or([0.0; LANES]));
+        let (px, py, pz) = (ld(&self.x), ld(&self.y), ld(&self.z));
+        let sp = f64x4::splat;
+        let xc = sp(rm[0][0]) * px + sp(rm[0][1]) * py + sp(rm[0][2]) * pz + sp(t[0]);
+        let yc = sp(rm[1][0]) * px + sp(rm[1][1]) * py + sp(rm[1][2]) * pz + sp(t[1]);
+        let zc = sp(rm[2][0]) * px + sp(rm[2][1]) * py + sp(rm[2][2]) * pz + sp(t[2]);
+        let one = sp(1.0);
+        let iz = zc.simd_eq(sp(0.0)).bitselect(one, one / zc);
+        let x = xc * iz;
+        let y = yc * iz;
+        let (xd, yd) = if DISTORTED {
+            let r2 = x * x + y * y;
+            let r4 = r2 * r2;
+            let r6 = r4 * r2;
+            let cdist = one + sp(k[0]) * r2 + sp(k[1]) * r4 + sp(k[4]) * r6;
+            let icdist2 = one / (one + sp(k[5]) * r2 + sp(k[6]) * r4 + sp(k[7]) * r6);
+            let radial = cdist * icdist2;
+            let a1 = sp(2.0) * x * y;
+            let xd = x * radial + sp(k[2]) * a1 + sp(k[3]) * (r2 + sp(2.0) * x * x);
+            let yd = y * radial + sp(k[2]) * (r2 + sp(2.0) * y * y) + sp(k[3]) * a1;
+            (xd, yd)
+        } else {
+            (x, y)
+        };
+        (xd * sp(cam.fx) + sp(cam.cx), yd * sp(cam.fy) + sp(cam.cy))
+    }
+
+    /// The inlier bits (bit l for point i + l) of points `i..i + 4`.
+    #[inline(always)]
+    fn lanes<const DISTORTED: bool>(
+        &self,
+        i: usize,
+        rm: &[[f64; 3]; 3],
+        t: [f64; 3],
+        cam: &Camera,
+        k: &[f64; 8],
+        thr2: f64,
+    ) -> u32 {
+        let (pu, pv) = self.project::<DISTORTED>(i, rm, t, cam, k);
+        let ld = |s: &[f64]| f64x4::from(<[f64; LANES]>::try_from(&s[i..i + LANES]).unwrap_or([0.0; LANES]));
+        let du = pu - ld(&self.u);
+        let dv = pv - ld(&self.v);
+        (du * du + dv * dv).simd_le(f64x4::splat(thr2)).to_bitmask()
+    }
+}
+
+const LANES: usize = 4;
 
 /// Robust pose from correspondences with outliers, as `cv2.solvePnPRansac` (ITERATIVE, no extrinsic guess).
 ///
@@ -134,6 +231,7 @@ pub fn solve_pnp_ransac(
     undistort_into(image, cam, dist, &mut mn);
     let mut rng = SplitMix64(params.seed);
     let thr2 = thr * thr;
+    let scorer = Scorer::new(object, image);
     let mut mask = vec![false; n];
     let mut best_mask = vec![false; n];
     let mut best_count = 0;
@@ -157,7 +255,7 @@ pub fn solve_pnp_ransac(
             si[k] = mn[idx[k]];
         }
         let Some(pose) = epnp(&sw, &si) else { continue };
-        let count = count_inliers(object, image, cam, dist, &pose, thr2, &mut mask);
+        let count = scorer.count(cam, dist, &pose, thr2, best_count.max(SAMPLE - 1), &mut mask);
         if count > best_count.max(SAMPLE - 1) {
             best_count = count;
             best_pose = Some(pose);
@@ -173,4 +271,67 @@ pub fn solve_pnp_ransac(
     let ii: Vec<DVec2> = inliers.iter().map(|&i| image[i]).collect();
     let solution = finish(&io, &ii, cam, dist, pose, PnpInit::Guess, params.max_iterations)?;
     Ok(RansacSolution { solution, inliers, ransac_iterations: it })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::project_points;
+
+    /// The four-lane scorer against `project_points` (to 1e-9 px, the projection tolerance) and against the scalar
+    /// `project_one` test (same masks, same count), with no distortion, k1..k3 + p1, p2 and the rational model,
+    /// on 103 points (a scalar tail of 3).
+    #[test]
+    fn scorer_matches_project_points() {
+        let mut s: u64 = 11;
+        let mut uni = move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let cam = Camera { fx: 610.0, fy: 590.0, cx: 322.0, cy: 241.0 };
+        let object: Vec<DVec3> = (0..103).map(|_| DVec3::new(4.0 * uni(), 4.0 * uni(), 4.0 * uni())).collect();
+        let pose = Pose { rvec: [0.3, -0.2, 0.1], tvec: [0.1, 0.2, 3.0] };
+        for k in [
+            vec![],
+            vec![-0.2, 0.05, 1e-3, -2e-3, 0.01],
+            vec![-0.3, 0.1, 2e-3, 1e-3, -0.02, 0.1, -0.05, 0.02],
+        ] {
+            let dist = Distortion::from_slice(&k).unwrap();
+            let exact = project_points(&object, pose.rvec, pose.tvec, &cam, &dist).unwrap();
+            let image: Vec<DVec2> =
+                exact.iter().map(|p| *p + DVec2::new(16.0 * uni(), 16.0 * uni())).collect();
+            let scorer = Scorer::new(&object, &image);
+            let rm = rodrigues_unchecked(pose.rvec).matrix;
+            let distorted = !k.is_empty();
+            for c in 0..object.len() / LANES {
+                let i = c * LANES;
+                let (pu, pv) = if distorted {
+                    scorer.project::<true>(i, &rm, pose.tvec, &cam, &dist.k)
+                } else {
+                    scorer.project::<false>(i, &rm, pose.tvec, &cam, &dist.k)
+                };
+                for (l, (u, v)) in pu.to_array().into_iter().zip(pv.to_array()).enumerate() {
+                    let e = exact[i + l];
+                    assert!((u - e.x).abs() <= 1e-9 && (v - e.y).abs() <= 1e-9, "point {}: {u} {v} vs {e}", i + l);
+                }
+            }
+            let thr2 = 64.0;
+            let mut mask = vec![false; object.len()];
+            let count = scorer.count(&cam, &dist, &pose, thr2, 0, &mut mask);
+            let want: Vec<bool> = object
+                .iter()
+                .zip(&image)
+                .map(|(p, q)| {
+                    let pr = project_one(&rm, pose.tvec, &cam, &dist.k, *p);
+                    (pr.u - q.x).powi(2) + (pr.v - q.y).powi(2) <= thr2
+                })
+                .collect();
+            assert_eq!(mask, want);
+            assert_eq!(count, want.iter().filter(|&&b| b).count());
+            assert!(count > 10 && count < object.len() - 10, "{count}: both outcomes are exercised");
+            // Early exit: a limit the model cannot beat gives a count ≤ limit; one it can beat, the full count.
+            assert!(scorer.count(&cam, &dist, &pose, thr2, count, &mut mask) <= count);
+            assert_eq!(scorer.count(&cam, &dist, &pose, thr2, count - 1, &mut mask), count);
+        }
+    }
 }
