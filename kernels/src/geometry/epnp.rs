@@ -18,7 +18,7 @@
 
 use glam::{DVec2, DVec3};
 
-use super::linalg::{M3, cholesky_solve, det3, mul3, svd3, sym_eigen, sym_eigen_ql, transpose3};
+use super::linalg::{M3, cholesky_solve, det3, mul3, svd3_ql, sym_eigen_ql, transpose3};
 use super::pnp::Pose;
 use super::rodrigues::rodrigues_inverse_unchecked;
 
@@ -53,7 +53,7 @@ pub(crate) fn epnp(pw: &[DVec3], uv: &[DVec2]) -> Option<Pose> {
             }
         }
     }
-    let (w, v) = sym_eigen(s);
+    let (w, v) = sym_eigen_ql(s);
     // Axes in descending order of spread.
     let mut cw = [[c0.x, c0.y, c0.z]; 4];
     let mut scale = [0.0; 3];
@@ -285,7 +285,7 @@ fn pose_from_betas(
             }
         }
     }
-    let (u, _, v) = svd3(&abt);
+    let (u, _, v) = svd3_ql(&abt);
     let mut r = mul3(&u, &transpose3(&v));
     if det3(&r) < 0.0 {
         r[2] = r[2].map(|x| -x);

@@ -89,7 +89,7 @@ pub(crate) fn sym_eigen<const N: usize>(mut a: [[f64; N]; N]) -> ([f64; N], [[f6
 /// ```text
 /// for k in 0..N−2:  v = Householder vector zeroing A[k+2.., k];  A ← H A H;  Z ← H Z      (Z = Qᵀ)
 /// d = diag(A), e = sub-diagonal
-/// for l in 0..N:  while e[l] is not negligible (|e[m]| ≤ ε(|d[m]| + |d[m+1]|) splits the block at m):
+/// for l in 0..N:  while e[l] is not negligible (|e[m]| ≤ ε·max(|dᵢ| + |eᵢ|) splits the block at m):
 ///     shift from the leading 2×2 block, chase the bulge with Givens rotations from m−1 down to l, rotate Z's rows
 /// sort (d, Z) ascending by value, ties by index
 /// ```
@@ -176,13 +176,20 @@ pub(crate) fn sym_eigen_ql<const N: usize>(mut a: [[f64; N]; N]) -> ([f64; N], [
             e[i] = a[i + 1][i];
         }
     }
+    // Deflation threshold relative to the whole matrix (as Jacobi's stopping rule): a test relative to the two
+    // neighbouring diagonal entries would chase eigenvalues that are zero to within rounding (EPnP's MᵀM has two
+    // or more) for many extra steps without changing the eigenvectors beyond ε‖A‖.
+    let mut norm = 0.0f64;
+    for i in 0..N {
+        norm = norm.max(d[i].abs() + e[i].abs());
+    }
+    let tol = f64::EPSILON * norm;
     for l in 0..N {
         let mut steps = 0;
         loop {
             let mut m = l;
             while m + 1 < N {
-                let dd = d[m].abs() + d[m + 1].abs();
-                if e[m].abs() <= f64::EPSILON * dd {
+                if e[m].abs() <= tol {
                     break;
                 }
                 m += 1;
@@ -207,8 +214,9 @@ pub(crate) fn sym_eigen_ql<const N: usize>(mut a: [[f64; N]; N]) -> ([f64; N], [
                     deflated = true;
                     break;
                 }
-                s = f / r;
-                c = g / r;
+                let ir = 1.0 / r;
+                s = f * ir;
+                c = g * ir;
                 g = d[i + 1] - p;
                 let r = (d[i] - g) * s + 2.0 * c * b;
                 p = s * r;
@@ -290,8 +298,18 @@ pub(crate) fn norm3(a: [f64; 3]) -> f64 {
 /// SVD `a = U·diag(s)·Vᵀ` with `s` descending, from the eigen-decomposition of `aᵀa`. A zero third singular
 /// value gets `u₃ = u₁ × u₂`.
 pub(crate) fn svd3(a: &M3) -> (M3, [f64; 3], M3) {
+    svd3_impl(a, false)
+}
+
+/// [`svd3`] with the eigen-decomposition of `aᵀa` by [`sym_eigen_ql`] instead of Jacobi (fewer steps; the same
+/// accuracy to rounding, but not bit-identical, so the solvers that match OpenCV to 1e-9 keep [`svd3`]).
+pub(crate) fn svd3_ql(a: &M3) -> (M3, [f64; 3], M3) {
+    svd3_impl(a, true)
+}
+
+fn svd3_impl(a: &M3, ql: bool) -> (M3, [f64; 3], M3) {
     let ata = mul3(&transpose3(a), a);
-    let (vals, vecs) = sym_eigen(ata);
+    let (vals, vecs) = if ql { sym_eigen_ql(ata) } else { sym_eigen(ata) };
     let mut v = [[0.0; 3]; 3];
     let mut s = [0.0; 3];
     for k in 0..3 {
@@ -390,8 +408,27 @@ mod tests {
         }
     }
 
-    /// QL against the definition (A v = λ v, VᵀV = I) and against Jacobi's eigenvalues, on a full-rank matrix, a
-    /// rank-10 MᵀM (two exact zero eigenvalues, as EPnP's 5-point samples give), a diagonal and a repeated-value one.
+    /// `sym_eigen_ql(a)` against the definition (A v = λ v, VᵀV = I, ascending) and against Jacobi's eigenvalues.
+    fn check_ql<const N: usize>(a: [[f64; N]; N]) {
+        let (w, v) = sym_eigen_ql(a);
+        let (wj, _) = sym_eigen(a);
+        let scale = w.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
+        for k in 0..N {
+            assert!((w[k] - wj[k]).abs() < 1e-13 * scale, "value {k}: {} vs {}", w[k], wj[k]);
+            for i in 0..N {
+                let av: f64 = (0..N).map(|j| a[i][j] * v[j][k]).sum();
+                assert!((av - w[k] * v[i][k]).abs() < 1e-13 * scale, "A v = λ v, {k} {i}");
+            }
+            for l in 0..N {
+                let d: f64 = (0..N).map(|i| v[i][k] * v[i][l]).sum();
+                assert!((d - if k == l { 1.0 } else { 0.0 }).abs() < 1e-13, "orthonormal {k} {l}");
+            }
+        }
+        assert!(w.windows(2).all(|p| p[0] <= p[1]));
+    }
+
+    /// QL at N = 12 on a full-rank matrix, a rank-10 MᵀM (two exact zero eigenvalues, as EPnP's 5-point samples
+    /// give), a diagonal and a repeated-value one; at N = 3 on full-rank, rank-1 and already-diagonal matrices.
     #[test]
     fn ql_eigen_matches_definition_and_jacobi() {
         let mut s: u64 = 7;
@@ -399,40 +436,28 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let mut cases: Vec<[[f64; 12]; 12]> = Vec::new();
         for rows in [16, 10] {
             let m: Vec<[f64; 12]> = (0..rows).map(|_| std::array::from_fn(|_| uni())).collect();
-            cases.push(std::array::from_fn(|i| std::array::from_fn(|j| m.iter().map(|r| r[i] * r[j]).sum())));
+            check_ql::<12>(std::array::from_fn(|i| std::array::from_fn(|j| m.iter().map(|r| r[i] * r[j]).sum())));
         }
-        cases.push(std::array::from_fn(|i| std::array::from_fn(|j| if i == j { (i % 5) as f64 } else { 0.0 })));
-        cases.push(std::array::from_fn(|i| std::array::from_fn(|j| if i == j { 2.0 } else { 1.0 })));
-        for a in cases {
-            let (w, v) = sym_eigen_ql(a);
-            let (wj, _) = sym_eigen(a);
-            let scale = w.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1.0);
-            for k in 0..12 {
-                assert!((w[k] - wj[k]).abs() < 1e-13 * scale, "value {k}: {} vs {}", w[k], wj[k]);
-                for i in 0..12 {
-                    let av: f64 = (0..12).map(|j| a[i][j] * v[j][k]).sum();
-                    assert!((av - w[k] * v[i][k]).abs() < 1e-13 * scale, "A v = λ v, {k} {i}");
-                }
-                for l in 0..12 {
-                    let d: f64 = (0..12).map(|i| v[i][k] * v[i][l]).sum();
-                    assert!((d - if k == l { 1.0 } else { 0.0 }).abs() < 1e-13, "orthonormal {k} {l}");
-                }
-            }
-            assert!(w.windows(2).all(|p| p[0] <= p[1]));
+        check_ql::<12>(std::array::from_fn(|i| std::array::from_fn(|j| if i == j { (i % 5) as f64 } else { 0.0 })));
+        check_ql::<12>(std::array::from_fn(|i| std::array::from_fn(|j| if i == j { 2.0 } else { 1.0 })));
+        for rows in [5, 1] {
+            let m: Vec<[f64; 3]> = (0..rows).map(|_| std::array::from_fn(|_| uni())).collect();
+            check_ql::<3>(std::array::from_fn(|i| std::array::from_fn(|j| m.iter().map(|r| r[i] * r[j]).sum())));
         }
+        check_ql::<3>([[3.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]]);
     }
 
     #[test]
     fn svd3_reconstructs_and_polar_is_rotation() {
         let a = [[1.0, 0.2, -0.3], [0.1, 0.9, 0.4], [-0.2, 0.3, 1.1]];
-        let (u, s, v) = svd3(&a);
-        for i in 0..3 {
-            for j in 0..3 {
-                let r: f64 = (0..3).map(|k| u[i][k] * s[k] * v[j][k]).sum();
-                assert!((r - a[i][j]).abs() < 1e-13);
+        for (u, s, v) in [svd3(&a), svd3_ql(&a)] {
+            for i in 0..3 {
+                for j in 0..3 {
+                    let r: f64 = (0..3).map(|k| u[i][k] * s[k] * v[j][k]).sum();
+                    assert!((r - a[i][j]).abs() < 1e-13);
+                }
             }
         }
         let q = orthonormalize(&a);

@@ -291,15 +291,10 @@ mod tests {
         let cam = Camera { fx: 610.0, fy: 590.0, cx: 322.0, cy: 241.0 };
         let object: Vec<DVec3> = (0..103).map(|_| DVec3::new(4.0 * uni(), 4.0 * uni(), 4.0 * uni())).collect();
         let pose = Pose { rvec: [0.3, -0.2, 0.1], tvec: [0.1, 0.2, 3.0] };
-        for k in [
-            vec![],
-            vec![-0.2, 0.05, 1e-3, -2e-3, 0.01],
-            vec![-0.3, 0.1, 2e-3, 1e-3, -0.02, 0.1, -0.05, 0.02],
-        ] {
+        for k in [vec![], vec![-0.2, 0.05, 1e-3, -2e-3, 0.01], vec![-0.3, 0.1, 2e-3, 1e-3, -0.02, 0.1, -0.05, 0.02]] {
             let dist = Distortion::from_slice(&k).unwrap();
             let exact = project_points(&object, pose.rvec, pose.tvec, &cam, &dist).unwrap();
-            let image: Vec<DVec2> =
-                exact.iter().map(|p| *p + DVec2::new(16.0 * uni(), 16.0 * uni())).collect();
+            let image: Vec<DVec2> = exact.iter().map(|p| *p + DVec2::new(16.0 * uni(), 16.0 * uni())).collect();
             let scorer = Scorer::new(&object, &image);
             let rm = rodrigues_unchecked(pose.rvec).matrix;
             let distorted = !k.is_empty();
