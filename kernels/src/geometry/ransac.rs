@@ -5,7 +5,8 @@
 //! for it in 0..niters:
 //!     S = 5 distinct indices drawn with the seeded generator
 //!     pose = EPnP(S)                                         (skipped when degenerate)
-//!     inliers = { i : |project(Mᵢ; pose) − pᵢ|² ≤ reprojection_error² }
+//!     inliers = { i : |project(Mᵢ; pose) − pᵢ|² ≤ reprojection_error² }   (4 points at a time; stop once
+//!               n − misses ≤ max(best, 4): that model can no longer be kept, so the result is unchanged)
 //!     more inliers than the best so far → keep; niters = ⌈log(1 − confidence) / log(1 − w⁵)⌉, w = inlier ratio
 //! pose = solve_pnp(inliers of the best sample, extrinsic guess = its EPnP pose)       (final refinement)
 //! ```
