@@ -29,6 +29,8 @@
 
 use super::pyramid::{FlowPyramid, Level, check_win};
 use super::window::{self, Patch, Src};
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+use super::z512::{self, Patch16};
 use crate::criteria::TermCriteria;
 use crate::error::{Error, Result, check_finite};
 use crate::image::ImageView;
@@ -268,19 +270,51 @@ pub(crate) fn calc_impl(
         .enumerate()
         .for_each(|(c, ((np, st), er))| {
             SCRATCH.with(|s| {
-                let patch = &mut *s.borrow_mut();
+                let scratch = &mut *s.borrow_mut();
                 for k in 0..np.len() {
                     let i = c * CHUNK + k;
                     let g = if r.use_initial { guess.map(|g| g[i]) } else { None };
-                    (np[k], st[k], er[k]) = ctx.track(prev_pts[i], g, patch);
+                    (np[k], st[k], er[k]) = ctx.track(prev_pts[i], g, scratch);
                 }
             })
         });
     Ok(())
 }
 
+/// Per-thread patch buffers, one per family of window loops.
+#[derive(Default)]
+struct Scratch {
+    patch: Patch,
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+    p16: Patch16,
+}
+
 thread_local! {
-    static SCRATCH: RefCell<Patch> = RefCell::new(Patch::default());
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// The window loops a call runs: the scalar oracle, `wide` `i32x8` lanes, or (AVX-512 builds, windows up to
+/// 31 × 31) `i16x32` lanes. All three give bit-identical results.
+#[derive(Clone, Copy, PartialEq)]
+enum Loops {
+    Scalar,
+    Wide,
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+    Z512,
+}
+
+impl Loops {
+    fn pick(level: SimdLevel, win: (usize, usize)) -> Loops {
+        match level {
+            SimdLevel::Scalar => Loops::Scalar,
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+            SimdLevel::Wide if win.0 <= z512::MAX_WIN && win.1 <= z512::MAX_WIN => Loops::Z512,
+            SimdLevel::Wide => {
+                let _ = win;
+                Loops::Wide
+            }
+        }
+    }
 }
 
 struct Ctx<'a> {
@@ -311,13 +345,19 @@ impl Ctx<'_> {
     }
 
     /// One point through every level: `(next point, status, err)`.
-    fn track(&self, prev_pt: Vec2, guess: Option<Vec2>, patch: &mut Patch) -> (Vec2, bool, f32) {
+    fn track(&self, prev_pt: Vec2, guess: Option<Vec2>, scratch: &mut Scratch) -> (Vec2, bool, f32) {
         let r = &self.r;
         let (ww, wh) = r.win;
         let half = Vec2::new((ww - 1) as f32 * 0.5, (wh - 1) as f32 * 0.5);
         let (mut status, mut err) = (true, 0.0f32);
         let mut next_pt = Vec2::ZERO;
-        patch.prepare(ww, wh);
+        let loops = Loops::pick(self.level, r.win);
+        let patch = &mut scratch.patch;
+        match loops {
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+            Loops::Z512 => scratch.p16.prepare(ww, wh),
+            _ => patch.prepare(ww, wh),
+        }
         for l in (0..=self.max_level).rev() {
             let scale = (1.0 / f64::from(1u32 << l)) as f32;
             let mut p = prev_pt * scale;
@@ -336,13 +376,18 @@ impl Ctx<'_> {
             let wt = window::weights(p.x - ip.0 as f32, p.y - ip.1 as f32);
             let img = Src { buf: &lp.img, stride: lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 1) };
             let der = Src { buf: &lp.deriv, stride: 2 * lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 2) };
-            let fast = self.level == SimdLevel::Wide;
-            if fast {
-                window::extract_fast(img, der, wt, patch, ww, wh);
-            } else {
-                window::extract_scalar(img, der, wt, patch, ww, wh);
-            }
-            let ia = window::a_sums(patch, ww, wh, fast);
+            let ia = match loops {
+                Loops::Scalar => {
+                    window::extract_scalar(img, der, wt, patch, ww, wh);
+                    window::a_sums(patch, ww, wh, false)
+                }
+                Loops::Wide => {
+                    window::extract_fast(img, der, wt, patch, ww, wh);
+                    window::a_sums(patch, ww, wh, true)
+                }
+                #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+                Loops::Z512 => z512::extract(img, der, wt, &mut scratch.p16),
+            };
             const FLT_SCALE: f32 = 1.0 / (1 << 20) as f32;
             let (a11, a12, a22) = (ia[0] * FLT_SCALE, ia[1] * FLT_SCALE, ia[2] * FLT_SCALE);
             let det = a11 * a22 - a12 * a12;
@@ -369,9 +414,11 @@ impl Ctx<'_> {
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
                 let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
-                let (ib1, ib2) = match self.level {
-                    SimdLevel::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
-                    SimdLevel::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
+                let (ib1, ib2) = match loops {
+                    Loops::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
+                    Loops::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+                    Loops::Z512 => z512::mismatch(jm, wt, &mut scratch.p16),
                 };
                 let (b1, b2) = (ib1 * FLT_SCALE, ib2 * FLT_SCALE);
                 let delta = Vec2::new((a12 * b2 - a22 * b1) * inv, (a12 * b1 - a11 * b2) * inv);
@@ -399,7 +446,11 @@ impl Ctx<'_> {
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
                 let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
-                let s = window::abs_diff_sum(jm, wt, patch, ww, wh);
+                let s = match loops {
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+                    Loops::Z512 => z512::abs_diff_sum(jm, wt, &scratch.p16),
+                    _ => window::abs_diff_sum(jm, wt, patch, ww, wh),
+                };
                 err = s as f32 / (32 * ww * wh) as f32;
             }
         }

@@ -11,12 +11,15 @@
 //! * [`Tracker`] — keeps pyramids between frames and offers a forward-backward check.
 //!
 //! Module map: `pyramid.rs` (levels, padding, Scharr), `window.rs` (the fixed-point window loops, scalar and
-//! `wide`), `lk.rs` (the per-point iteration), `tracker.rs` (frame-to-frame state).
+//! `wide`), `z512.rs` (the same loops in AVX-512BW
+//! `i16` lanes, windows up to 31 × 31, compiled when the build has AVX-512), `lk.rs` (the per-point iteration), `tracker.rs` (frame-to-frame state).
 
 mod lk;
 mod pyramid;
 mod tracker;
 mod window;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+mod z512;
 
 pub use lk::{LkOutput, LkParams, calc_optical_flow_pyr_lk, calc_optical_flow_pyr_lk_pyramids};
 pub use pyramid::{FlowPyramid, build_optical_flow_pyramid, pyramid_max_level};

@@ -1,0 +1,372 @@
+//! AVX-512BW window loops for windows up to 31 × 31: one 32-lane `i16` vector per window row.
+//!
+//! ```text
+//! extract:  I row   = pack((madd(zip(J00,J01), w01) + madd(zip(J10,J11), w23) + 2⁸) >> 9)     natural order
+//!           Ix, Iy  = same on the interleaved derivative pairs (>> 14), then de-interleaved by one vpermt2w
+//!                     into the "paired" order below;  A = OpenCV-order f32 sums of the products
+//! mismatch: d = J − I (i16), dp = d in paired order,  madd(dp, Ix) = OpenCV's pair sums dₖ·Ixₖ + dₖ₊₄·Ixₖ₊₄
+//!           whole groups: the f32×4 chain of OpenCV (lane k of group g = i32 lane 4g + k)
+//!           tail pixels:  exact i32 sum T and bound B = Σ|d|·|Ix|;  B < 2²⁴ ⇒ OpenCV's serial f32 sum equals T,
+//!                         else the serial f32 sum is replayed from the stored d row by row
+//! ```
+//!
+//! "Paired" order: inside each whole group of eight pixels the lanes hold pixels `0 4 1 5 2 6 3 7`, so that
+//! `vpmaddwd` adds exactly the two products OpenCV's SSE code adds before converting to f32; pixels past the last
+//! whole group keep their natural lanes. The values are the same integers and the f32 operations the same IEEE
+//! operations in the same order as [`super::window`]'s scalar oracle, so results are bit-identical to it (and so to
+//! OpenCV); `flow::tests` checks this on every width 1..=31. Measured against the `wide` (`i32x8`) loops on the bench
+//! (500 points, 21 × 21, 4 levels): see the commit message.
+//!
+//! Ranges: `|I|, |J| ≤ 255·32`, `|Ix|, |Iy| ≤ 16·255`, so `|d| ≤ 8160` fits `i16`, a `vpmaddwd` lane is at most
+//! 6.7e7 and 31 rows of them (the bound accumulator) stay below 2³¹.
+//!
+//! Compiled only when the build enables AVX-512BW and AVX-512VL (the workspace builds with `target-cpu=native`).
+
+use super::window::Src;
+use core::arch::x86_64::*;
+
+/// Widest (and tallest) window these loops take.
+pub(crate) const MAX_WIN: usize = 31;
+
+/// Lanes per row.
+const L: usize = 32;
+
+/// The prev-frame patch in `i16`: `I` in natural order, `Ix`, `Iy` and their absolute values in paired order,
+/// plus the last mismatch's `d` rows (natural order) for the rare serial replay; `32 × h` each, zero past `w`.
+#[derive(Default)]
+pub(crate) struct Patch16 {
+    w: usize,
+    h: usize,
+    i: Vec<i16>,
+    ix: Vec<i16>,
+    iy: Vec<i16>,
+    aix: Vec<i16>,
+    aiy: Vec<i16>,
+    d: Vec<i16>,
+    /// `vpermw` index from natural to paired order.
+    perm: [i16; L],
+    /// `vpermt2w` indices from the interleaved (Ix, Iy) pairs of 32 pixels to Ix / Iy in paired order.
+    px: [i16; L],
+    py: [i16; L],
+    /// The same to natural order.
+    nx: [i16; L],
+    ny: [i16; L],
+}
+
+/// Pixel held by lane `j` in paired order for a window whose whole groups end at `full`.
+fn paired(j: usize, full: usize) -> usize {
+    if j < full { 8 * (j / 8) + (j % 8) / 2 + (j % 2) * 4 } else { j }
+}
+
+impl Patch16 {
+    /// Sizes the buffers for a `w × h` window (`w, h ≤ MAX_WIN`), allocating only when it changes.
+    pub(crate) fn prepare(&mut self, w: usize, h: usize) {
+        debug_assert!(w <= MAX_WIN && h <= MAX_WIN);
+        if (self.w, self.h) == (w, h) && self.i.len() == L * h {
+            return;
+        }
+        (self.w, self.h) = (w, h);
+        for v in [&mut self.i, &mut self.ix, &mut self.iy, &mut self.aix, &mut self.aiy, &mut self.d] {
+            v.clear();
+            v.resize(L * h, 0);
+        }
+        let full = w / 8 * 8;
+        for j in 0..L {
+            let s = paired(j, full);
+            self.perm[j] = s as i16;
+            self.px[j] = (2 * s) as i16;
+            self.py[j] = (2 * s + 1) as i16;
+            self.nx[j] = (2 * j) as i16;
+            self.ny[j] = (2 * j + 1) as i16;
+        }
+    }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn load(v: &[i16], at: usize) -> __m512i {
+    let s = &v[at..at + L];
+    // SAFETY: `s` holds 32 i16 = 64 bytes; unaligned loads are allowed.
+    unsafe { _mm512_loadu_si512(s.as_ptr().cast()) }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn store(v: &mut [i16], at: usize, x: __m512i) {
+    let s = &mut v[at..at + L];
+    // SAFETY: `s` holds 32 i16 = 64 bytes; unaligned stores are allowed.
+    unsafe { _mm512_storeu_si512(s.as_mut_ptr().cast(), x) }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn idx(v: &[i16; L]) -> __m512i {
+    // SAFETY: 32 i16 = 64 bytes.
+    unsafe { _mm512_loadu_si512(v.as_ptr().cast()) }
+}
+
+/// A pair of `i16` weights `(lo, hi)` broadcast to every 32-bit lane.
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn pair(lo: i32, hi: i32) -> __m512i {
+    _mm512_set1_epi32((hi << 16) | (lo & 0xFFFF))
+}
+
+/// Row `x..x+w` and `x+1..x+w+1` of the u8 buffer at `at`, zero-extended to 32 `i16` lanes (zero past `w`).
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn row_u8(buf: &[u8], at: usize, m: __mmask32) -> (__m512i, __m512i) {
+    debug_assert!(at + (m.count_ones() as usize) < buf.len());
+    // SAFETY: the callers check that `at + w + 1 <= buf.len()` for every row read; masked-off bytes are not
+    // accessed (AVX-512 masked loads suppress faults there).
+    unsafe {
+        let p = buf.as_ptr().add(at).cast::<i8>();
+        (
+            _mm512_cvtepu8_epi16(_mm256_maskz_loadu_epi8(m, p)),
+            _mm512_cvtepu8_epi16(_mm256_maskz_loadu_epi8(m, p.add(1))),
+        )
+    }
+}
+
+/// `(Σ src·w + 2^(s−1)) >> s` for 32 pixels given the pixels `a0`, `a1` (row y, x and x+1) and `b0`, `b1` (row
+/// y+1); the result is packed to `i16` in natural order.
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn bilinear<const S: u32>(a0: __m512i, a1: __m512i, b0: __m512i, b1: __m512i, w01: __m512i, w23: __m512i) -> __m512i {
+    let r = _mm512_set1_epi32(1 << (S - 1));
+    let lo = _mm512_add_epi32(
+        _mm512_madd_epi16(_mm512_unpacklo_epi16(a0, a1), w01),
+        _mm512_add_epi32(_mm512_madd_epi16(_mm512_unpacklo_epi16(b0, b1), w23), r),
+    );
+    let hi = _mm512_add_epi32(
+        _mm512_madd_epi16(_mm512_unpackhi_epi16(a0, a1), w01),
+        _mm512_add_epi32(_mm512_madd_epi16(_mm512_unpackhi_epi16(b0, b1), w23), r),
+    );
+    _mm512_packs_epi32(_mm512_srai_epi32::<S>(lo), _mm512_srai_epi32::<S>(hi))
+}
+
+/// Masked load of 64 interleaved derivative words at `at` (two vectors, pixels 0..15 and 16..31) and the same one
+/// pixel (two words) further on.
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn row_deriv(buf: &[i16], at: usize, k0: __mmask32, k1: __mmask32) -> [__m512i; 4] {
+    // SAFETY: the callers check that `at + 2w + 2 <= buf.len()` for every row read; only words below 2w from each
+    // start are enabled in `k0`/`k1`, masked-off words are not accessed.
+    unsafe {
+        let p = buf.as_ptr().add(at);
+        [
+            _mm512_maskz_loadu_epi16(k0, p),
+            _mm512_maskz_loadu_epi16(k1, p.add(32)),
+            _mm512_maskz_loadu_epi16(k0, p.add(2)),
+            _mm512_maskz_loadu_epi16(k1, p.add(34)),
+        ]
+    }
+}
+
+/// 128-bit lane `c` (0..=3) of `v`.
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn lane(v: __m512, c: usize) -> __m128 {
+    match c {
+        0 => _mm512_castps512_ps128(v),
+        1 => _mm512_extractf32x4_ps::<1>(v),
+        2 => _mm512_extractf32x4_ps::<2>(v),
+        _ => _mm512_extractf32x4_ps::<3>(v),
+    }
+}
+
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn hsum_cv(q: __m128) -> f32 {
+    let mut a = [0.0f32; 4];
+    // SAFETY: `a` holds four f32.
+    unsafe { _mm_storeu_ps(a.as_mut_ptr(), q) };
+    (a[0] + a[2]) + (a[1] + a[3])
+}
+
+fn masks(w: usize) -> (__mmask32, __mmask32, __mmask32) {
+    let m = (1u32 << w) - 1;
+    let k0 = if 2 * w >= 32 { u32::MAX } else { (1u32 << (2 * w)) - 1 };
+    let k1 = if 2 * w > 32 { (1u32 << (2 * w - 32)) - 1 } else { 0 };
+    (m, k0, k1)
+}
+
+/// Extracts the patch at `img`/`der` with weights `wt` and returns `[A11, A12, A22]` (unscaled f32 sums in
+/// OpenCV's order, as [`super::window::a_sums`]).
+pub(crate) fn extract(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Patch16) -> [f32; 3] {
+    // SAFETY: this module is compiled only when the build enables AVX-512F/BW/VL (see `flow/mod.rs`).
+    unsafe { extract_avx512(img, der, wt, p) }
+}
+
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Patch16) -> [f32; 3] {
+    let (w, h) = (p.w, p.h);
+    assert!(w >= 1 && img.at + h * img.stride + w < img.buf.len() && der.at + h * der.stride + 2 * w + 2 <= der.buf.len());
+    let (m, k0, k1) = masks(w);
+    let (w01, w23) = (pair(wt[0], wt[1]), pair(wt[2], wt[3]));
+    let full = w / 8 * 8;
+    let (px, py, nx, ny) = (idx(&p.px), idx(&p.py), idx(&p.nx), idx(&p.ny));
+    let (mut a11, mut a12, mut a22) = (_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps());
+    let (mut t11, mut t12, mut t22) = (0.0f32, 0.0f32, 0.0f32);
+    let (mut i0, mut i1) = row_u8(img.buf, img.at, m);
+    let mut g0 = row_deriv(der.buf, der.at, k0, k1);
+    let upper = full >= 16;
+    for y in 0..h {
+        let (j0, j1) = row_u8(img.buf, img.at + (y + 1) * img.stride, m);
+        store(&mut p.i, y * L, bilinear::<9>(i0, i1, j0, j1, w01, w23));
+        (i0, i1) = (j0, j1);
+        let g1 = row_deriv(der.buf, der.at + (y + 1) * der.stride, k0, k1);
+        let lo = bilinear::<14>(g0[0], g0[2], g1[0], g1[2], w01, w23);
+        let hi = bilinear::<14>(g0[1], g0[3], g1[1], g1[3], w01, w23);
+        g0 = g1;
+        let ix = _mm512_maskz_permutex2var_epi16(m, lo, px, hi);
+        let iy = _mm512_maskz_permutex2var_epi16(m, lo, py, hi);
+        store(&mut p.ix, y * L, ix);
+        store(&mut p.iy, y * L, iy);
+        store(&mut p.aix, y * L, _mm512_abs_epi16(ix));
+        store(&mut p.aiy, y * L, _mm512_abs_epi16(iy));
+        // Products per pixel in natural order, as i32: pixels 0..15 and 16..31.
+        let xn = _mm512_maskz_permutex2var_epi16(m, lo, nx, hi);
+        let yn = _mm512_maskz_permutex2var_epi16(m, lo, ny, hi);
+        let halves = |v: __m512i| {
+            (_mm512_cvtepi16_epi32(_mm512_castsi512_si256(v)), _mm512_cvtepi16_epi32(_mm512_extracti64x4_epi64::<1>(v)))
+        };
+        let ((x0, x1), (y0, y1)) = (halves(xn), halves(yn));
+        let (xx0, xy0, yy0) = (_mm512_mullo_epi32(x0, x0), _mm512_mullo_epi32(x0, y0), _mm512_mullo_epi32(y0, y0));
+        let (xx1, xy1, yy1) = (_mm512_mullo_epi32(x1, x1), _mm512_mullo_epi32(x1, y1), _mm512_mullo_epi32(y1, y1));
+        let f = |v: __m512i| _mm512_cvtepi32_ps(v);
+        let (fxx0, fxy0, fyy0) = (f(xx0), f(xy0), f(yy0));
+        for c in 0..(full / 4).min(4) {
+            a11 = _mm_add_ps(a11, lane(fxx0, c));
+            a12 = _mm_add_ps(a12, lane(fxy0, c));
+            a22 = _mm_add_ps(a22, lane(fyy0, c));
+        }
+        if upper {
+            let (fxx1, fxy1, fyy1) = (f(xx1), f(xy1), f(yy1));
+            for c in 4..full / 4 {
+                a11 = _mm_add_ps(a11, lane(fxx1, c - 4));
+                a12 = _mm_add_ps(a12, lane(fxy1, c - 4));
+                a22 = _mm_add_ps(a22, lane(fyy1, c - 4));
+            }
+        }
+        if full < w {
+            // The row's remaining pixels, in order, into one f32 each (OpenCV's scalar tail).
+            let (sxx, sxy, syy) = if upper { (xx1, xy1, yy1) } else { (xx0, xy0, yy0) };
+            let (mut a, mut b, mut c) = ([0i32; 16], [0i32; 16], [0i32; 16]);
+            // SAFETY: each array holds sixteen i32 = 64 bytes.
+            unsafe {
+                _mm512_storeu_si512(a.as_mut_ptr().cast(), sxx);
+                _mm512_storeu_si512(b.as_mut_ptr().cast(), sxy);
+                _mm512_storeu_si512(c.as_mut_ptr().cast(), syy);
+            }
+            let base = if upper { 16 } else { 0 };
+            for x in full - base..w - base {
+                t11 += a[x] as f32;
+                t12 += b[x] as f32;
+                t22 += c[x] as f32;
+            }
+        }
+    }
+    [t11 + hsum_cv(a11), t12 + hsum_cv(a12), t22 + hsum_cv(a22)]
+}
+
+/// `(Σ diff·Ix, Σ diff·Iy)` of the next-frame window at `img` with weights `wt`, as
+/// [`super::window::mismatch_scalar`] (bit-identical).
+pub(crate) fn mismatch(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32) {
+    // SAFETY: this module is compiled only when the build enables AVX-512F/BW/VL (see `flow/mod.rs`).
+    unsafe { mismatch_avx512(img, wt, p) }
+}
+
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32) {
+    let (w, h) = (p.w, p.h);
+    assert!(w >= 1 && img.at + h * img.stride + w < img.buf.len());
+    let m = masks(w).0;
+    let (w01, w23) = (pair(wt[0], wt[1]), pair(wt[2], wt[3]));
+    let full = w / 8 * 8;
+    let groups = full / 8;
+    let perm = idx(&p.perm);
+    let (mut qx, mut qy) = (_mm_setzero_ps(), _mm_setzero_ps());
+    let zero = _mm512_setzero_si512();
+    let (mut sx, mut sy, mut bx, mut by) = (zero, zero, zero, zero);
+    let (mut j0, mut j1) = row_u8(img.buf, img.at, m);
+    for y in 0..h {
+        let (k0, k1) = row_u8(img.buf, img.at + (y + 1) * img.stride, m);
+        let jv = bilinear::<9>(j0, j1, k0, k1, w01, w23);
+        (j0, j1) = (k0, k1);
+        let d = _mm512_sub_epi16(jv, load(&p.i, y * L));
+        store(&mut p.d, y * L, d);
+        let dp = _mm512_permutexvar_epi16(perm, d);
+        let (ix, iy) = (load(&p.ix, y * L), load(&p.iy, y * L));
+        let (mx, my) = (_mm512_madd_epi16(dp, ix), _mm512_madd_epi16(dp, iy));
+        if groups > 0 {
+            let (fx, fy) = (_mm512_cvtepi32_ps(mx), _mm512_cvtepi32_ps(my));
+            for g in 0..groups {
+                qx = _mm_add_ps(qx, lane(fx, g));
+                qy = _mm_add_ps(qy, lane(fy, g));
+            }
+        }
+        sx = _mm512_add_epi32(sx, mx);
+        sy = _mm512_add_epi32(sy, my);
+        let ad = _mm512_abs_epi16(dp);
+        bx = _mm512_add_epi32(bx, _mm512_madd_epi16(ad, load(&p.aix, y * L)));
+        by = _mm512_add_epi32(by, _mm512_madd_epi16(ad, load(&p.aiy, y * L)));
+    }
+    let (t1, t2) = if full < w {
+        let arr = |v: __m512i| {
+            let mut a = [0i32; 16];
+            // SAFETY: `a` holds sixteen i32 = 64 bytes.
+            unsafe { _mm512_storeu_si512(a.as_mut_ptr().cast(), v) };
+            a[full / 2..].iter().map(|&x| i64::from(x)).sum::<i64>()
+        };
+        const EXACT: i64 = 1 << 24;
+        let (ex, ey) = (arr(bx) < EXACT, arr(by) < EXACT);
+        let (mut t1, mut t2) = (arr(sx) as f32, arr(sy) as f32);
+        if !(ex && ey) {
+            // Some partial sum may not be an exact f32: replay OpenCV's serial sum.
+            let (mut r1, mut r2) = (0.0f32, 0.0f32);
+            for y in 0..h {
+                for x in full..w {
+                    let dv = i32::from(p.d[y * L + x]);
+                    r1 += (dv * i32::from(p.ix[y * L + x])) as f32;
+                    r2 += (dv * i32::from(p.iy[y * L + x])) as f32;
+                }
+            }
+            if !ex {
+                t1 = r1;
+            }
+            if !ey {
+                t2 = r2;
+            }
+        }
+        (t1, t2)
+    } else {
+        (0.0, 0.0)
+    };
+    (t1 + hsum_cv(qx), t2 + hsum_cv(qy))
+}
+
+/// `Σ |diff|` over the window at `img` (the LK error numerator), as [`super::window::abs_diff_sum`].
+pub(crate) fn abs_diff_sum(img: Src<'_, u8>, wt: [i32; 4], p: &Patch16) -> i64 {
+    // SAFETY: this module is compiled only when the build enables AVX-512F/BW/VL (see `flow/mod.rs`).
+    unsafe { abs_diff_sum_avx512(img, wt, p) }
+}
+
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn abs_diff_sum_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &Patch16) -> i64 {
+    let (w, h) = (p.w, p.h);
+    assert!(w >= 1 && img.at + h * img.stride + w < img.buf.len());
+    let m = masks(w).0;
+    let (w01, w23) = (pair(wt[0], wt[1]), pair(wt[2], wt[3]));
+    let ones = _mm512_set1_epi16(1);
+    let mut s = _mm512_setzero_si512();
+    let (mut j0, mut j1) = row_u8(img.buf, img.at, m);
+    for y in 0..h {
+        let (k0, k1) = row_u8(img.buf, img.at + (y + 1) * img.stride, m);
+        let jv = bilinear::<9>(j0, j1, k0, k1, w01, w23);
+        (j0, j1) = (k0, k1);
+        let d = _mm512_abs_epi16(_mm512_sub_epi16(jv, load(&p.i, y * L)));
+        s = _mm512_add_epi32(s, _mm512_madd_epi16(d, ones));
+    }
+    i64::from(_mm512_reduce_add_epi32(s))
+}
