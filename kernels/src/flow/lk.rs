@@ -24,8 +24,9 @@
 //! windows 9, 15, 21, 31; max_level 0..4; ~400 GFTT points plus 28 points on, near and outside the borders):
 //! 59 920 point-runs, status 100 % equal, next points and err identical (max |Δ| = 0).
 //!
-//! Parallelism: points are independent and run on the rayon pool in chunks; each point goes through all levels in
-//! one task, so results do not depend on the thread count. Per-thread scratch is kept in a thread-local buffer.
+//! Parallelism: points are independent and run on the rayon pool in chunks, in order of their row so that
+//! consecutive points share cached image bands; each point goes through all levels in one task, so results depend
+//! neither on the thread count nor on the order. Per-thread scratch is kept in a thread-local buffer.
 
 use super::pyramid::{FlowPyramid, Level, check_win};
 use super::window::{self, Patch, Src};
@@ -263,22 +264,48 @@ pub(crate) fn calc_impl(
     out.err.resize(n, 0.0);
     let ctx = Ctx { prev, next, r, max_level, level };
     const CHUNK: usize = 16;
-    out.next_pts
-        .par_chunks_mut(CHUNK)
-        .zip(out.status.par_chunks_mut(CHUNK))
-        .zip(out.err.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, ((np, st), er))| {
+    // Points run in order of their row (then column), so consecutive points read overlapping bands of every level
+    // and their windows are mostly in cache; a point's result does not depend on the order, so the output is the
+    // same. The order and the results in that order are per-thread buffers of the caller (fresh ones when a call is
+    // nested through rayon work stealing).
+    let mut run = |order: &mut Vec<u32>, res: &mut Vec<(Vec2, bool, f32)>| {
+        order.clear();
+        order.extend(0..n as u32);
+        // Saturating casts: points are finite (checked), far-away ones sort to the ends.
+        order.sort_unstable_by_key(|&i| {
+            let p = prev_pts[i as usize];
+            (p.y as i32, p.x as i32, i)
+        });
+        res.clear();
+        res.resize(n, (Vec2::ZERO, true, 0.0));
+        res.par_chunks_mut(CHUNK).zip(order.par_chunks(CHUNK)).for_each(|(rs, ids)| {
             SCRATCH.with(|s| {
                 let scratch = &mut *s.borrow_mut();
-                for k in 0..np.len() {
-                    let i = c * CHUNK + k;
+                for (o, &i) in rs.iter_mut().zip(ids) {
+                    let i = i as usize;
                     let g = if r.use_initial { guess.map(|g| g[i]) } else { None };
-                    (np[k], st[k], er[k]) = ctx.track(prev_pts[i], g, scratch);
+                    *o = ctx.track(prev_pts[i], g, scratch);
                 }
             })
         });
+        for (&i, &(p, st, e)) in order.iter().zip(res.iter()) {
+            let i = i as usize;
+            (out.next_pts[i], out.status[i], out.err[i]) = (p, st, e);
+        }
+    };
+    ORDER.with(|c| match c.try_borrow_mut() {
+        Ok(mut b) => {
+            let (order, res) = &mut *b;
+            run(order, res)
+        }
+        Err(_) => run(&mut Vec::new(), &mut Vec::new()),
+    });
     Ok(())
+}
+
+thread_local! {
+    /// The processing order of [`calc_impl`] and its results in that order.
+    static ORDER: RefCell<(Vec<u32>, Vec<(Vec2, bool, f32)>)> = RefCell::new(Default::default());
 }
 
 /// Per-thread patch buffers, one per family of window loops.

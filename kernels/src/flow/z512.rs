@@ -48,9 +48,9 @@ pub(crate) struct Patch16 {
     /// `vpermt2w` indices from the interleaved (Ix, Iy) pairs of 32 pixels to Ix / Iy in paired order.
     px: [i16; L],
     py: [i16; L],
-    /// The same to natural order.
-    nx: [i16; L],
-    ny: [i16; L],
+    /// `vpermt2ps` / `vpermps` indices that lay out the tail pixels' products as (A11, A12, A22, 0) quadruples:
+    /// pixels 0..3 of the tail (entries 0, 1), pixels 4..7 (entries 2, 3).
+    tidx: [[i32; 16]; 4],
 }
 
 /// Pixel held by lane `j` in paired order for a window whose whole groups end at `full`.
@@ -76,8 +76,16 @@ impl Patch16 {
             self.perm[j] = s as i16;
             self.px[j] = (2 * s) as i16;
             self.py[j] = (2 * s + 1) as i16;
-            self.nx[j] = (2 * j) as i16;
-            self.ny[j] = (2 * j + 1) as i16;
+        }
+        // Tail pixels start at lane `full` of the products of pixels 0..15, or `full − 16` of 16..31.
+        let t0 = if full >= 16 { full - 16 } else { full } as i32;
+        for q in 0..2 {
+            for j in 0..4 {
+                let px = t0 + 4 * q as i32 + j as i32;
+                let (a, b) = (&mut self.tidx[2 * q], j * 4);
+                (a[b], a[b + 1]) = (px.min(15), (16 + px).min(31));
+                self.tidx[2 * q + 1][b + 2] = px.min(15);
+            }
         }
     }
 }
@@ -205,9 +213,15 @@ fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Pat
     let (m, k0, k1) = masks(w);
     let (w01, w23) = (pair(wt[0], wt[1]), pair(wt[2], wt[3]));
     let full = w / 8 * 8;
-    let (px, py, nx, ny) = (idx(&p.px), idx(&p.py), idx(&p.nx), idx(&p.ny));
+    let (px, py) = (idx(&p.px), idx(&p.py));
     let (mut a11, mut a12, mut a22) = (_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps());
-    let (mut t11, mut t12, mut t22) = (0.0f32, 0.0f32, 0.0f32);
+    let mut tail = _mm_setzero_ps();
+    let lo16 = _mm512_set1_epi32(0xFFFF);
+    let tidx: [__m512i; 4] = std::array::from_fn(|k| {
+        // SAFETY: sixteen i32 = 64 bytes.
+        unsafe { _mm512_loadu_si512(p.tidx[k].as_ptr().cast()) }
+    });
+    let mut tq = [[0.0f32; 16]; 2];
     let (mut i0, mut i1) = row_u8(img.buf, img.at, m);
     let mut g0 = row_deriv(der.buf, der.at, k0, k1);
     let upper = full >= 16;
@@ -225,48 +239,51 @@ fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Pat
         store(&mut p.iy, y * L, iy);
         store(&mut p.aix, y * L, _mm512_abs_epi16(ix));
         store(&mut p.aiy, y * L, _mm512_abs_epi16(iy));
-        // Products per pixel in natural order, as i32: pixels 0..15 and 16..31.
-        let xn = _mm512_maskz_permutex2var_epi16(m, lo, nx, hi);
-        let yn = _mm512_maskz_permutex2var_epi16(m, lo, ny, hi);
-        let halves = |v: __m512i| {
-            (_mm512_cvtepi16_epi32(_mm512_castsi512_si256(v)), _mm512_cvtepi16_epi32(_mm512_extracti64x4_epi64::<1>(v)))
+        // Products per pixel in natural order: i32 lane x of `lo` (pixels 0..15) and `hi` (16..31) holds the pair
+        // (Ix, Iy) of pixel x; one vpmaddwd per product with the other word zeroed.
+        let prods = |g: __m512i| {
+            let (gx, gy) = (_mm512_and_si512(g, lo16), _mm512_srli_epi32::<16>(g));
+            let f = |a: __m512i, b: __m512i| _mm512_cvtepi32_ps(_mm512_madd_epi16(a, b));
+            (f(gx, gx), f(gx, gy), f(gy, gy))
         };
-        let ((x0, x1), (y0, y1)) = (halves(xn), halves(yn));
-        let (xx0, xy0, yy0) = (_mm512_mullo_epi32(x0, x0), _mm512_mullo_epi32(x0, y0), _mm512_mullo_epi32(y0, y0));
-        let (xx1, xy1, yy1) = (_mm512_mullo_epi32(x1, x1), _mm512_mullo_epi32(x1, y1), _mm512_mullo_epi32(y1, y1));
-        let f = |v: __m512i| _mm512_cvtepi32_ps(v);
-        let (fxx0, fxy0, fyy0) = (f(xx0), f(xy0), f(yy0));
+        let (fxx0, fxy0, fyy0) = prods(lo);
         for c in 0..(full / 4).min(4) {
             a11 = _mm_add_ps(a11, lane(fxx0, c));
             a12 = _mm_add_ps(a12, lane(fxy0, c));
             a22 = _mm_add_ps(a22, lane(fyy0, c));
         }
-        if upper {
-            let (fxx1, fxy1, fyy1) = (f(xx1), f(xy1), f(yy1));
+        let (tx, txy, ty) = if w > 16 {
+            let (fxx1, fxy1, fyy1) = prods(hi);
             for c in 4..full / 4 {
                 a11 = _mm_add_ps(a11, lane(fxx1, c - 4));
                 a12 = _mm_add_ps(a12, lane(fxy1, c - 4));
                 a22 = _mm_add_ps(a22, lane(fyy1, c - 4));
             }
-        }
+            if upper { (fxx1, fxy1, fyy1) } else { (fxx0, fxy0, fyy0) }
+        } else {
+            (fxx0, fxy0, fyy0)
+        };
         if full < w {
-            // The row's remaining pixels, in order, into one f32 each (OpenCV's scalar tail).
-            let (sxx, sxy, syy) = if upper { (xx1, xy1, yy1) } else { (xx0, xy0, yy0) };
-            let (mut a, mut b, mut c) = ([0i32; 16], [0i32; 16], [0i32; 16]);
-            // SAFETY: each array holds sixteen i32 = 64 bytes.
-            unsafe {
-                _mm512_storeu_si512(a.as_mut_ptr().cast(), sxx);
-                _mm512_storeu_si512(b.as_mut_ptr().cast(), sxy);
-                _mm512_storeu_si512(c.as_mut_ptr().cast(), syy);
+            // The row's remaining pixels, in order, into one f32 each (OpenCV's scalar tail): the three sums run as
+            // lanes 0..2 of one f32x4, fed from (A11, A12, A22, 0) quadruples laid out by two permutes per four
+            // pixels.
+            for (q, t) in tq.iter_mut().enumerate() {
+                let v = _mm512_maskz_permutex2var_ps(0x3333, tx, tidx[2 * q], txy);
+                let v = _mm512_mask_permutexvar_ps(v, 0x4444, tidx[2 * q + 1], ty);
+                // SAFETY: `t` holds sixteen f32 = 64 bytes.
+                unsafe { _mm512_storeu_ps(t.as_mut_ptr(), v) };
             }
-            let base = if upper { 16 } else { 0 };
-            for x in full - base..w - base {
-                t11 += a[x] as f32;
-                t12 += b[x] as f32;
-                t22 += c[x] as f32;
+            for j in 0..w - full {
+                let t = &tq[j / 4][4 * (j % 4)..4 * (j % 4) + 4];
+                // SAFETY: `t` holds four f32.
+                tail = _mm_add_ps(tail, unsafe { _mm_loadu_ps(t.as_ptr()) });
             }
         }
     }
+    let mut t = [0.0f32; 4];
+    // SAFETY: `t` holds four f32.
+    unsafe { _mm_storeu_ps(t.as_mut_ptr(), tail) };
+    let (t11, t12, t22) = (t[0], t[1], t[2]);
     [t11 + hsum_cv(a11), t12 + hsum_cv(a12), t22 + hsum_cv(a22)]
 }
 
