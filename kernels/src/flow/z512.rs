@@ -5,9 +5,9 @@
 //!           Ix, Iy  = same on the interleaved derivative pairs (>> 14), then de-interleaved by one vpermt2w
 //!                     into the "paired" order below;  A = OpenCV-order f32 sums of the products
 //! mismatch: d = J − I (i16), dp = d in paired order,  madd(dp, Ix) = OpenCV's pair sums dₖ·Ixₖ + dₖ₊₄·Ixₖ₊₄
-//!           whole groups: the f32×4 chain of OpenCV (lane k of group g = i32 lane 4g + k)
-//!           tail pixels:  exact i32 sum T and bound B = Σ|d|·|Ix|;  B < 2²⁴ ⇒ OpenCV's serial f32 sum equals T,
-//!                         else the serial f32 sum is replayed from the stored d row by row
+//!           whole groups: OpenCV's f32×4 chain (lane k of group g = i32 lane 4g + k);  tail: its serial f32 sum
+//!           each as an exact i32 sum S with the bound B = Σ|d|·|Ix|: B < 2²⁴ ⇒ every partial f32 sum is exact, so
+//!           the chain equals S; else the chain is replayed from the stored pair sums / d rows
 //! ```
 //!
 //! "Paired" order: inside each whole group of eight pixels the lanes hold pixels `0 4 1 5 2 6 3 7`, so that
@@ -43,6 +43,8 @@ pub(crate) struct Patch16 {
     aix: Vec<i16>,
     aiy: Vec<i16>,
     d: Vec<i16>,
+    /// The last mismatch's pair sums, per row 16 for x then 16 for y (for the replay of the group chain).
+    m: Vec<i32>,
     /// `vpermw` index from natural to paired order.
     perm: [i16; L],
     /// `vpermt2w` indices from the interleaved (Ix, Iy) pairs of 32 pixels to Ix / Iy in paired order.
@@ -70,6 +72,8 @@ impl Patch16 {
             v.clear();
             v.resize(L * h, 0);
         }
+        self.m.clear();
+        self.m.resize(L * h, 0);
         let full = w / 8 * 8;
         for j in 0..L {
             let s = paired(j, full);
@@ -303,7 +307,6 @@ fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32
     let full = w / 8 * 8;
     let groups = full / 8;
     let perm = idx(&p.perm);
-    let (mut qx, mut qy) = (_mm_setzero_ps(), _mm_setzero_ps());
     let zero = _mm512_setzero_si512();
     let (mut sx, mut sy, mut bx, mut by) = (zero, zero, zero, zero);
     let (mut j0, mut j1) = row_u8(img.buf, img.at, m);
@@ -316,12 +319,11 @@ fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32
         let dp = _mm512_permutexvar_epi16(perm, d);
         let (ix, iy) = (load(&p.ix, y * L), load(&p.iy, y * L));
         let (mx, my) = (_mm512_madd_epi16(dp, ix), _mm512_madd_epi16(dp, iy));
-        if groups > 0 {
-            let (fx, fy) = (_mm512_cvtepi32_ps(mx), _mm512_cvtepi32_ps(my));
-            for g in 0..groups {
-                qx = _mm_add_ps(qx, lane(fx, g));
-                qy = _mm_add_ps(qy, lane(fy, g));
-            }
+        // SAFETY: row `y` of `p.m` holds 32 i32: the 16 pair sums of x, then those of y.
+        unsafe {
+            let r = p.m[y * L..y * L + L].as_mut_ptr();
+            _mm512_storeu_si512(r.cast(), mx);
+            _mm512_storeu_si512(r.add(16).cast(), my);
         }
         sx = _mm512_add_epi32(sx, mx);
         sy = _mm512_add_epi32(sy, my);
@@ -329,16 +331,42 @@ fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32
         bx = _mm512_add_epi32(bx, _mm512_madd_epi16(ad, load(&p.aix, y * L)));
         by = _mm512_add_epi32(by, _mm512_madd_epi16(ad, load(&p.aiy, y * L)));
     }
+    let arr = |v: __m512i| {
+        let mut a = [0i32; 16];
+        // SAFETY: `a` holds sixteen i32 = 64 bytes.
+        unsafe { _mm512_storeu_si512(a.as_mut_ptr().cast(), v) };
+        a.map(i64::from)
+    };
+    const EXACT: i64 = 1 << 24;
+    let (sx, sy, bx, by) = (arr(sx), arr(sy), arr(bx), arr(by));
+    // Whole groups: f32 lane k adds the pair sums of i32 lanes 4g + k, g = 0.., row after row. When their absolute
+    // values add up to less than 2²⁴ every partial sum is an exact f32, so the lane is the exact integer sum;
+    // otherwise the chain is replayed from the stored pair sums.
+    let group_lanes = |s: &[i64; 16], b: &[i64; 16], off: usize| -> __m128 {
+        let lane_sum = |v: &[i64; 16], k: usize| (0..groups).map(|g| v[4 * g + k]).sum::<i64>();
+        if (0..4).all(|k| lane_sum(b, k) < EXACT) {
+            _mm_setr_ps(lane_sum(s, 0) as f32, lane_sum(s, 1) as f32, lane_sum(s, 2) as f32, lane_sum(s, 3) as f32)
+        } else {
+            let mut q = _mm_setzero_ps();
+            for y in 0..h {
+                for g in 0..groups {
+                    let r = &p.m[y * L + off + 4 * g..y * L + off + 4 * g + 4];
+                    // SAFETY: `r` holds four i32.
+                    q = _mm_add_ps(q, _mm_cvtepi32_ps(unsafe { _mm_loadu_si128(r.as_ptr().cast()) }));
+                }
+            }
+            q
+        }
+    };
+    let (qx, qy) = if groups > 0 {
+        (group_lanes(&sx, &bx, 0), group_lanes(&sy, &by, 16))
+    } else {
+        (_mm_setzero_ps(), _mm_setzero_ps())
+    };
     let (t1, t2) = if full < w {
-        let arr = |v: __m512i| {
-            let mut a = [0i32; 16];
-            // SAFETY: `a` holds sixteen i32 = 64 bytes.
-            unsafe { _mm512_storeu_si512(a.as_mut_ptr().cast(), v) };
-            a[full / 2..].iter().map(|&x| i64::from(x)).sum::<i64>()
-        };
-        const EXACT: i64 = 1 << 24;
-        let (ex, ey) = (arr(bx) < EXACT, arr(by) < EXACT);
-        let (mut t1, mut t2) = (arr(sx) as f32, arr(sy) as f32);
+        let tail = |v: &[i64; 16]| v[full / 2..].iter().sum::<i64>();
+        let (ex, ey) = (tail(&bx) < EXACT, tail(&by) < EXACT);
+        let (mut t1, mut t2) = (tail(&sx) as f32, tail(&sy) as f32);
         if !(ex && ey) {
             // Some partial sum may not be an exact f32: replay OpenCV's serial sum.
             let (mut r1, mut r2) = (0.0f32, 0.0f32);
