@@ -166,8 +166,14 @@ pub fn calc_optical_flow_pyr_lk(
     }
     resolve(WHAT, params)?;
     let run = |pp: &mut FlowPyramid, np: &mut FlowPyramid| -> Result<LkOutput> {
-        pp.rebuild(prev, params.win_size, params.max_level, true)?;
-        np.rebuild(next, params.win_size, params.max_level, false)?;
+        // The two pyramids are independent: with two or more threads they build side by side (each level's rows
+        // may split further), which keeps both threads busy on the small levels too.
+        let (a, b) = rayon::join(
+            || pp.rebuild(prev, params.win_size, params.max_level, true),
+            || np.rebuild(next, params.win_size, params.max_level, false),
+        );
+        a?;
+        b?;
         let mut out = LkOutput::default();
         calc_optical_flow_pyr_lk_pyramids(pp, np, prev_pts, guess, params, &mut out)?;
         Ok(out)

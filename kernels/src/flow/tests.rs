@@ -265,9 +265,8 @@ fn z512_loops_equal_scalar() {
             for (amp, seed) in [(16i16, 0u64), (1, 5)] {
                 let stride = w + 20 + (w % 3);
                 let rows = h + 2;
-                let soft = |v: Vec<u8>| -> Vec<u8> {
-                    if amp == 1 { v.iter().map(|&x| 120 + x / 32).collect() } else { v }
-                };
+                let soft =
+                    |v: Vec<u8>| -> Vec<u8> { if amp == 1 { v.iter().map(|&x| 120 + x / 32).collect() } else { v } };
                 let img = soft(noise(stride * rows, (w * 31 + h) as u64 + seed));
                 let nxt = soft(noise(stride * rows, (w * 37 + h) as u64 + 1 + seed));
                 let der: Vec<i16> = noise(2 * stride * rows, (w + h) as u64 + seed)

@@ -213,7 +213,9 @@ pub(crate) fn extract(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
 fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Patch16) -> [f32; 3] {
     let (w, h) = (p.w, p.h);
-    assert!(w >= 1 && img.at + h * img.stride + w < img.buf.len() && der.at + h * der.stride + 2 * w + 2 <= der.buf.len());
+    assert!(
+        w >= 1 && img.at + h * img.stride + w < img.buf.len() && der.at + h * der.stride + 2 * w + 2 <= der.buf.len()
+    );
     let (m, k0, k1) = masks(w);
     let (w01, w23) = (pair(wt[0], wt[1]), pair(wt[2], wt[3]));
     let full = w / 8 * 8;
