@@ -274,7 +274,7 @@ pub(crate) fn calc_impl(
     // and their windows are mostly in cache; a point's result does not depend on the order, so the output is the
     // same. The order and the results in that order are per-thread buffers of the caller (fresh ones when a call is
     // nested through rayon work stealing).
-    let mut run = |order: &mut Vec<u32>, res: &mut Vec<(Vec2, bool, f32)>| {
+    let mut run = |order: &mut Vec<u32>, res: &mut Vec<PointResult>| {
         order.clear();
         order.extend(0..n as u32);
         // Saturating casts: points are finite (checked), far-away ones sort to the ends.
@@ -309,9 +309,12 @@ pub(crate) fn calc_impl(
     Ok(())
 }
 
+/// One point's `(next point, status, err)`.
+type PointResult = (Vec2, bool, f32);
+
 thread_local! {
     /// The processing order of [`calc_impl`] and its results in that order.
-    static ORDER: RefCell<(Vec<u32>, Vec<(Vec2, bool, f32)>)> = RefCell::new(Default::default());
+    static ORDER: RefCell<(Vec<u32>, Vec<PointResult>)> = RefCell::new(Default::default());
 }
 
 /// Per-thread patch buffers, one per family of window loops.
