@@ -14,8 +14,9 @@
 //! `vpmaddwd` adds exactly the two products OpenCV's SSE code adds before converting to f32; pixels past the last
 //! whole group keep their natural lanes. The values are the same integers and the f32 operations the same IEEE
 //! operations in the same order as [`super::window`]'s scalar oracle, so results are bit-identical to it (and so to
-//! OpenCV); `flow::tests` checks this on every width 1..=31. Measured against the `wide` (`i32x8`) loops on the bench
-//! (500 points, 21 × 21, 4 levels): see the commit message.
+//! OpenCV); `flow::tests` checks this on every width 1..=31. Measured on the bench (500 points, 21 × 21, 4 levels,
+//! 640×480, 1 thread, loaded 2-core AVX-512 machine): the whole call went from 0.84 to 0.31–0.51 of OpenCV's time
+//! with these loops plus the row-ordered points of `lk.rs`.
 //!
 //! Ranges: `|I|, |J| ≤ 255·32`, `|Ix|, |Iy| ≤ 16·255`, so `|d| ≤ 8160` fits `i16`, a `vpmaddwd` lane is at most
 //! 6.7e7 and 31 rows of them (the bound accumulator) stay below 2³¹.
