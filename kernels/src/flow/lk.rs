@@ -24,11 +24,14 @@
 //! windows 9, 15, 21, 31; max_level 0..4; ~400 GFTT points plus 28 points on, near and outside the borders):
 //! 59 920 point-runs, status 100 % equal, next points and err identical (max |Δ| = 0).
 //!
-//! Parallelism: points are independent and run on the rayon pool in chunks; each point goes through all levels in
-//! one task, so results do not depend on the thread count. Per-thread scratch is kept in a thread-local buffer.
+//! Parallelism: points are independent and run on the rayon pool in chunks, in order of their row so that
+//! consecutive points share cached image bands; each point goes through all levels in one task, so results depend
+//! neither on the thread count nor on the order. Per-thread scratch is kept in a thread-local buffer.
 
 use super::pyramid::{FlowPyramid, Level, check_win};
 use super::window::{self, Patch, Src};
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+use super::z512::{self, Patch16};
 use crate::criteria::TermCriteria;
 use crate::error::{Error, Result, check_finite};
 use crate::image::ImageView;
@@ -163,8 +166,14 @@ pub fn calc_optical_flow_pyr_lk(
     }
     resolve(WHAT, params)?;
     let run = |pp: &mut FlowPyramid, np: &mut FlowPyramid| -> Result<LkOutput> {
-        pp.rebuild(prev, params.win_size, params.max_level, true)?;
-        np.rebuild(next, params.win_size, params.max_level, false)?;
+        // The two pyramids are independent: with two or more threads they build side by side (each level's rows
+        // may split further), which keeps both threads busy on the small levels too.
+        let (a, b) = rayon::join(
+            || pp.rebuild(prev, params.win_size, params.max_level, true),
+            || np.rebuild(next, params.win_size, params.max_level, false),
+        );
+        a?;
+        b?;
         let mut out = LkOutput::default();
         calc_optical_flow_pyr_lk_pyramids(pp, np, prev_pts, guess, params, &mut out)?;
         Ok(out)
@@ -261,26 +270,87 @@ pub(crate) fn calc_impl(
     out.err.resize(n, 0.0);
     let ctx = Ctx { prev, next, r, max_level, level };
     const CHUNK: usize = 16;
-    out.next_pts
-        .par_chunks_mut(CHUNK)
-        .zip(out.status.par_chunks_mut(CHUNK))
-        .zip(out.err.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, ((np, st), er))| {
+    // Points run in order of their row (then column), so consecutive points read overlapping bands of every level
+    // and their windows are mostly in cache; a point's result does not depend on the order, so the output is the
+    // same. The order and the results in that order are per-thread buffers of the caller (fresh ones when a call is
+    // nested through rayon work stealing).
+    let mut run = |order: &mut Vec<u32>, res: &mut Vec<PointResult>| {
+        order.clear();
+        order.extend(0..n as u32);
+        // Saturating casts: points are finite (checked), far-away ones sort to the ends.
+        order.sort_unstable_by_key(|&i| {
+            let p = prev_pts[i as usize];
+            (p.y as i32, p.x as i32, i)
+        });
+        res.clear();
+        res.resize(n, (Vec2::ZERO, true, 0.0));
+        res.par_chunks_mut(CHUNK).zip(order.par_chunks(CHUNK)).for_each(|(rs, ids)| {
             SCRATCH.with(|s| {
-                let patch = &mut *s.borrow_mut();
-                for k in 0..np.len() {
-                    let i = c * CHUNK + k;
+                let scratch = &mut *s.borrow_mut();
+                for (o, &i) in rs.iter_mut().zip(ids) {
+                    let i = i as usize;
                     let g = if r.use_initial { guess.map(|g| g[i]) } else { None };
-                    (np[k], st[k], er[k]) = ctx.track(prev_pts[i], g, patch);
+                    *o = ctx.track(prev_pts[i], g, scratch);
                 }
             })
         });
+        for (&i, &(p, st, e)) in order.iter().zip(res.iter()) {
+            let i = i as usize;
+            (out.next_pts[i], out.status[i], out.err[i]) = (p, st, e);
+        }
+    };
+    ORDER.with(|c| match c.try_borrow_mut() {
+        Ok(mut b) => {
+            let (order, res) = &mut *b;
+            run(order, res)
+        }
+        Err(_) => run(&mut Vec::new(), &mut Vec::new()),
+    });
     Ok(())
 }
 
+/// One point's `(next point, status, err)`.
+type PointResult = (Vec2, bool, f32);
+
 thread_local! {
-    static SCRATCH: RefCell<Patch> = RefCell::new(Patch::default());
+    /// The processing order of [`calc_impl`] and its results in that order.
+    static ORDER: RefCell<(Vec<u32>, Vec<PointResult>)> = RefCell::new(Default::default());
+}
+
+/// Per-thread patch buffers, one per family of window loops.
+#[derive(Default)]
+struct Scratch {
+    patch: Patch,
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+    p16: Patch16,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+/// The window loops a call runs: the scalar oracle, `wide` `i32x8` lanes, or (AVX-512 builds, windows up to
+/// 31 × 31) `i16x32` lanes. All three give bit-identical results.
+#[derive(Clone, Copy, PartialEq)]
+enum Loops {
+    Scalar,
+    Wide,
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+    Z512,
+}
+
+impl Loops {
+    fn pick(level: SimdLevel, win: (usize, usize)) -> Loops {
+        match level {
+            SimdLevel::Scalar => Loops::Scalar,
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+            SimdLevel::Wide if win.0 <= z512::MAX_WIN && win.1 <= z512::MAX_WIN => Loops::Z512,
+            SimdLevel::Wide => {
+                let _ = win;
+                Loops::Wide
+            }
+        }
+    }
 }
 
 struct Ctx<'a> {
@@ -311,13 +381,19 @@ impl Ctx<'_> {
     }
 
     /// One point through every level: `(next point, status, err)`.
-    fn track(&self, prev_pt: Vec2, guess: Option<Vec2>, patch: &mut Patch) -> (Vec2, bool, f32) {
+    fn track(&self, prev_pt: Vec2, guess: Option<Vec2>, scratch: &mut Scratch) -> (Vec2, bool, f32) {
         let r = &self.r;
         let (ww, wh) = r.win;
         let half = Vec2::new((ww - 1) as f32 * 0.5, (wh - 1) as f32 * 0.5);
         let (mut status, mut err) = (true, 0.0f32);
         let mut next_pt = Vec2::ZERO;
-        patch.prepare(ww, wh);
+        let loops = Loops::pick(self.level, r.win);
+        let patch = &mut scratch.patch;
+        match loops {
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+            Loops::Z512 => scratch.p16.prepare(ww, wh),
+            _ => patch.prepare(ww, wh),
+        }
         for l in (0..=self.max_level).rev() {
             let scale = (1.0 / f64::from(1u32 << l)) as f32;
             let mut p = prev_pt * scale;
@@ -336,13 +412,18 @@ impl Ctx<'_> {
             let wt = window::weights(p.x - ip.0 as f32, p.y - ip.1 as f32);
             let img = Src { buf: &lp.img, stride: lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 1) };
             let der = Src { buf: &lp.deriv, stride: 2 * lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 2) };
-            let fast = self.level == SimdLevel::Wide;
-            if fast {
-                window::extract_fast(img, der, wt, patch, ww, wh);
-            } else {
-                window::extract_scalar(img, der, wt, patch, ww, wh);
-            }
-            let ia = window::a_sums(patch, ww, wh, fast);
+            let ia = match loops {
+                Loops::Scalar => {
+                    window::extract_scalar(img, der, wt, patch, ww, wh);
+                    window::a_sums(patch, ww, wh, false)
+                }
+                Loops::Wide => {
+                    window::extract_fast(img, der, wt, patch, ww, wh);
+                    window::a_sums(patch, ww, wh, true)
+                }
+                #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+                Loops::Z512 => z512::extract(img, der, wt, &mut scratch.p16),
+            };
             const FLT_SCALE: f32 = 1.0 / (1 << 20) as f32;
             let (a11, a12, a22) = (ia[0] * FLT_SCALE, ia[1] * FLT_SCALE, ia[2] * FLT_SCALE);
             let det = a11 * a22 - a12 * a12;
@@ -369,9 +450,11 @@ impl Ctx<'_> {
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
                 let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
-                let (ib1, ib2) = match self.level {
-                    SimdLevel::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
-                    SimdLevel::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
+                let (ib1, ib2) = match loops {
+                    Loops::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
+                    Loops::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+                    Loops::Z512 => z512::mismatch(jm, wt, &mut scratch.p16),
                 };
                 let (b1, b2) = (ib1 * FLT_SCALE, ib2 * FLT_SCALE);
                 let delta = Vec2::new((a12 * b2 - a22 * b1) * inv, (a12 * b1 - a11 * b2) * inv);
@@ -399,7 +482,11 @@ impl Ctx<'_> {
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
                 let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
-                let s = window::abs_diff_sum(jm, wt, patch, ww, wh);
+                let s = match loops {
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+                    Loops::Z512 => z512::abs_diff_sum(jm, wt, &scratch.p16),
+                    _ => window::abs_diff_sum(jm, wt, patch, ww, wh),
+                };
                 err = s as f32 / (32 * ww * wh) as f32;
             }
         }
