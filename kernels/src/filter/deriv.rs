@@ -8,7 +8,7 @@
 //!           dst = sepFilter2D(src, kx, ky) + delta,  border per params (default reflect-101)
 //! i16 out:  ksize ∈ {−1, 1, 3, 5}, border not Reflect: exact integer V, then (scale, delta ≠ 1, 0) round_half_even(f32(V)·s + d)
 //!           otherwise, integer scaled kernels: exact integer V + round_half_even(delta), saturated
-//!           otherwise: the f32 pipeline, then round half to even and saturate
+//!           otherwise: OpenCV's f32 row/column pipeline in its operation order (super::deriv_float), round half to even
 //! ```
 //!
 //! The i16 rules were measured on OpenCV 5.1.0 (its IPP HAL takes ksize ≤ 5 and Scharr; the generic filter engine
@@ -17,7 +17,7 @@
 //!
 //! Deliberate difference: OpenCV treats every ksize ≤ 0 as Scharr; here only −1 is accepted.
 
-use super::{deriv_int, separable};
+use super::{deriv_float, deriv_int, separable};
 use crate::error::{Error, Result, check_finite};
 use crate::image::{Image, ImageView, Pixel};
 use crate::{Border, simd};
@@ -207,13 +207,8 @@ fn deriv_i16(
         let d = delta.round_ties_even().clamp(-1e12, 1e12) as i64;
         return Ok(deriv_int::filter_u8_i16(level, src, &to_int(&kx), &to_int(&ky), d, None, border));
     }
-    Ok(separable::filter(level, src, &kx, &ky, delta as f32, border, store_i16))
-}
-
-fn store_i16(s: &[f32], d: &mut [i16]) {
-    for (d, &v) in d.iter_mut().zip(s) {
-        *d = v.round_ties_even().clamp(-32768.0, 32767.0) as i16;
-    }
+    // OpenCV's generic float path: f32 row then column filter, in its exact operation order (see deriv_float).
+    Ok(deriv_float::filter_u8_i16(level, src, &kx, &ky, delta as f32, border))
 }
 
 fn deriv_f32<T: DerivInput>(

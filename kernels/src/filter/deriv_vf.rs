@@ -74,14 +74,111 @@ fn hpass_wide_n<const N: usize>(
     }
 }
 
+/// A kernel fixed at compile time: products by ±1 and 2 become adds, subtractions and shifts.
+trait Taps {
+    /// `Σ k[i]·at(i)`, folded by the kernel's symmetry.
+    fn apply(at: impl Fn(usize) -> i16x32) -> i16x32;
+}
+
+/// `c·v` for a constant `c`.
+#[inline(always)]
+fn mulc<const C: i16>(v: i16x32) -> i16x32 {
+    match C {
+        1 => v,
+        -1 => i16x32::ZERO - v,
+        2 => v + v,
+        _ => v * i16x32::splat(C),
+    }
+}
+
+/// `[A, B, A]`.
+struct Sym3<const A: i16, const B: i16>;
+impl<const A: i16, const B: i16> Taps for Sym3<A, B> {
+    #[inline(always)]
+    fn apply(at: impl Fn(usize) -> i16x32) -> i16x32 {
+        mulc::<B>(at(1)) + mulc::<A>(at(0) + at(2))
+    }
+}
+
+/// `[−A, 0, A]`.
+struct Anti3<const A: i16>;
+impl<const A: i16> Taps for Anti3<A> {
+    #[inline(always)]
+    fn apply(at: impl Fn(usize) -> i16x32) -> i16x32 {
+        mulc::<A>(at(2) - at(0))
+    }
+}
+
+/// `[A, B, C, B, A]`.
+struct Sym5<const A: i16, const B: i16, const C: i16>;
+impl<const A: i16, const B: i16, const C: i16> Taps for Sym5<A, B, C> {
+    #[inline(always)]
+    fn apply(at: impl Fn(usize) -> i16x32) -> i16x32 {
+        mulc::<C>(at(2)) + mulc::<B>(at(1) + at(3)) + mulc::<A>(at(0) + at(4))
+    }
+}
+
+/// `[−A, −B, 0, B, A]`.
+struct Anti5<const A: i16, const B: i16>;
+impl<const A: i16, const B: i16> Taps for Anti5<A, B> {
+    #[inline(always)]
+    fn apply(at: impl Fn(usize) -> i16x32) -> i16x32 {
+        mulc::<B>(at(3) - at(1)) + mulc::<A>(at(4) - at(0))
+    }
+}
+
+/// Calls `$f::<Taps>($args)` for the Sobel (ksize 1, 3, 5) and Scharr kernels, else evaluates `$other`.
+macro_rules! with_taps {
+    ($k:expr, $f:ident, ($($arg:expr),*), $other:expr) => {
+        match $k {
+            [1, 2, 1] => $f::<Sym3<1, 2>, 3>($($arg),*),
+            [3, 10, 3] => $f::<Sym3<3, 10>, 3>($($arg),*),
+            [1, -2, 1] => $f::<Sym3<1, -2>, 3>($($arg),*),
+            [-1, 0, 1] => $f::<Anti3<1>, 3>($($arg),*),
+            [1, 4, 6, 4, 1] => $f::<Sym5<1, 4, 6>, 5>($($arg),*),
+            [-1, -2, 0, 2, 1] => $f::<Anti5<1, 2>, 5>($($arg),*),
+            [1, 0, -2, 0, 1] => $f::<Sym5<1, 0, -2>, 5>($($arg),*),
+            _ => $other,
+        }
+    };
+}
+
+/// Vertical pass over whole lanes with a constant kernel.
+#[inline(never)]
+fn vpass_taps<K: Taps, const N: usize>(lines: &[&[u8]], out: &mut [i16]) {
+    let n = out.len();
+    let lines: [&[u8]; N] = std::array::from_fn(|j| &lines[j][..n]);
+    for (c, o) in out.chunks_exact_mut(L).enumerate() {
+        let s = K::apply(|j| ld8(lines[j], c * L));
+        o.copy_from_slice(&s.to_array());
+    }
+}
+
 /// Vertical pass: wide part, then scalar tail.
 fn vpass(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: &mut [i16]) {
     let done = if k.len() <= 32 { out.len() / L * L } else { 0 };
     if done > 0 {
-        engine::specialize!(vpass_wide_n, k, sym, lines, &mut out[..done]);
+        let o = &mut out[..done];
+        with_taps!(k, vpass_taps, (lines, o), engine::specialize!(vpass_wide_n, k, sym, lines, o));
     }
     for x in done..out.len() {
         out[x] = fold(k, sym, 0, |j| i16::from(lines[j][x]));
+    }
+}
+
+/// Horizontal pass over whole lanes with a constant kernel, without `post`.
+#[inline(never)]
+fn hpass_taps<K: Taps, const N: usize>(delta: i16, t: &[i16], out: &mut [MaybeUninit<i16>]) {
+    let dv = i16x32::splat(delta);
+    let n = out.len();
+    let taps: [&[i16]; N] = std::array::from_fn(|i| &t[i..i + n]);
+    for (c, o) in out.chunks_exact_mut(L).enumerate() {
+        let s = K::apply(|i| ld16(taps[i], c * L)) + dv;
+        // One vector store (`copy_from_slice` or `array::map` here became calls to memcpy / map).
+        let o: &mut [MaybeUninit<i16>; L] = o.try_into().expect("32 lanes");
+        for (d, v) in o.iter_mut().zip(s.to_array()) {
+            d.write(v);
+        }
     }
 }
 
@@ -89,7 +186,11 @@ fn vpass(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: &mut [i16]) {
 fn hpass(k: &[i16], sym: Symmetry, delta: i16, post: Option<(f32, f32)>, t: &[i16], out: &mut [MaybeUninit<i16>]) {
     let done = if k.len() <= 32 { out.len() / L * L } else { 0 };
     if done > 0 {
-        engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, &mut out[..done]);
+        let o = &mut out[..done];
+        match post {
+            None => with_taps!(k, hpass_taps, (delta, t, o), engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, o)),
+            Some(_) => engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, o),
+        }
     }
     for x in done..out.len() {
         let v = fold(k, sym, delta, |i| t[x + i]);

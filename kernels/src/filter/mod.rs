@@ -4,10 +4,11 @@
 //! vertical-first driver of the exact integer fast paths, and the output builder that skips zero-filling),
 //! `separable` (the f32 row/column passes), `gauss_fixed` (the bit-exact u8/u16 Gaussian, scalar oracle) and
 //! `gauss_vf` (its u8 fast path), `deriv_int` (the integer Sobel/Scharr, scalar oracle) and `deriv_vf` (its fast
-//! path), and one file per public family.
+//! path), `deriv_float` (OpenCV's float path of Sobel/Scharr to i16, in its operation order), and one file per public family.
 
 pub mod box_filter;
 pub mod deriv;
+mod deriv_float;
 mod deriv_int;
 mod deriv_vf;
 mod engine;

@@ -149,6 +149,7 @@ pub(crate) struct Scratch {
 /// `sepFilter2D` into f32, then `store` converts each f32 output row into `U`.
 ///
 /// `kx`, `ky` non-empty (checked by callers). Anchors are `len / 2`.
+#[allow(dead_code)] // its last caller (Sobel/Scharr i16 float path) moved to deriv_float (branch sobel)
 pub(crate) fn filter<T: Pixel, U: Pixel>(
     level: SimdLevel,
     src: ImageView<'_, T>,
