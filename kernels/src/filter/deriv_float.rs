@@ -17,9 +17,10 @@
 //! SymmColumnVec_32f16s>`), for what its IPP HAL does not take (ksize ≥ 7, or the Reflect border). OpenCV runs
 //! these loops in its AVX2 dispatch on this CPU: the vector lanes (32 u8 columns per row step, 8 f32 columns per
 //! column step) fuse, and its compiled scalar tails fuse in some places and not in others. The fusion map above was
-//! measured against the 5.1.0 wheel, column by column, on widths 1..=39, 61, 70, 77, 100, 135 and 192, every
-//! derivative order of ksize 3, 5, 7 and 9 and Scharr, four scales and three deltas: it reproduces every pixel
-//! (where the antisymmetric first step could not be told apart, the non-fused form of the scalar code is kept).
+//! measured against the 5.1.0 wheel, column by column (row pass: widths 1..=39, 61, 70, 100, 135; column pass and
+//! the whole model: widths 5, 7, 37, 61, 77, 100, 117, 135, 192; orders 1..=3 of ksize 3, 5, 7, 9 and Scharr, four
+//! scales, three deltas, the borders IPP does not take): it reproduces every pixel (where the antisymmetric first
+//! step could not be told apart, the non-fused form of OpenCV's scalar code is kept).
 //! Builds without FMA never fuse, as OpenCV's SSE dispatch (not measured here). Tolerance against OpenCV: exact.
 
 use super::vfirst::{build_rows_uninit, put};

@@ -188,7 +188,9 @@ fn hpass(k: &[i16], sym: Symmetry, delta: i16, post: Option<(f32, f32)>, t: &[i1
     if done > 0 {
         let o = &mut out[..done];
         match post {
-            None => with_taps!(k, hpass_taps, (delta, t, o), engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, o)),
+            None => {
+                with_taps!(k, hpass_taps, (delta, t, o), engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, o))
+            }
             Some(_) => engine::specialize!(hpass_wide_n, k, sym, (delta, post), t, o),
         }
     }
