@@ -169,11 +169,24 @@ fn vpass(k: &[i16], sym: Symmetry, lines: &[&[u8]], out: &mut [i16]) {
 /// Horizontal pass over whole lanes with a constant kernel, without `post`.
 #[inline(never)]
 fn hpass_taps<K: Taps, const N: usize>(delta: i16, t: &[i16], out: &mut [MaybeUninit<i16>]) {
+    if delta == 0 {
+        hpass_taps_d::<K, N, false>(0, t, out);
+    } else {
+        hpass_taps_d::<K, N, true>(delta, t, out);
+    }
+}
+
+/// [`hpass_taps`] with the delta add compiled in (`D`) or out (the common delta 0).
+#[inline(always)]
+fn hpass_taps_d<K: Taps, const N: usize, const D: bool>(delta: i16, t: &[i16], out: &mut [MaybeUninit<i16>]) {
     let dv = i16x32::splat(delta);
     let n = out.len();
     let taps: [&[i16]; N] = std::array::from_fn(|i| &t[i..i + n]);
     for (c, o) in out.chunks_exact_mut(L).enumerate() {
-        let s = K::apply(|i| ld16(taps[i], c * L)) + dv;
+        let mut s = K::apply(|i| ld16(taps[i], c * L));
+        if D {
+            s += dv;
+        }
         // One vector store (`copy_from_slice` or `array::map` here became calls to memcpy / map).
         let o: &mut [MaybeUninit<i16>; L] = o.try_into().expect("32 lanes");
         for (d, v) in o.iter_mut().zip(s.to_array()) {
