@@ -262,42 +262,6 @@ pub(crate) struct Scratch {
     pad: Vec<f32>,
 }
 
-/// `sepFilter2D` into f32, then `store` converts each f32 output row into `U`.
-///
-/// `kx`, `ky` non-empty (checked by callers). Anchors are `len / 2`.
-#[allow(dead_code)] // its last caller (Sobel/Scharr i16 float path) moved to deriv_float (branch sobel)
-pub(crate) fn filter<T: Pixel, U: Pixel>(
-    level: SimdLevel,
-    src: ImageView<'_, T>,
-    kx: &[f32],
-    ky: &[f32],
-    delta: f32,
-    border: Border,
-    store: impl Fn(&[f32], &mut [U]) + Sync + Send,
-) -> Image<U> {
-    let (w, h) = src.size();
-    let mut out = Image::<U>::new(w, h);
-    let (sx, sy) = (symmetry(kx), symmetry(ky));
-    let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
-    let cval = border.value() as f32;
-    let store = &store;
-    let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| {
-        engine::pad_row(&mut s.pad, y.map(|y| src.row(y)), w, lo, hi, border, cval, |v: T| v.to_f32());
-        row_pass(level, kx, sx, &s.pad, buf);
-    };
-    let col = |rows: &Rows<'_, f32>, dst: &mut [U]| {
-        // The f32 output row is staged in a per-thread buffer only when U is not f32.
-        thread_local! { static TMP: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) }; }
-        TMP.with_borrow_mut(|t| {
-            t.resize(dst.len(), 0.0);
-            col_pass(level, ky, sy, delta, rows, t);
-            store(t, dst);
-        });
-    };
-    engine::run::<f32, U, Scratch, _, _>(out.as_mut_slice(), w, h, ky.len(), border, row, col);
-    out
-}
-
 /// [`filter`] for an f32 output: the column pass writes straight into the output row (no staging copy).
 pub(crate) fn filter_f32<T: Pixel>(
     level: SimdLevel,

@@ -21,7 +21,7 @@ use std::mem::MaybeUninit;
 
 /// Builds a `width × height` image row by row: `row(scratch, y, buf)` must fill all of `buf` (`width` elements)
 /// with output row `y`. The output is never zero-filled: each row is copied once from `buf` into the image.
-#[allow(dead_code)] // engine::run_image (its only caller) now writes rows in place through build_rows_uninit
+#[cfg(test)] // the filters write rows in place through build_rows_uninit; the tests keep this as its reference
 pub(crate) fn build_rows<U, P, F>(width: usize, height: usize, row: F) -> Image<U>
 where
     U: Pixel,
@@ -37,7 +37,7 @@ where
     })
 }
 
-/// [`build_rows`] where `row(scratch, y, out)` writes every element of the uninitialised output row `out` itself.
+/// Like `build_rows` (the tests' reference), but `row(scratch, y, out)` writes every element of the uninitialised output row `out` itself.
 pub(crate) fn build_rows_uninit<U, P, F>(width: usize, height: usize, row: F) -> Image<U>
 where
     U: Pixel,
