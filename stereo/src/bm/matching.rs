@@ -211,25 +211,34 @@ fn absdiff(a: u8, b: u8) -> u16 {
     u16::from(a.saturating_sub(b) | b.saturating_sub(a))
 }
 
-/// `sad[d] += add[d]` for every d, returning the least new `sad[d]`: one pass with 16 independent lane minima
-/// (numDisparities is a multiple of 16, so there is no tail in practice; one is handled anyway). Tracking where
-/// each lane's minimum is in the same pass measured slower than [`first_index_of`] afterwards.
+/// `sad[d] += add[d]` for every d, returning the least new `sad[d]`: one pass with `L` independent lane minima.
 #[inline]
-fn add_and_min<A: Acc>(sad: &mut [A], add: &[A]) -> A {
-    let mut m = [A::MAX; 16];
-    let mut sc = sad.chunks_exact_mut(16);
-    let mut ac = add.chunks_exact(16);
-    for (s16, a16) in (&mut sc).zip(&mut ac) {
-        for k in 0..16 {
-            s16[k] = s16[k].add(a16[k]);
-            m[k] = m[k].min(s16[k]);
+fn add_and_min_lanes<A: Acc, const L: usize>(sad: &mut [A], add: &[A]) -> A {
+    let mut m = [A::MAX; L];
+    for (sl, al) in sad.chunks_exact_mut(L).zip(add.chunks_exact(L)) {
+        for k in 0..L {
+            sl[k] = sl[k].add(al[k]);
+            m[k] = m[k].min(sl[k]);
         }
     }
-    for (s, &a) in sc.into_remainder().iter_mut().zip(ac.remainder()) {
-        *s = s.add(a);
-        m[0] = m[0].min(*s);
-    }
     m.iter().copied().min().unwrap_or(A::MAX)
+}
+
+/// [`add_and_min_lanes`] over 32-lane chunks, then 16-lane ones (numDisparities is a multiple of 16), then a
+/// scalar tail. Tracking where each lane's minimum is in the same pass measured slower than [`first_index_of`]
+/// afterwards.
+#[inline]
+fn add_and_min<A: Acc>(sad: &mut [A], add: &[A]) -> A {
+    let n32 = sad.len() / 32 * 32;
+    let n16 = sad.len() / 16 * 16;
+    let (s32, rest) = sad.split_at_mut(n32);
+    let (s16, tail) = rest.split_at_mut(n16 - n32);
+    let mut m = add_and_min_lanes::<A, 32>(s32, &add[..n32]).min(add_and_min_lanes::<A, 16>(s16, &add[n32..n16]));
+    for (s, &a) in tail.iter_mut().zip(&add[n16..]) {
+        *s = s.add(a);
+        m = m.min(*s);
+    }
+    m
 }
 
 /// The first `d` with `sad[d] == v` (0 when none): a lane-wise compare on 32-wide chunks, then a scalar search in
@@ -246,17 +255,27 @@ fn first_index_of<A: Acc>(sad: &[A], v: A) -> usize {
     0
 }
 
-/// How many `v[d] ≤ t`, with 16 independent u16 lane counters (a row has at most a few thousand disparities).
+/// How many `v[d] ≤ t` in `L`-lane chunks, with `L` independent u16 lane counters (each counts at most
+/// len / L < 2^16 hits); the tail is left to the caller.
 #[inline]
-fn count_le<A: Acc>(v: &[A], t: A) -> usize {
-    let mut n = [0u16; 16];
-    let mut c = v.chunks_exact(16);
-    for c16 in &mut c {
-        for k in 0..16 {
-            n[k] += u16::from(c16[k] <= t);
+fn count_le_lanes<A: Acc, const L: usize>(v: &[A], t: A) -> usize {
+    let mut n = [0u16; L];
+    for cl in v.chunks_exact(L) {
+        for k in 0..L {
+            n[k] += u16::from(cl[k] <= t);
         }
     }
-    c.remainder().iter().filter(|&&s| s <= t).count() + n.iter().map(|&k| usize::from(k)).sum::<usize>()
+    n.iter().map(|&k| usize::from(k)).sum::<usize>()
+}
+
+/// How many `v[d] ≤ t`: 32-lane chunks, then 16-lane ones, then a scalar tail.
+#[inline]
+fn count_le<A: Acc>(v: &[A], t: A) -> usize {
+    let n32 = v.len() / 32 * 32;
+    let n16 = v.len() / 16 * 16;
+    count_le_lanes::<A, 32>(&v[..n32], t)
+        + count_le_lanes::<A, 16>(&v[n32..n16], t)
+        + v[n16..].iter().filter(|&&s| s <= t).count()
 }
 
 /// Marks a pixel the texture or uniqueness test rejected (the caller leaves the invalid value there).
