@@ -35,13 +35,36 @@ use super::params::TofParams;
 use crate::sim::Pose2;
 use glam::{DVec2, DVec3};
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 const CELL: f64 = 0.15;
+
+/// A multiply-rotate hash for the grid's integer cell keys (the std SipHash was most of a query's time: a frame
+/// asks for a few thousand cells). Not for untrusted keys; the keys here come from landmark coordinates.
+#[derive(Debug, Clone, Copy, Default)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_i32(&mut self, v: i32) {
+        self.write_u64(u64::from(v as u32));
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
 
 /// The usable landmarks of a map in a 3D grid of 0.15 m cells, for nearest-landmark queries within ≤ 0.15 m.
 #[derive(Debug, Clone, Default)]
 pub struct LandmarkGrid {
-    cells: HashMap<(i32, i32, i32), Vec<u32>>,
+    cells: HashMap<(i32, i32, i32), Vec<u32>, BuildHasherDefault<CellHasher>>,
 }
 
 fn cell(p: DVec3) -> (i32, i32, i32) {
@@ -52,7 +75,7 @@ impl LandmarkGrid {
     /// Indexes the landmarks of `map` seen at least `min_views` times (non-finite positions skipped).
     #[must_use]
     pub fn new(map: &TofMap, min_views: u32) -> Self {
-        let mut cells: HashMap<(i32, i32, i32), Vec<u32>> = HashMap::new();
+        let mut cells: HashMap<(i32, i32, i32), Vec<u32>, BuildHasherDefault<CellHasher>> = HashMap::default();
         for (i, l) in map.landmarks.iter().enumerate() {
             if l.count >= min_views && l.pos.is_finite() {
                 cells.entry(cell(l.pos)).or_default().push(i as u32);
@@ -67,12 +90,14 @@ impl LandmarkGrid {
         if !p.is_finite() {
             return None;
         }
-        let (cx, cy, cz) = cell(p);
+        // Only the cells the ball of `radius` around p overlaps: at most 2 per axis for radius ≤ CELL/2, 3 above.
+        let r = radius.min(CELL);
+        let (lo, hi) = (cell(p - DVec3::splat(r)), cell(p + DVec3::splat(r)));
         let mut best: Option<(u32, f64)> = None;
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    for &id in self.cells.get(&(cx + dx, cy + dy, cz + dz)).into_iter().flatten() {
+        for cx in lo.0..=hi.0 {
+            for cy in lo.1..=hi.1 {
+                for cz in lo.2..=hi.2 {
+                    for &id in self.cells.get(&(cx, cy, cz)).into_iter().flatten() {
                         let d = (map.landmarks[id as usize].pos - p).length();
                         if d < radius && best.is_none_or(|(_, bd)| d < bd) {
                             best = Some((id, d));
