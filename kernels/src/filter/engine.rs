@@ -122,15 +122,21 @@ where
             st.tags = vec![None; ky_len];
             st.slots = vec![0; ky_len];
         }
+        // One division per row: the slots of p, p + 1, … follow by increment and wrap.
+        let p0 = y as isize - anchor;
+        let mut slot = p0.rem_euclid(ky_len as isize) as usize;
         for j in 0..ky_len {
-            let p = y as isize + j as isize - anchor;
-            let slot = p.rem_euclid(ky_len as isize) as usize;
+            let p = p0 + j as isize;
             if st.tags[slot] != Some(p) {
                 let src = border.index(p, height);
                 row_pass(&mut st.scratch, src, &mut st.ring[slot * width..(slot + 1) * width]);
                 st.tags[slot] = Some(p);
             }
             st.slots[j] = slot;
+            slot += 1;
+            if slot == ky_len {
+                slot = 0;
+            }
         }
         let window = Rows { ring: &st.ring, slots: &st.slots, width };
         col_pass(&window, out);
@@ -201,10 +207,18 @@ impl<'a, B> Rows<'a, B> {
     }
 }
 
-/// Calls `f` with the slices `get(0..n)`, gathered on the stack when `n ≤ 32` (no allocation per row).
+/// Calls `f` with the slices `get(0..n)`, gathered on the stack when `n ≤ 32` (no allocation per row; an 8-slot
+/// array when `n ≤ 8`).
 #[inline(always)]
 pub(crate) fn with_lines<'a, T: 'a, R>(n: usize, get: impl Fn(usize) -> &'a [T], f: impl FnOnce(&[&'a [T]]) -> R) -> R {
-    if n <= 32 {
+    if n <= 8 {
+        // The common short kernels: a small array to fill per call (each call is one row of a pass).
+        let mut a: [&'a [T]; 8] = [&[]; 8];
+        for (i, s) in a.iter_mut().enumerate().take(n) {
+            *s = get(i);
+        }
+        f(&a[..n])
+    } else if n <= 32 {
         let mut a: [&'a [T]; 32] = [&[]; 32];
         for (i, s) in a.iter_mut().enumerate().take(n) {
             *s = get(i);

@@ -256,6 +256,24 @@ pub(crate) fn col_pass<O: Slot>(
     pass(level, k, sym, delta, &|j| rows.get(j), out);
 }
 
+/// The scalar row pass of a few border outputs: `pad[i] = r[at[i]]` (`cval` where `at[i]` is `None`), then the
+/// scalar oracle over `pad` (`at.len() == out.len() + k.len() − 1`), called directly so its line accessor inlines.
+#[inline]
+fn border_outputs(
+    k: &[f32],
+    sym: Symmetry,
+    at: &[Option<usize>],
+    r: &[f32],
+    cval: f32,
+    pad: &mut Vec<f32>,
+    out: &mut [f32],
+) {
+    pad.clear();
+    pad.extend(at.iter().map(|a| a.map_or(cval, |i| r[i])));
+    let (pad, n) = (&pad[..], out.len());
+    pass_scalar(k, sym, 0.0, &|i| &pad[i..i + n], out, 0);
+}
+
 /// Per-band scratch of the f32 engine.
 #[derive(Default)]
 pub(crate) struct Scratch {
@@ -317,17 +335,22 @@ fn filter_f32_wide<'a, T: Pixel>(
     let (sx, sy) = (symmetry(kx), symmetry(ky));
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value() as f32;
+    let in_place = w >= kx.len() + L;
+    // Where the small padded windows of the lo + hi border outputs read (positions −lo..lo+hi and
+    // w−hi−lo..w+hi; `None` = the constant): the same for every row, so computed once.
+    let (left, right): (Vec<Option<usize>>, Vec<Option<usize>>) = if in_place {
+        (
+            (0..2 * lo + hi).map(|i| border.index(i as isize - lo as isize, w)).collect(),
+            (0..lo + 2 * hi).map(|i| border.index((w - hi - lo + i) as isize, w)).collect(),
+        )
+    } else {
+        (Vec::new(), Vec::new())
+    };
     let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| match y.and_then(&f32_row) {
-        Some(r) if w >= kx.len() + L => {
+        Some(r) if in_place => {
             row_pass(SimdLevel::Wide, kx, sx, r, &mut buf[lo..w - hi]);
-            // The lo + hi border outputs from small padded windows (positions −lo..lo+hi and w−hi−lo..w+hi).
-            let at = |p: isize| border.index(p, w).map_or(cval, |i| r[i]);
-            s.pad.clear();
-            s.pad.extend((0..2 * lo + hi).map(|i| at(i as isize - lo as isize)));
-            row_pass(SimdLevel::Scalar, kx, sx, &s.pad, &mut buf[..lo]);
-            s.pad.clear();
-            s.pad.extend((0..lo + 2 * hi).map(|i| at((w - hi - lo + i) as isize)));
-            row_pass(SimdLevel::Scalar, kx, sx, &s.pad, &mut buf[w - hi..]);
+            border_outputs(kx, sx, &left, r, cval, &mut s.pad, &mut buf[..lo]);
+            border_outputs(kx, sx, &right, r, cval, &mut s.pad, &mut buf[w - hi..]);
         }
         _ => {
             engine::pad_row(&mut s.pad, y.map(|y| src.row(y)), w, lo, hi, border, cval, |v: T| v.to_f32());
