@@ -268,6 +268,21 @@ fn border_outputs(
     pad: &mut Vec<f32>,
     out: &mut [f32],
 ) {
+    engine::specialize!(border_outputs_n, k, sym, at, r, cval, pad, out)
+}
+
+/// [`border_outputs`] with the kernel length a constant when `N > 0` (the tap loops unroll).
+#[inline(always)]
+fn border_outputs_n<const N: usize>(
+    k: &[f32],
+    sym: Symmetry,
+    at: &[Option<usize>],
+    r: &[f32],
+    cval: f32,
+    pad: &mut Vec<f32>,
+    out: &mut [f32],
+) {
+    let k = engine::fixed::<_, N>(k);
     pad.clear();
     pad.extend(at.iter().map(|a| a.map_or(cval, |i| r[i])));
     let (pad, n) = (&pad[..], out.len());
