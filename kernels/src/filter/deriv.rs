@@ -317,7 +317,7 @@ mod tests {
     fn integer_path_wide_equals_scalar_and_direct_model() {
         // Tolerance: exact. Whole images through the band driver: widths 0..=3·16+3, heights 1..=5, offset strided
         // views, every border; compared with a direct 2-D integer sum through Border::index.
-        for (dx, dy, k) in [(1, 0, 3), (0, 1, -1), (1, 1, 1), (2, 0, 5)] {
+        for (dx, dy, k) in [(1, 0, 3), (0, 1, -1), (1, 0, -1), (1, 1, 1), (2, 0, 5)] {
             let (kx, ky) = deriv_kernels(dx, dy, k, false).unwrap();
             let ix: Vec<i64> = kx.iter().map(|&v| v as i64).collect();
             let iy: Vec<i64> = ky.iter().map(|&v| v as i64).collect();

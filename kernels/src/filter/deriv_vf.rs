@@ -216,6 +216,58 @@ fn hpass(k: &[i16], sym: Symmetry, delta: i16, post: Option<(f32, f32)>, t: &[i1
     }
 }
 
+/// A vertical pass over whole lanes of two rows (see [`vfirst::run_pairs`]).
+type VPass2 = fn(&[&[u8]], &mut [i16], Option<&mut [i16]>);
+/// A horizontal pass over whole lanes, without `post`.
+type HPass = fn(i16, &[i16], &mut [MaybeUninit<i16>]);
+
+/// Vertical pass over whole lanes of one or two rows with a constant kernel: the second row shares the loads of
+/// the `N − 1` source lines the two have in common.
+#[inline(never)]
+fn vpass2_taps<K: Taps, const N: usize>(lines: &[&[u8]], o0: &mut [i16], o1: Option<&mut [i16]>) {
+    let n = o0.len();
+    let a: [&[u8]; N] = std::array::from_fn(|j| &lines[j][..n]);
+    match o1 {
+        Some(o1) => {
+            let last = &lines[N][..n];
+            let o1 = &mut o1[..n];
+            let at1 = |j: usize, x: usize| if j + 1 < N { ld8(a[j + 1], x) } else { ld8(last, x) };
+            for (c, (p, q)) in o0.chunks_exact_mut(L).zip(o1.chunks_exact_mut(L)).enumerate() {
+                let s0 = K::apply(|j| ld8(a[j], c * L));
+                let s1 = K::apply(|j| at1(j, c * L));
+                p.copy_from_slice(&s0.to_array());
+                q.copy_from_slice(&s1.to_array());
+            }
+        }
+        None => {
+            for (c, p) in o0.chunks_exact_mut(L).enumerate() {
+                p.copy_from_slice(&K::apply(|j| ld8(a[j], c * L)).to_array());
+            }
+        }
+    }
+}
+
+/// Picks the specialised two-row vertical pass and one-row horizontal pass once per image, when both kernels are
+/// among the constant Sobel/Scharr taps.
+fn pick(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
+    macro_rules! taps_fn {
+        ($k:expr, $f:ident, $t:ty) => {{
+            let f: $t = match $k {
+                [1, 2, 1] => $f::<Sym3<1, 2>, 3>,
+                [3, 10, 3] => $f::<Sym3<3, 10>, 3>,
+                [1, -2, 1] => $f::<Sym3<1, -2>, 3>,
+                [-1, 0, 1] => $f::<Anti3<1>, 3>,
+                [1, 4, 6, 4, 1] => $f::<Sym5<1, 4, 6>, 5>,
+                [-1, -2, 0, 2, 1] => $f::<Anti5<1, 2>, 5>,
+                [1, 0, -2, 0, 1] => $f::<Sym5<1, 0, -2>, 5>,
+                _ => return None,
+            };
+            f
+        }};
+    }
+    Some((taps_fn!(ky, vpass2_taps, VPass2), taps_fn!(kx, hpass_taps, HPass)))
+}
+
 /// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
 pub(crate) fn filter_u8_i16(
     src: ImageView<'_, u8>,
@@ -229,6 +281,36 @@ pub(crate) fn filter_u8_i16(
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
     let vconst = fold(ky, sy, 0, |_| i16::from(cval));
+    if let (None, Some((vp, hp))) = (post, pick(ky, kx)) {
+        return vfirst::run_pairs(
+            src,
+            ky.len(),
+            lo,
+            hi,
+            border,
+            cval,
+            vconst,
+            |lines: &[&[u8]], o0: &mut [i16], mut o1: Option<&mut [i16]>| {
+                let (n, ky_len) = (o0.len(), ky.len());
+                let done = n / L * L;
+                vp(lines, &mut o0[..done], o1.as_deref_mut().map(|o| &mut o[..done]));
+                for x in done..n {
+                    o0[x] = fold(ky, sy, 0, |j| i16::from(lines[j][x]));
+                    if let Some(o1) = o1.as_deref_mut() {
+                        o1[x] = fold(ky, sy, 0, |j| i16::from(lines[j + 1][x]));
+                    }
+                }
+                debug_assert!(lines.len() == ky_len + usize::from(o1.is_some()));
+            },
+            |t: &[i16], out: &mut [MaybeUninit<i16>]| {
+                let done = out.len() / L * L;
+                hp(delta, t, &mut out[..done]);
+                for x in done..out.len() {
+                    out[x] = MaybeUninit::new(fold(kx, sx, delta, |i| t[x + i]));
+                }
+            },
+        );
+    }
     vfirst::run(
         src,
         ky.len(),
