@@ -8,7 +8,9 @@
 //!
 //! Used when `255·Σ|kx|·Σ|ky| + |delta| ≤ 32767` (every Sobel of ksize ≤ 5 and every Scharr), which bounds every
 //! partial sum of either order, so the result equals the row-first oracle of [`super::deriv_int`] exactly. The
-//! source rows are read in place and each output row is written once (see [`super::vfirst`]).
+//! source rows are read in place and each output row is written once (see [`super::vfirst`]). With the constant
+//! Sobel/Scharr taps (`post` absent) the passes are picked once per image and two output rows are computed a step
+//! ([`super::vfirst::run_pairs`]), so their vertical passes share the loads of the source lines they have in common.
 
 use super::deriv_int::{fold, scale_round};
 use super::engine::{self, Symmetry, symmetry};

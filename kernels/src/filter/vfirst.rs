@@ -13,6 +13,7 @@
 //! partial sums inside their lane type stay bit-exact. Compared with the row-first [`super::engine`] it reads each
 //! source row in place (no padded copy), keeps one row of intermediates in L1 and writes each output row once.
 //! A constant border column in the vertical domain is the vertical pass of an all-`cval` column (`vconst`).
+//! [`run_pairs`] is the same driver two rows a step (the second vertical pass reuses the first one's shared lines).
 
 use crate::border::Border;
 use crate::image::{Image, ImageView, Pixel};
