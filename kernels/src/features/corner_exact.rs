@@ -20,7 +20,7 @@
 //! the exact values, as close as OpenCV's own (a few ulps). The general path's tolerance (1e-5·max|R|) applies.
 
 use super::corner::{CornerInput, CornerSpec, Response};
-use super::corner_fused::{Ring, weighted_rows};
+use super::corner_fused::{Ring, padded_src_row, weighted_rows};
 use crate::{Border, Depth, ImageView};
 use wide::f32x16;
 
@@ -115,20 +115,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
 
     /// Offset of the padded f32 source row for virtual row `q`.
     fn src_row(&mut self, q: isize) -> usize {
-        let Some(qi) = self.spec.border.index(q, self.src.height()) else {
-            return self.src_ring.constant();
-        };
-        let (src, xmap, r, cval) = (self.src, &self.xmap, self.r, self.spec.border.value() as f32);
-        self.src_ring.get(qi, |row| {
-            let s = src.row(qi);
-            let w = s.len();
-            for (d, &v) in row[r..r + w].iter_mut().zip(s) {
-                *d = v.to_f32();
-            }
-            for i in (0..r).chain(r + w..w + 2 * r) {
-                row[i] = xmap[i].map_or(cval, |xi| s[xi].to_f32());
-            }
-        })
+        padded_src_row(&mut self.src_ring, self.src, &self.xmap, self.r, self.spec.border, q)
     }
 
     /// Offset of the horizontal box-sum row `[ha | hb | hc]` of virtual product row `p`.

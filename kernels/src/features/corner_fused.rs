@@ -19,7 +19,7 @@
 //! bit as well (no FMA contraction: Rust does not contract `a * b + c`).
 
 use super::corner::{CornerInput, CornerSpec, Response};
-use crate::{Image, ImageView, par};
+use crate::{Border, Image, ImageView, par};
 use wide::f32x8;
 
 const L: usize = 8;
@@ -97,6 +97,33 @@ pub(super) fn weighted_rows(dst: &mut [f32], buf: &[f32], terms: &[(usize, f32)]
 }
 
 /// A ring of `n` cached rows keyed by image row, plus one extra slot holding the constant row.
+/// Offset in `ring` of virtual source row `q` converted to f32 and padded by `r` columns each side through
+/// `xmap` (the border's column table; `None` = the constant); the constant row when `q` falls outside a constant
+/// border. Shared by the f64 band here and the exact f32 band of `corner_exact`.
+pub(super) fn padded_src_row<T: CornerInput>(
+    ring: &mut Ring,
+    src: ImageView<'_, T>,
+    xmap: &[Option<usize>],
+    r: usize,
+    border: Border,
+    q: isize,
+) -> usize {
+    let Some(qi) = border.index(q, src.height()) else {
+        return ring.constant();
+    };
+    let cval = border.value() as f32;
+    ring.get(qi, |row| {
+        let s = src.row(qi);
+        let w = s.len();
+        for (d, &v) in row[r..r + w].iter_mut().zip(s) {
+            *d = v.to_f32();
+        }
+        for i in (0..r).chain(r + w..w + 2 * r) {
+            row[i] = xmap[i].map_or(cval, |xi| s[xi].to_f32());
+        }
+    })
+}
+
 pub(super) struct Ring {
     pub(super) data: Vec<f32>,
     pub(super) len: usize,
@@ -179,20 +206,7 @@ impl<'s, 'a, T: CornerInput> Band<'s, 'a, T> {
 
     /// Offset of the padded f32 source row for virtual row `q`.
     fn src_row(&mut self, q: isize) -> usize {
-        let Some(qi) = self.spec.border.index(q, self.src.height()) else {
-            return self.src_ring.constant();
-        };
-        let (src, xmap, r, cval) = (self.src, &self.xmap, self.r, self.spec.border.value() as f32);
-        self.src_ring.get(qi, |row| {
-            let s = src.row(qi);
-            let w = s.len();
-            for (d, &v) in row[r..r + w].iter_mut().zip(s) {
-                *d = v.to_f32();
-            }
-            for i in (0..r).chain(r + w..w + 2 * r) {
-                row[i] = xmap[i].map_or(cval, |xi| s[xi].to_f32());
-            }
-        })
+        padded_src_row(&mut self.src_ring, self.src, &self.xmap, self.r, self.spec.border, q)
     }
 
     /// Offset of the product row (a | b | c, each `w + block − 1` wide) for virtual row `p`.
