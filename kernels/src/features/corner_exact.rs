@@ -20,7 +20,7 @@
 //! the exact values, as close as OpenCV's own (a few ulps). The general path's tolerance (1e-5·max|R|) applies.
 
 use super::corner::{CornerInput, CornerSpec, Response};
-use super::corner_fused::{Ring, padded_src_row, weighted_rows};
+use super::corner_fused::{Ring, padded_src_row, respond_s, weighted_rows};
 use crate::{Border, Depth, ImageView};
 use wide::f32x16;
 
@@ -298,17 +298,7 @@ fn respond_row(r: Response, out: &mut [f32], data: &[f32], offs: &[usize], w: us
             c += data[o + 2 * w + x];
         }
         let (a, b, c) = (a * s2, b * s2, c * s2);
-        out[x] = match r {
-            Response::Harris(k) => {
-                let t = a + c;
-                a * c - b * b - k * t * t
-            }
-            Response::MinEig => {
-                let (a, c) = (a * 0.5, c * 0.5);
-                let d = a - c;
-                (a + c) - (d * d + b * b).sqrt()
-            }
-        };
+        out[x] = respond_s(r, a, b, c);
     }
 }
 

@@ -479,8 +479,9 @@ fn sum_rows(dst: &mut [f64], buf: &[f32], offs: &[usize]) {
     }
 }
 
+/// The Harris or min-eigenvalue response of one pixel's scaled sums (a, b, c), scalar (also the exact band's tail).
 #[inline(always)]
-fn respond_s(r: Response, a: f32, b: f32, c: f32) -> f32 {
+pub(super) fn respond_s(r: Response, a: f32, b: f32, c: f32) -> f32 {
     match r {
         Response::Harris(k) => {
             let t = a + c;
