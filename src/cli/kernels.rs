@@ -359,19 +359,14 @@ pub const KERNELS: &[KernelSpec] = &[
             let (_, t) = sift.detect_and_compute(big.view(), None)?;
             let q = Image::from_vec(DESCRIPTOR_SIZE, q.rows(), q.data)?;
             let t = Image::from_vec(DESCRIPTOR_SIZE, t.rows(), t.data)?;
-            let m = BfMatcher::default();
-            Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
+            Ok(knn_runner(q, t))
         },
     },
     KernelSpec {
         name: "bf_knn_match_2000x5000",
         what: "BFMatcher(NORM_L2).knnMatch(q, t, k=2), 2000 x 5000 seeded 128-float descriptors (image unused)",
         family: Family::Matching,
-        prepare: |_| {
-            let (q, t) = (bench_descriptors(2000, 1), bench_descriptors(5000, 2));
-            let m = BfMatcher::default();
-            Ok(Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2))))
-        },
+        prepare: |_| Ok(knn_runner(bench_descriptors(2000, 1), bench_descriptors(5000, 2))),
     },
     KernelSpec {
         name: "sift_detect_and_compute",
@@ -425,6 +420,12 @@ pub fn stereo_runner(name: &str, left: Image<u8>, right: Image<u8>) -> Result<Ru
 fn shifted_pair_entry(name: &str, img: &Image<u8>) -> Result<Runner> {
     let (l, r) = stereo_shifted_pair(img);
     stereo_runner(name, l, r)
+}
+
+/// BFMatcher(NORM_L2).knnMatch(q, t, k = 2) on two descriptor sets, one row each.
+fn knn_runner(q: Image<f32>, t: Image<f32>) -> Runner {
+    let m = BfMatcher::default();
+    Box::new(move || timed(|| m.knn_match(q.view(), t.view(), 2)))
 }
 
 /// `n` seeded descriptors of 128 integer values in 0..=255 (SIFT-like), the same as `benches/compare_opencv.py`

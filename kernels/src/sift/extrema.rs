@@ -159,6 +159,23 @@ fn solve3(a: [[f32; 3]; 3], b: [f32; 3]) -> [f32; 3] {
     ]
 }
 
+/// OpenCV's derivative scales for 8-bit-range DoG values (its `img_scale`, `deriv_scale`, ...).
+const IMG_SCALE: f32 = 1.0 / 255.0;
+const DERIV_SCALE: f32 = IMG_SCALE * 0.5;
+const SECOND_DERIV_SCALE: f32 = IMG_SCALE;
+const CROSS_DERIV_SCALE: f32 = IMG_SCALE * 0.25;
+
+/// The scaled central-difference gradient (∂x, ∂y, ∂σ) of the DoG at flat index `i` of layer `img` (row stride
+/// `w`), between its neighbour layers `prev` and `next`.
+#[inline]
+fn gradient(img: &[f32], prev: &[f32], next: &[f32], i: usize, w: usize) -> [f32; 3] {
+    [
+        (img[i + 1] - img[i - 1]) * DERIV_SCALE,
+        (img[i + w] - img[i - w]) * DERIV_SCALE,
+        (next[i] - prev[i]) * DERIV_SCALE,
+    ]
+}
+
 /// `adjustLocalExtrema`: the refined keypoint (in octave-`o` coordinates scaled to the octave-0 image) and its
 /// final (layer, row, column), or `None` when rejected.
 fn adjust_local_extrema(
@@ -169,10 +186,6 @@ fn adjust_local_extrema(
     mut c: usize,
     p: &ScanParams,
 ) -> Option<(KeyPoint, usize, usize, usize)> {
-    const IMG_SCALE: f32 = 1.0 / 255.0;
-    const DERIV_SCALE: f32 = IMG_SCALE * 0.5;
-    const SECOND_DERIV_SCALE: f32 = IMG_SCALE;
-    const CROSS_DERIV_SCALE: f32 = IMG_SCALE * 0.25;
     let (w, h) = dog[o * (p.layers + 2)].size();
     let at = |layer: usize| dog[o * (p.layers + 2) + layer].as_slice();
     let (mut xi, mut xr, mut xc) = (0f32, 0f32, 0f32);
@@ -180,11 +193,7 @@ fn adjust_local_extrema(
     while step < MAX_INTERP_STEPS {
         let (img, prev, next) = (at(layer), at(layer - 1), at(layer + 1));
         let i = r * w + c;
-        let d_d = [
-            (img[i + 1] - img[i - 1]) * DERIV_SCALE,
-            (img[i + w] - img[i - w]) * DERIV_SCALE,
-            (next[i] - prev[i]) * DERIV_SCALE,
-        ];
+        let d_d = gradient(img, prev, next, i, w);
         let v2 = img[i] * 2.0;
         let dxx = (img[i + 1] + img[i - 1] - v2) * SECOND_DERIV_SCALE;
         let dyy = (img[i + w] + img[i - w] - v2) * SECOND_DERIV_SCALE;
@@ -218,11 +227,7 @@ fn adjust_local_extrema(
     }
     let (img, prev, next) = (at(layer), at(layer - 1), at(layer + 1));
     let i = r * w + c;
-    let d_d = [
-        (img[i + 1] - img[i - 1]) * DERIV_SCALE,
-        (img[i + w] - img[i - w]) * DERIV_SCALE,
-        (next[i] - prev[i]) * DERIV_SCALE,
-    ];
+    let d_d = gradient(img, prev, next, i, w);
     let t = d_d[0] * xc + d_d[1] * xr + d_d[2] * xi;
     let contr = img[i] * IMG_SCALE + t * 0.5;
     if contr.abs() * (p.layers as f32) < p.contrast_threshold {
