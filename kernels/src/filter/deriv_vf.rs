@@ -9,8 +9,11 @@
 //! Used when `255·Σ|kx|·Σ|ky| + |delta| ≤ 32767` (every Sobel of ksize ≤ 5 and every Scharr), which bounds every
 //! partial sum of either order, so the result equals the row-first oracle of [`super::deriv_int`] exactly. The
 //! source rows are read in place and each output row is written once (see [`super::vfirst`]). With the constant
-//! Sobel/Scharr taps (`post` absent) the passes are picked once per image and two output rows are computed a step
-//! ([`super::vfirst::run_pairs`]), so their vertical passes share the loads of the source lines they have in common.
+//! Sobel/Scharr taps (`post` absent) the kernel pair is picked once per image and [`pair_taps`] computes two output
+//! rows a step ([`super::vfirst::run_pairs`]) with both passes in registers: no intermediate row, the pair shares
+//! the loads of its common source lines, and source loads and output stores interleave in one loop. At 1080p,
+//! where the 6 MB of input and output stream through L3, this took `sobel_i16` from 0.274 to 0.238 ms (medians
+//! of 8 × 1000 interleaved runs, loaded machine, native build); at 640×480 (cache resident) it is unchanged.
 
 use super::deriv_int::{fold, scale_round};
 use super::engine::{self, Symmetry, symmetry};
@@ -218,56 +221,224 @@ fn hpass(k: &[i16], sym: Symmetry, delta: i16, post: Option<(f32, f32)>, t: &[i1
     }
 }
 
-/// A vertical pass over whole lanes of two rows (see [`vfirst::run_pairs`]).
-type VPass2 = fn(&[&[u8]], &mut [i16], Option<&mut [i16]>);
-/// A horizontal pass over whole lanes, without `post`.
-type HPass = fn(i16, &[i16], &mut [MaybeUninit<i16>]);
+/// What the scalar border columns of [`pair_taps`] need: both kernels, their reach and the border.
+pub(super) struct Edge<'a> {
+    kx: &'a [i16],
+    ky: &'a [i16],
+    sx: Symmetry,
+    sy: Symmetry,
+    /// Horizontal reach left of the anchor.
+    lo: usize,
+    border: Border,
+    /// The vertical pass of an all-`cval` column (a constant border column).
+    vconst: i16,
+    delta: i16,
+    /// The source columns of the `lo` border columns left of the row and the `hi` right of it (`None`: constant).
+    left: [Option<usize>; 2],
+    right: [Option<usize>; 2],
+}
 
-/// Vertical pass over whole lanes of one or two rows with a constant kernel: the second row shares the loads of
-/// the `N − 1` source lines the two have in common.
-#[inline(never)]
-fn vpass2_taps<K: Taps, const N: usize>(lines: &[&[u8]], o0: &mut [i16], o1: Option<&mut [i16]>) {
-    let n = o0.len();
-    let a: [&[u8]; N] = std::array::from_fn(|j| &lines[j][..n]);
-    match o1 {
-        Some(o1) => {
-            let last = &lines[N][..n];
-            let o1 = &mut o1[..n];
-            let at1 = |j: usize, x: usize| if j + 1 < N { ld8(a[j + 1], x) } else { ld8(last, x) };
-            for (c, (p, q)) in o0.chunks_exact_mut(L).zip(o1.chunks_exact_mut(L)).enumerate() {
-                let s0 = K::apply(|j| ld8(a[j], c * L));
-                let s1 = K::apply(|j| at1(j, c * L));
-                p.copy_from_slice(&s0.to_array());
-                q.copy_from_slice(&s1.to_array());
-            }
+impl<'a> Edge<'a> {
+    /// The edge description of a `w` wide image (taps of at most 5, i.e. `lo`, `hi` ≤ 2).
+    #[allow(clippy::too_many_arguments)]
+    fn new(kx: &'a [i16], ky: &'a [i16], border: Border, vconst: i16, delta: i16, w: usize) -> Self {
+        let lo = kx.len() / 2;
+        Edge {
+            kx,
+            ky,
+            sx: symmetry(kx),
+            sy: symmetry(ky),
+            lo,
+            border,
+            vconst,
+            delta,
+            // (An empty image has no border columns; `Border::index` wants a non-empty row.)
+            left: std::array::from_fn(|k| (w > 0).then(|| border.index(k as isize - lo as isize, w)).flatten()),
+            right: std::array::from_fn(|k| (w > 0).then(|| border.index((w + k) as isize, w)).flatten()),
         }
-        None => {
-            for (c, p) in o0.chunks_exact_mut(L).enumerate() {
-                p.copy_from_slice(&K::apply(|j| ld8(a[j], c * L)).to_array());
-            }
-        }
+    }
+
+    /// Output `x` of the row whose source lines are `lines` (`ky.len()` of them), border columns included.
+    #[inline]
+    fn px(&self, lines: &[&[u8]], x: usize, w: usize) -> i16 {
+        fold(self.kx, self.sx, self.delta, |i| {
+            let c = x as isize + i as isize - self.lo as isize;
+            self.border.index(c, w).map_or(self.vconst, |c| fold(self.ky, self.sy, 0, |j| i16::from(lines[j][c])))
+        })
     }
 }
 
-/// Picks the specialised two-row vertical pass and one-row horizontal pass once per image, when both kernels are
-/// among the constant Sobel/Scharr taps.
-fn pick(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
-    macro_rules! taps_fn {
-        ($k:expr, $f:ident, $t:ty) => {{
-            let f: $t = match $k {
-                [1, 2, 1] => $f::<Sym3<1, 2>, 3>,
-                [3, 10, 3] => $f::<Sym3<3, 10>, 3>,
-                [1, -2, 1] => $f::<Sym3<1, -2>, 3>,
-                [-1, 0, 1] => $f::<Anti3<1>, 3>,
-                [1, 4, 6, 4, 1] => $f::<Sym5<1, 4, 6>, 5>,
-                [-1, -2, 0, 2, 1] => $f::<Anti5<1, 2>, 5>,
-                [1, 0, -2, 0, 1] => $f::<Sym5<1, 0, -2>, 5>,
-                _ => return None,
-            };
-            f
+/// One output row, or two (see [`vfirst::run_pairs`]), with both passes in registers.
+type Pair = fn(&Edge<'_>, &[&[u8]], &mut [MaybeUninit<i16>], Option<&mut [MaybeUninit<i16>]>);
+
+/// Both passes of constant kernels over one or two output rows, without an intermediate row.
+///
+/// Each output vector is `KX` over `NX` shifted vertical sums, each `KY` over the source lines at that shift, so
+/// source loads and output stores interleave in one loop and nothing else touches memory. The shifted loads of the
+/// same lines hit L1; the second row of a pair shares the loads of the `NY − 1` lines it has in common with the
+/// first. The first `lo` and last `hi` columns come from one vector each ([`edges`]); rows narrower than one vector
+/// plus the reach go through the scalar [`Edge::px`]. The output stores start on a cache line where the row allows.
+#[inline(never)]
+fn pair_taps<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
+    e: &Edge<'_>,
+    lines: &[&[u8]],
+    o0: &mut [MaybeUninit<i16>],
+    o1: Option<&mut [MaybeUninit<i16>]>,
+) {
+    let w = o0.len();
+    let (lo, hi) = (NX / 2, NX - 1 - NX / 2);
+    let mut o1 = o1;
+    let two = o1.is_some();
+    let last = w.saturating_sub(hi).max(lo.min(w));
+    // Rows narrower than one vector plus the reach: all scalar.
+    if w < lo + hi + L {
+        for (o, l) in std::iter::once((&mut *o0, lines)).chain(o1.as_deref_mut().map(|o| (o, &lines[1..]))) {
+            for x in 0..w {
+                o[x] = MaybeUninit::new(e.px(l, x, w));
+            }
+        }
+        return;
+    }
+    // Up to 6 source lines (5 taps and the pair's extra line), each cut to the row width.
+    let all: [&[u8]; 6] = std::array::from_fn(|j| &lines[j.min(lines.len() - 1)][..w]);
+    // Vector starts: `lo`, then the cache-line-aligned run, then one vector ending at `last` (overlaps allowed).
+    let end = last - L;
+    let head = lo + ((64 - (o0.as_ptr() as usize + 2 * lo) % 64) % 64) / 2;
+    macro_rules! run {
+        ($two:literal, $d:literal) => {{
+            let dv = i16x32::splat(e.delta);
+            let mut x = lo;
+            loop {
+                let (s0, s1) = pair_vec::<KY, NY, KX, NX, $two, $d>(&all, x, dv);
+                put_vec(o0, x, s0);
+                if let Some(o1) = o1.as_deref_mut() {
+                    put_vec(o1, x, s1);
+                }
+                if x == end {
+                    break;
+                }
+                x = if x < head { head } else { x + L }.min(end);
+            }
         }};
     }
-    Some((taps_fn!(ky, vpass2_taps, VPass2), taps_fn!(kx, hpass_taps, HPass)))
+    match (two, e.delta != 0) {
+        (true, false) => run!(true, false),
+        (true, true) => run!(true, true),
+        (false, false) => run!(false, false),
+        (false, true) => run!(false, true),
+    }
+    // The border columns last: the vector loop has brought their source lines into L1 (done first, the first
+    // column of each new line waited for memory with nothing else in flight).
+    let a: [&[u8]; NY] = std::array::from_fn(|j| all[j]);
+    edges::<KY, NY, KX, NX>(e, &a, o0);
+    if let Some(o1) = o1 {
+        edges::<KY, NY, KX, NX>(e, &std::array::from_fn(|j| all[j + 1]), o1);
+    }
+}
+
+/// The `lo` left and `hi` right border outputs of a row at least `32 + lo + hi` wide, as one vector each: the
+/// vertical sums of the first (last) 32 columns with the border columns next to them, then `KX` across.
+#[inline(always)]
+fn edges<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
+    e: &Edge<'_>,
+    a: &[&[u8]; NY],
+    o: &mut [MaybeUninit<i16>],
+) {
+    let (w, lo, hi) = (o.len(), NX / 2, NX - 1 - NX / 2);
+    let dv = i16x32::splat(e.delta);
+    // t[lo + c] = V(c) for c < 32; t[k] for k < lo: the border column k − lo.
+    let mut t = [0i16; 2 * L];
+    t[lo..lo + L].copy_from_slice(&vsum::<KY, NY>(a, 0).to_array());
+    for k in 0..lo {
+        t[k] = e.left[k].map_or(e.vconst, |c| t[lo + c]);
+    }
+    let r = (KX::apply(|i| ld16(&t, i)) + dv).to_array();
+    for x in 0..lo {
+        o[x] = MaybeUninit::new(r[x]);
+    }
+    // t[m] = V(w − 32 + m) for m < 32; t[32 + k] for k < hi: the border column w + k.
+    let mut t = [0i16; 2 * L];
+    t[..L].copy_from_slice(&vsum::<KY, NY>(a, w - L).to_array());
+    for k in 0..hi {
+        t[L + k] = e.right[k].map_or(e.vconst, |c| t[c + L - w]);
+    }
+    let r = (KX::apply(|i| ld16(&t, i)) + dv).to_array();
+    for k in 0..hi {
+        o[w - hi + k] = MaybeUninit::new(r[L - hi - lo + k]);
+    }
+}
+
+/// Output vector `x` of the row from `l[..NY]` and, when `TWO`, of the row from `l[1..=NY]` (each source line
+/// loaded once per shift; a tap of weight 0 leaves its loads dead), plus `dv` when `D`.
+#[inline(always)]
+fn pair_vec<KY: Taps, const NY: usize, KX: Taps, const NX: usize, const TWO: bool, const D: bool>(
+    l: &[&[u8]; 6],
+    x: usize,
+    dv: i16x32,
+) -> (i16x32, i16x32) {
+    let mut r0 = [i16x32::ZERO; NX];
+    let mut r1 = [i16x32::ZERO; NX];
+    for i in 0..NX {
+        let xi = x + i - NX / 2;
+        let mut v = [i16x32::ZERO; 6];
+        for (j, v) in v.iter_mut().enumerate().take(NY + usize::from(TWO)) {
+            *v = ld8(l[j], xi);
+        }
+        r0[i] = KY::apply(|j| v[j]);
+        if TWO {
+            r1[i] = KY::apply(|j| v[j + 1]);
+        }
+    }
+    let (s0, s1) = (KX::apply(|i| r0[i]), KX::apply(|i| r1[i]));
+    if D { (s0 + dv, s1 + dv) } else { (s0, s1) }
+}
+
+/// `KY` over the source lines `l` at column `x`.
+#[inline(always)]
+fn vsum<KY: Taps, const NY: usize>(l: &[&[u8]; NY], x: usize) -> i16x32 {
+    KY::apply(|j| ld8(l[j], x))
+}
+
+/// Writes `v` to `o[x..x + 32]` as one 64-byte store (element-wise writes of `to_array()` became two 32-byte
+/// stores, which cost this memory-bound loop ~3 %, measured).
+#[inline(always)]
+fn put_vec(o: &mut [MaybeUninit<i16>], x: usize, v: i16x32) {
+    let o: &mut [MaybeUninit<i16>; L] = (&mut o[x..x + L]).try_into().expect("32 lanes");
+    // SAFETY: `o` is exactly 32 `MaybeUninit<i16>` (64 bytes, checked above), `i16x32` is 64 bytes of plain
+    // i16 data, and `write_unaligned` needs no alignment; writing initialises every element.
+    unsafe { o.as_mut_ptr().cast::<i16x32>().write_unaligned(v) };
+}
+
+/// The fused pair kernel when both kernels are among the constant Sobel/Scharr taps (equal lengths, as Sobel and
+/// Scharr always build them).
+fn pick(ky: &[i16], kx: &[i16]) -> Option<Pair> {
+    fn x3<KY: Taps>(kx: &[i16]) -> Option<Pair> {
+        Some(match kx {
+            [1, 2, 1] => pair_taps::<KY, 3, Sym3<1, 2>, 3>,
+            [3, 10, 3] => pair_taps::<KY, 3, Sym3<3, 10>, 3>,
+            [1, -2, 1] => pair_taps::<KY, 3, Sym3<1, -2>, 3>,
+            [-1, 0, 1] => pair_taps::<KY, 3, Anti3<1>, 3>,
+            _ => return None,
+        })
+    }
+    fn x5<KY: Taps>(kx: &[i16]) -> Option<Pair> {
+        Some(match kx {
+            [1, 4, 6, 4, 1] => pair_taps::<KY, 5, Sym5<1, 4, 6>, 5>,
+            [-1, -2, 0, 2, 1] => pair_taps::<KY, 5, Anti5<1, 2>, 5>,
+            [1, 0, -2, 0, 1] => pair_taps::<KY, 5, Sym5<1, 0, -2>, 5>,
+            _ => return None,
+        })
+    }
+    match ky {
+        [1, 2, 1] => x3::<Sym3<1, 2>>(kx),
+        [3, 10, 3] => x3::<Sym3<3, 10>>(kx),
+        [1, -2, 1] => x3::<Sym3<1, -2>>(kx),
+        [-1, 0, 1] => x3::<Anti3<1>>(kx),
+        [1, 4, 6, 4, 1] => x5::<Sym5<1, 4, 6>>(kx),
+        [-1, -2, 0, 2, 1] => x5::<Anti5<1, 2>>(kx),
+        [1, 0, -2, 0, 1] => x5::<Sym5<1, 0, -2>>(kx),
+        _ => None,
+    }
 }
 
 /// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
@@ -283,35 +454,9 @@ pub(crate) fn filter_u8_i16(
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
     let vconst = fold(ky, sy, 0, |_| i16::from(cval));
-    if let (None, Some((vp, hp))) = (post, pick(ky, kx)) {
-        return vfirst::run_pairs(
-            src,
-            ky.len(),
-            lo,
-            hi,
-            border,
-            cval,
-            vconst,
-            |lines: &[&[u8]], o0: &mut [i16], mut o1: Option<&mut [i16]>| {
-                let (n, ky_len) = (o0.len(), ky.len());
-                let done = n / L * L;
-                vp(lines, &mut o0[..done], o1.as_deref_mut().map(|o| &mut o[..done]));
-                for x in done..n {
-                    o0[x] = fold(ky, sy, 0, |j| i16::from(lines[j][x]));
-                    if let Some(o1) = o1.as_deref_mut() {
-                        o1[x] = fold(ky, sy, 0, |j| i16::from(lines[j + 1][x]));
-                    }
-                }
-                debug_assert!(lines.len() == ky_len + usize::from(o1.is_some()));
-            },
-            |t: &[i16], out: &mut [MaybeUninit<i16>]| {
-                let done = out.len() / L * L;
-                hp(delta, t, &mut out[..done]);
-                for x in done..out.len() {
-                    out[x] = MaybeUninit::new(fold(kx, sx, delta, |i| t[x + i]));
-                }
-            },
-        );
+    if let (None, Some(pair)) = (post, pick(ky, kx)) {
+        let e = Edge::new(kx, ky, border, vconst, delta, src.width());
+        return vfirst::run_pairs(src, ky.len(), border, cval, |lines: &[&[u8]], o0, o1| pair(&e, lines, o0, o1));
     }
     vfirst::run(
         src,

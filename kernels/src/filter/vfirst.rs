@@ -109,12 +109,7 @@ where
             border.index(p, h).map_or(crow, |r| src.row(r))
         }));
         vpass(lines, &mut tmp[lo..lo + w]);
-        for i in 0..lo {
-            tmp[i] = border.index(i as isize - lo as isize, w).map_or(vconst, |s| tmp[lo + s]);
-        }
-        for i in 0..hi {
-            tmp[lo + w + i] = border.index((w + i) as isize, w).map_or(vconst, |s| tmp[lo + s]);
-        }
+        border_cols(tmp, w, lo, hi, border, vconst);
         hpass(tmp, out);
     })
 }
@@ -130,30 +125,14 @@ fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize, border: B
     }
 }
 
-/// Like [`run`], two output rows a step so that their vertical passes share source loads.
-///
-/// * `vpass2(lines, out0, out1)`: from the `ky_len + 1` source lines, `out0[x]` from `lines[..ky_len]` and, when
-///   `out1` is given, `out1[x]` from `lines[1..]` (the last row of an odd band comes alone, `lines` then holds
-///   `ky_len` lines).
-/// * `hpass` as in [`run`].
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn run_pairs<S, B, U, V, H>(
-    src: ImageView<'_, S>,
-    ky_len: usize,
-    lo: usize,
-    hi: usize,
-    border: Border,
-    cval: S,
-    vconst: B,
-    vpass2: V,
-    hpass: H,
-) -> Image<U>
+/// Two output rows a step, each pair from the source lines directly: `pair(lines, out0, out1)` writes every
+/// element of `out0` from `lines[..ky_len]` and, when `out1` is given, of `out1` from `lines[1..]` (the last row of
+/// an odd band comes alone, `lines` then holds `ky_len` lines). The pair shares the loads of its common lines.
+pub(crate) fn run_pairs<S, U, F>(src: ImageView<'_, S>, ky_len: usize, border: Border, cval: S, pair: F) -> Image<U>
 where
     S: Pixel,
-    B: Copy + Default + Send + Sync,
     U: Pixel,
-    V: Fn(&[&[S]], &mut [B], Option<&mut [B]>) + Sync + Send,
-    H: Fn(&[B], &mut [MaybeUninit<U>]) + Sync + Send,
+    F: Fn(&[&[S]], &mut [MaybeUninit<U>], Option<&mut [MaybeUninit<U>]>) + Sync + Send,
 {
     let (w, h) = src.size();
     let anchor = (ky_len / 2) as isize;
@@ -163,28 +142,20 @@ where
     let n = w * h;
     let mut v: Vec<U> = Vec::with_capacity(n);
     par::row_bands(&mut v.spare_capacity_mut()[..n], w, |rows, band| {
-        let mut t0 = vec![B::default(); w + lo + hi];
-        let mut t1 = vec![B::default(); w + lo + hi];
         let mut lines: Vec<&[S]> = Vec::with_capacity(ky_len + 1);
         let y0 = rows.start;
         for y in rows.clone().step_by(2) {
             let two = y + 1 < rows.end;
             lines.clear();
             lines.extend((0..ky_len + usize::from(two)).map(|j| line(y as isize + j as isize - anchor)));
-            let (a, b) = (&mut t0[lo..lo + w], &mut t1[lo..lo + w]);
-            vpass2(&lines, a, two.then_some(b));
             let r = (y - y0) * w;
-            border_cols(&mut t0, w, lo, hi, border, vconst);
-            hpass(&t0, &mut band[r..r + w]);
-            if two {
-                border_cols(&mut t1, w, lo, hi, border, vconst);
-                hpass(&t1, &mut band[r + w..r + 2 * w]);
-            }
+            let (o0, o1) = band[r..].split_at_mut(w);
+            pair(&lines, o0, two.then(|| &mut o1[..w]));
         }
     });
     if n > 0 {
         // SAFETY: as in `build_rows_uninit`: `row_bands` hands out every row 0..height once, the loop above visits
-        // every row of its band (pairs `y`, `y + 1`, the last row alone when the band is odd), and `hpass` writes
+        // every row of its band (pairs `y`, `y + 1`, the last row alone when the band is odd), and `pair` writes
         // every element of each row it is given (the callers' contract, checked by their tests against the oracles).
         unsafe { v.set_len(n) };
     }
