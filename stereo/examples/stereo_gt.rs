@@ -38,23 +38,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             g.is_finite().then_some((*p, g))
         })
         .collect();
-    let sp = SparseParams::default();
-    let m = match_points(l.view(), r.view(), &with_gt.iter().map(|(p, _)| *p).collect::<Vec<_>>(), &sp)?;
-    let mut errs: Vec<f64> =
-        m.iter().zip(&with_gt).filter_map(|(mm, (_, g))| mm.disparity.map(|d| (f64::from(d) - g).abs())).collect();
-    errs.sort_by(f64::total_cmp);
-    let n = errs.len();
-    let e1 = errs.iter().filter(|&&e| e > 1.0).count();
-    let e2 = errs.iter().filter(|&&e| e > 2.0).count();
-    println!(
-        "Peregrine sparse (ZNCC {}x{}): {n} of {} GFTT corners with GT accepted, median {:.3} px, >1 px {:.2}%, >2 px {:.2}%",
-        sp.win_size,
-        sp.win_size,
-        with_gt.len(),
-        errs.get(n / 2).copied().unwrap_or(f64::NAN),
-        100.0 * e1 as f64 / n.max(1) as f64,
-        100.0 * e2 as f64 / n.max(1) as f64
-    );
+    let d = SparseParams::default();
+    let variants: Vec<(&str, SparseParams)> = if std::env::var_os("STEREO_GT_SPARSE_SWEEP").is_some() {
+        vec![
+            ("defaults", d.clone()),
+            ("no edge check", SparseParams { edge_max_diff: None, ..d.clone() }),
+            ("edge check 0.5 px", SparseParams { edge_max_diff: Some(0.5), ..d.clone() }),
+            ("edge check 2 px", SparseParams { edge_max_diff: Some(2.0), ..d.clone() }),
+            ("min refined score 0.8", SparseParams { min_refined_score: 0.8, ..d.clone() }),
+            ("min refined score 0.95", SparseParams { min_refined_score: 0.95, ..d.clone() }),
+            (
+                "no refined-score test, no edge check",
+                SparseParams { min_refined_score: -1.0, edge_max_diff: None, ..d.clone() },
+            ),
+            ("window 7", SparseParams { win_size: 7, ..d.clone() }),
+            ("window 15", SparseParams { win_size: 15, ..d.clone() }),
+        ]
+    } else {
+        vec![("defaults", d)]
+    };
+    let query: Vec<[f32; 2]> = with_gt.iter().map(|(p, _)| *p).collect();
+    for (name, sp) in &variants {
+        let t0 = std::time::Instant::now();
+        let m = match_points(l.view(), r.view(), &query, sp)?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut errs: Vec<f64> =
+            m.iter().zip(&with_gt).filter_map(|(mm, (_, g))| mm.disparity.map(|d| (f64::from(d) - g).abs())).collect();
+        errs.sort_by(f64::total_cmp);
+        let n = errs.len();
+        let e1 = errs.iter().filter(|&&e| e > 1.0).count();
+        let e2 = errs.iter().filter(|&&e| e > 2.0).count();
+        println!(
+            "Peregrine sparse ({name}; win {}): {n} of {} GFTT corners with GT accepted ({:.1}%), median {:.3} px, >1 px {:.2}%, >2 px {:.2}% ({ms:.0} ms)",
+            sp.win_size,
+            with_gt.len(),
+            100.0 * n as f64 / with_gt.len().max(1) as f64,
+            errs.get(n / 2).copied().unwrap_or(f64::NAN),
+            100.0 * e1 as f64 / n.max(1) as f64,
+            100.0 * e2 as f64 / n.max(1) as f64
+        );
+    }
     Ok(())
 }
 
