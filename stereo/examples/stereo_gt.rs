@@ -64,6 +64,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut errs: Vec<f64> =
             m.iter().zip(&with_gt).filter_map(|(mm, (_, g))| mm.disparity.map(|d| (f64::from(d) - g).abs())).collect();
+        if let Some(path) = std::env::var_os("STEREO_GT_SPARSE_DUMP") {
+            // One line per GT corner: x y gt disparity (NaN when rejected) confidence, for the first variant.
+            let mut f = String::new();
+            for (mm, (p, g)) in m.iter().zip(&with_gt) {
+                let d = mm.disparity.map_or(f64::NAN, f64::from);
+                f += &format!("{} {} {g} {d} {}\n", p[0], p[1], mm.confidence);
+            }
+            std::fs::write(format!("{}.{}", path.to_string_lossy(), name.replace(' ', "_")), f)?;
+        }
         errs.sort_by(f64::total_cmp);
         let n = errs.len();
         let e1 = errs.iter().filter(|&&e| e > 1.0).count();

@@ -8,17 +8,20 @@
 //!     left–right: the right window at p − (d*, 0) searched back in the left image finds d* ± lr_max_diff, else reject
 //!     sub-pixel: 1-D Lucas–Kanade from d* (refine.rs): L ≈ a·R(· − d) + b, Gaussian weights σ = r/2, bilinear R
 //!         -> d, and the weighted ZNCC s at d; reject when it diverges or s < min_refined_score
-//!     depth-edge check (edge_max_diff = Some(t)): the same search + refinement for windows centred at the 8
-//!         points p + (±r, 0), (0, ±r), (±k, ±k) (k = round(r/√2)); every one that gives an answer (fits, not flat,
-//!         score >= min_score, refinement converges) must agree with d within t px, else reject
+//!     depth-edge check (edge_max_diff = Some(t)): the same search + refinement d(o) for windows centred at the 8
+//!         points p + o, o in (±r, 0), (0, ±r), ±(k, k), ±(k, −k) (k = round(r/√2)); a window answers when it fits,
+//!         is not flat, scores >= min_score and its refinement converges. For each opposite pair (o, −o):
+//!         both answer: |d(o) + d(−o) − 2d| <= t (a plane of any slant gives 0);  one answers: |d(o) − d| <= t;
+//!         else reject
 //!     confidence = s · (1 − second-best integer score outside d* ± 1 relative to c(d*)), clamped to [0, 1]
 //! ```
 //! An independent method (not an OpenCV function). Why each step: the parabola on ZNCC scores pulls towards
 //! integers; the Lucas–Kanade refinement fits the shift itself (unit tests: ≤ 0.02 px on synthetic sub-pixel
 //! shifts). A point on a depth discontinuity has no single disparity in its window: the window matches the
 //! stronger-textured side (usually the occluding contour), while the point itself may lie on the other; windows
-//! shifted off the point see each side alone and disagree, so such points are rejected instead of returned with the
-//! wrong surface's disparity. Accuracy on the Middlebury motorcycle pair and on a synthetic pair with known
+//! shifted off the point see each side more than the centred one does, and one side of the pair jumps, so such
+//! points are rejected instead of returned with the wrong surface's disparity; the pair test lets slanted surfaces
+//! through. Accuracy on the Middlebury motorcycle pair and on a synthetic pair with known
 //! disparity is measured by the `stereo_gt` example (figures in the README).
 
 mod refine;
@@ -45,8 +48,9 @@ pub struct SparseParams {
     pub lr_max_diff: i32,
     /// Minimum Gaussian-weighted ZNCC at the refined disparity (in [-1, 1]). Default 0.9.
     pub min_refined_score: f32,
-    /// Depth-edge check: largest disagreement (px) allowed between the point's disparity and that of a window
-    /// shifted off it; `None` disables the check. Default `Some(1.0)`.
+    /// Depth-edge check: largest disagreement (px) allowed between the point's disparity and those of windows
+    /// shifted off it (second difference of an opposite pair, or difference when one side has no answer; see the
+    /// module doc); `None` disables the check. Default `Some(1.0)`.
     pub edge_max_diff: Option<f32>,
 }
 
@@ -161,7 +165,7 @@ impl<'a> Matcher<'a> {
     fn new(left: ImageView<'a, u8>, right: ImageView<'a, u8>, p: &'a SparseParams) -> Self {
         let r = p.win_size / 2;
         let (a, k) = (r as i64, (r as f64 / std::f64::consts::SQRT_2).round() as i64);
-        let offsets = [(-a, 0), (a, 0), (0, -a), (0, a), (-k, -k), (k, -k), (-k, k), (k, k)];
+        let offsets = [(-a, 0), (a, 0), (0, -a), (0, a), (-k, -k), (k, k), (k, -k), (-k, k)];
         Matcher { left, right, p, r, wts: refine::gaussian_weights(r), offsets }
     }
 
@@ -204,10 +208,21 @@ impl<'a> Matcher<'a> {
             return rejected;
         }
         if let Some(t) = self.p.edge_max_diff {
-            for &(ox, oy) in &self.offsets {
-                if let Some((ds, ..)) = self.disparity_at(x + ox as f64, y + oy as f64, &mut bufs)
-                    && (ds - d).abs() > f64::from(t)
-                {
+            let t = f64::from(t);
+            // Opposite offsets come in pairs (o, −o): on a plane, d(o) + d(−o) − 2d ≈ 0 whatever its slant; across a
+            // depth edge one side jumps. With only one side answering, it must agree with d directly.
+            let shifted: Vec<Option<f64>> = self
+                .offsets
+                .iter()
+                .map(|&(ox, oy)| self.disparity_at(x + ox as f64, y + oy as f64, &mut bufs).map(|v| v.0))
+                .collect();
+            for pair in shifted.chunks(2) {
+                let bad = match (pair[0], pair[1]) {
+                    (Some(a), Some(b)) => (a + b - 2.0 * d).abs() > t,
+                    (Some(a), None) | (None, Some(a)) => (a - d).abs() > t,
+                    (None, None) => false,
+                };
+                if bad {
                     return rejected;
                 }
             }
