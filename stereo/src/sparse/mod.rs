@@ -30,6 +30,7 @@ mod search;
 mod tests;
 
 use peregrine_kernels::ImageView;
+use rayon::prelude::*;
 
 use crate::{Error, Result};
 
@@ -148,7 +149,8 @@ pub fn match_points(
         return Err(invalid("points", format!("index {i}"), "must be finite"));
     }
     let m = Matcher::new(left, right, p);
-    Ok(points.iter().map(|pt| m.match_one(f64::from(pt[0]), f64::from(pt[1]))).collect())
+    // Points are independent: the parallel map returns, in order, exactly what a sequential one would.
+    Ok(points.par_iter().map(|pt| m.match_one(f64::from(pt[0]), f64::from(pt[1]))).collect())
 }
 
 /// The per-call state: images, parameters, the Gaussian weights and the edge-check offsets.
@@ -159,6 +161,8 @@ struct Matcher<'a> {
     r: usize,
     wts: Vec<f64>,
     offsets: [(i64, i64); 8],
+    left_stats: search::BoxStats,
+    right_stats: search::BoxStats,
 }
 
 impl<'a> Matcher<'a> {
@@ -166,7 +170,16 @@ impl<'a> Matcher<'a> {
         let r = p.win_size / 2;
         let (a, k) = (r as i64, (r as f64 / std::f64::consts::SQRT_2).round() as i64);
         let offsets = [(-a, 0), (a, 0), (0, -a), (0, a), (-k, -k), (k, k), (k, -k), (-k, k)];
-        Matcher { left, right, p, r, wts: refine::gaussian_weights(r), offsets }
+        Matcher {
+            left,
+            right,
+            p,
+            r,
+            wts: refine::gaussian_weights(r),
+            offsets,
+            left_stats: search::BoxStats::new(&left),
+            right_stats: search::BoxStats::new(&right),
+        }
     }
 
     fn range(&self) -> (i32, i32) {
@@ -175,9 +188,10 @@ impl<'a> Matcher<'a> {
 
     /// Integer search + refinement at (x, y) without the left–right and edge checks: `(d, refined score, integer
     /// scores, integer winner)`.
-    fn disparity_at(&self, x: f64, y: f64, bufs: &mut (Vec<f32>, Vec<f32>)) -> Option<(f64, f64, Vec<f32>, i32)> {
+    fn disparity_at(&self, x: f64, y: f64, tpl: &mut Vec<f32>) -> Option<(f64, f64, Vec<f32>, i32)> {
         let (xi, yi) = (x.round() as i64, y.round() as i64);
-        let (d_int, scores) = search::best_integer(&self.left, &self.right, (xi, yi), self.r, self.range(), bufs)?;
+        let (d_int, scores) =
+            search::best_integer(&self.left, &self.right, &self.right_stats, (xi, yi), self.r, self.range(), tpl)?;
         if scores[(d_int - self.p.min_disparity) as usize] < self.p.min_score {
             return None;
         }
@@ -187,20 +201,21 @@ impl<'a> Matcher<'a> {
 
     fn match_one(&self, x: f64, y: f64) -> SparseMatch {
         let rejected = SparseMatch { disparity: None, confidence: 0.0 };
-        let mut bufs = (Vec::new(), Vec::new());
-        let Some((d, s, scores, d_int)) = self.disparity_at(x, y, &mut bufs) else {
+        let mut tpl = Vec::new();
+        let Some((d, s, scores, d_int)) = self.disparity_at(x, y, &mut tpl) else {
             return rejected;
         };
         let (xi, yi) = (x.round() as i64, y.round() as i64);
         if !search::left_right_ok(
             &self.left,
+            &self.left_stats,
             &self.right,
             (xi, yi),
             d_int,
             self.r,
             self.range(),
             self.p.lr_max_diff,
-            &mut bufs,
+            &mut tpl,
         ) {
             return rejected;
         }
@@ -214,7 +229,7 @@ impl<'a> Matcher<'a> {
             let shifted: Vec<Option<f64>> = self
                 .offsets
                 .iter()
-                .map(|&(ox, oy)| self.disparity_at(x + ox as f64, y + oy as f64, &mut bufs).map(|v| v.0))
+                .map(|&(ox, oy)| self.disparity_at(x + ox as f64, y + oy as f64, &mut tpl).map(|v| v.0))
                 .collect();
             for pair in shifted.chunks(2) {
                 let bad = match (pair[0], pair[1]) {

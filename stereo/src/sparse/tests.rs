@@ -207,3 +207,17 @@ fn bad_input_is_an_error() {
     assert!(e.to_string().contains("index 1"), "{e}");
     assert!(match_points(l.view(), r.view(), &[[1.0, f32::INFINITY]], &d).is_err());
 }
+
+#[test]
+fn result_does_not_depend_on_the_thread_count() {
+    let (l, r) = shifted_pair(100, 40, 7.6, 1.0, 0.0, 23);
+    let pts = points(100, 40, 5, 6);
+    let p = SparseParams { max_disparity: 16, ..Default::default() };
+    let run = |n: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+        pool.install(|| match_points(l.view(), r.view(), &pts, &p).unwrap())
+    };
+    let one = run(1);
+    assert_eq!(one, run(3));
+    assert!(one.iter().filter(|m| m.disparity.is_some()).count() > pts.len() / 2);
+}
