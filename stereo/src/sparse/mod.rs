@@ -21,8 +21,12 @@
 //! stronger-textured side (usually the occluding contour), while the point itself may lie on the other; windows
 //! shifted off the point see each side more than the centred one does, and one side of the pair jumps, so such
 //! points are rejected instead of returned with the wrong surface's disparity; the pair test lets slanted surfaces
-//! through. Accuracy on the Middlebury motorcycle pair and on a synthetic pair with known
-//! disparity is measured by the `stereo_gt` example (figures in the README).
+//! through.
+//!
+//! Accuracy (the `stereo_gt` example, README; counted over the accepted points): Middlebury motorcycle, 831 GFTT
+//! corners with ground truth: 448 accepted (53.9 %), median error 0.085 px, 2.46 % off by > 1 px (the goal
+//! is ≤ 0.1 px and ≤ 2 %: the median is met, the outlier share is not); synthetic pair with exact disparity:
+//! 785 of 1000 (78.5 %), 0.023 px, 0.25 %. Unit-test bounds: 0.02 px on exact sub-pixel shifts (tests.rs).
 
 mod refine;
 mod search;
@@ -161,8 +165,6 @@ struct Matcher<'a> {
     r: usize,
     wts: Vec<f64>,
     offsets: [(i64, i64); 8],
-    left_stats: search::BoxStats,
-    right_stats: search::BoxStats,
 }
 
 impl<'a> Matcher<'a> {
@@ -170,16 +172,7 @@ impl<'a> Matcher<'a> {
         let r = p.win_size / 2;
         let (a, k) = (r as i64, (r as f64 / std::f64::consts::SQRT_2).round() as i64);
         let offsets = [(-a, 0), (a, 0), (0, -a), (0, a), (-k, -k), (k, k), (k, -k), (-k, k)];
-        Matcher {
-            left,
-            right,
-            p,
-            r,
-            wts: refine::gaussian_weights(r),
-            offsets,
-            left_stats: search::BoxStats::new(&left),
-            right_stats: search::BoxStats::new(&right),
-        }
+        Matcher { left, right, p, r, wts: refine::gaussian_weights(r), offsets }
     }
 
     fn range(&self) -> (i32, i32) {
@@ -190,8 +183,7 @@ impl<'a> Matcher<'a> {
     /// scores, integer winner)`.
     fn disparity_at(&self, x: f64, y: f64, tpl: &mut Vec<f32>) -> Option<(f64, f64, Vec<f32>, i32)> {
         let (xi, yi) = (x.round() as i64, y.round() as i64);
-        let (d_int, scores) =
-            search::best_integer(&self.left, &self.right, &self.right_stats, (xi, yi), self.r, self.range(), tpl)?;
+        let (d_int, scores) = search::best_integer(&self.left, &self.right, (xi, yi), self.r, self.range(), tpl)?;
         if scores[(d_int - self.p.min_disparity) as usize] < self.p.min_score {
             return None;
         }
@@ -208,7 +200,6 @@ impl<'a> Matcher<'a> {
         let (xi, yi) = (x.round() as i64, y.round() as i64);
         if !search::left_right_ok(
             &self.left,
-            &self.left_stats,
             &self.right,
             (xi, yi),
             d_int,

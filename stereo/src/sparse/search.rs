@@ -27,49 +27,13 @@ pub(super) fn window(img: &ImageView<'_, u8>, x: usize, y: usize, r: usize, out:
     true
 }
 
-/// Integral images of the pixel values and of their squares, for the variance of any window in O(1).
-pub(super) struct BoxStats {
-    w1: usize,
-    s: Vec<u64>,
-    q: Vec<u64>,
-}
-
-impl BoxStats {
-    pub(super) fn new(img: &ImageView<'_, u8>) -> Self {
-        let (w, h) = img.size();
-        let w1 = w + 1;
-        let mut s = vec![0u64; w1 * (h + 1)];
-        let mut q = vec![0u64; w1 * (h + 1)];
-        for y in 0..h {
-            let (mut rs, mut rq) = (0u64, 0u64);
-            for (x, &v) in img.row(y).iter().enumerate() {
-                rs += u64::from(v);
-                rq += u64::from(v) * u64::from(v);
-                s[(y + 1) * w1 + x + 1] = s[y * w1 + x + 1] + rs;
-                q[(y + 1) * w1 + x + 1] = q[y * w1 + x + 1] + rq;
-            }
-        }
-        BoxStats { w1, s, q }
-    }
-
-    /// n·Σv² − (Σv)² of the (2r + 1)² window centred at (x, y) (which must fit): n² times the variance, exact.
-    fn scaled_var(&self, x: usize, y: usize, r: usize) -> u64 {
-        let (x0, x1, y0, y1) = (x - r, x + r + 1, y - r, y + r + 1);
-        let rect =
-            |t: &[u64]| t[y1 * self.w1 + x1] + t[y0 * self.w1 + x0] - t[y0 * self.w1 + x1] - t[y1 * self.w1 + x0];
-        let n = ((2 * r + 1) * (2 * r + 1)) as u64;
-        let (sum, sq) = (rect(&self.s), rect(&self.q));
-        n * sq - sum * sum
-    }
-}
-
 /// Scores of the normalised template `tpl` against windows of `img` centred at (cx − d·dir, y) for d in lo..=hi
 /// (`NEG_INFINITY` where the window does not fit or is flat). With Σ tpl = 0 the window's mean drops out:
-/// ZNCC = Σ tpl·v / √(Σ(v − v̄)²), and Σ(v − v̄)² comes from `stats`.
+/// ZNCC = Σ tpl·v / √(Σ(v − v̄)²); n²·var = n·Σv² − (Σv)² is computed exactly in integers from prefix sums of the
+/// band's column sums over the x range the scan visits.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn scan(
     img: &ImageView<'_, u8>,
-    stats: &BoxStats,
     tpl: &[f32],
     cx: i64,
     y: usize,
@@ -78,19 +42,42 @@ pub(super) fn scan(
     dir: i64,
 ) -> Vec<f32> {
     let w = img.width() as i64;
+    let ri = r as i64;
     let side = 2 * r + 1;
-    let inv_n = 1.0 / (side * side) as f64;
+    let n = (side * side) as u64;
+    let inv_n = 1.0 / n as f64;
+    // Window centres that fit, and the columns their windows cover.
+    let (c0, c1) = {
+        let (a, b) = (cx - dir * i64::from(lo), cx - dir * i64::from(hi));
+        (a.min(b).max(ri), a.max(b).min(w - 1 - ri))
+    };
+    // Prefix sums over columns x0..=x1 of the band's column sums of v and v²: ps[k] = Σ_{x0 <= x < x0 + k}.
+    let (x0, x1) = (c0 - ri, c1 + ri);
+    let (mut ps, mut pq) = (vec![0u64], vec![0u64]);
+    if c0 <= c1 {
+        let rows: Vec<&[u8]> = (y - r..=y + r).map(|yy| img.row(yy)).collect();
+        for x in x0 as usize..=x1 as usize {
+            let (s, q) = rows.iter().fold((0u64, 0u64), |(s, q), row| {
+                let v = u64::from(row[x]);
+                (s + v, q + v * v)
+            });
+            ps.push(ps[ps.len() - 1] + s);
+            pq.push(pq[pq.len() - 1] + q);
+        }
+    }
     (lo..=hi)
         .map(|d| {
             let x = cx - dir * i64::from(d);
-            if x < r as i64 || x + r as i64 >= w {
+            if x < c0 || x > c1 {
                 return f32::NEG_INFINITY;
             }
-            let x = x as usize;
-            let var = stats.scaled_var(x, y, r);
+            let k = (x - ri - x0) as usize;
+            let (sum, sq) = (ps[k + side] - ps[k], pq[k + side] - pq[k]);
+            let var = n * sq - sum * sum;
             if var == 0 {
                 return f32::NEG_INFINITY;
             }
+            let x = x as usize;
             let mut acc = 0.0f32;
             for (j, t) in tpl.chunks_exact(side).enumerate() {
                 let row = &img.row(y - r + j)[x - r..=x + r];
@@ -117,7 +104,6 @@ pub(super) fn argmax(v: &[f32]) -> Option<usize> {
 pub(super) fn best_integer(
     left: &ImageView<'_, u8>,
     right: &ImageView<'_, u8>,
-    right_stats: &BoxStats,
     (x, y): (i64, i64),
     r: usize,
     range: (i32, i32),
@@ -131,7 +117,7 @@ pub(super) fn best_integer(
     if !window(left, x as usize, y as usize, r, tpl) {
         return None;
     }
-    let scores = scan(right, right_stats, tpl, x, y as usize, r, range, 1);
+    let scores = scan(right, tpl, x, y as usize, r, range, 1);
     argmax(&scores).map(|i| (range.0 + i as i32, scores))
 }
 
@@ -139,7 +125,6 @@ pub(super) fn best_integer(
 #[allow(clippy::too_many_arguments)]
 pub(super) fn left_right_ok(
     left: &ImageView<'_, u8>,
-    left_stats: &BoxStats,
     right: &ImageView<'_, u8>,
     (x, y): (i64, i64),
     d: i32,
@@ -153,6 +138,6 @@ pub(super) fn left_right_ok(
     if !window(right, xr as usize, y as usize, r, tpl) {
         return false;
     }
-    let back = scan(left, left_stats, tpl, xr, y as usize, r, range, -1);
+    let back = scan(left, tpl, xr, y as usize, r, range, -1);
     argmax(&back).is_some_and(|j| (range.0 + j as i32 - d).abs() <= max_diff)
 }
