@@ -53,6 +53,32 @@ fn dense_matchers_write_opencv_maps() {
 }
 
 #[test]
+fn sparse_mode_prints_one_row_per_point() {
+    // Corners of the real pair; a point outside the image gets no disparity (null), never an error.
+    let d = tmp();
+    let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
+    let pts = d.join("pts.json");
+    let corners = run(&["corners", &l, "--max-corners", "60"]);
+    assert_eq!(corners.code, 0, "{}", corners.stderr);
+    let mut v: serde_json::Value = serde_json::from_str(corners.stdout.trim()).unwrap();
+    v["corners"].as_array_mut().unwrap().push(serde_json::json!([-50.0, 10.0]));
+    std::fs::write(&pts, v.to_string()).unwrap();
+    // 64 disparities: this crop's disparities reach past 32 (with 32 the matcher rightly finds none).
+    let o = run(&["stereo", &l, &r, "--num-disparities", "64", "--points", &pts.display().to_string()]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let out: serde_json::Value = serde_json::from_str(o.stdout.trim()).unwrap();
+    let rows = out["points"].as_array().unwrap();
+    assert_eq!(rows.len(), v["corners"].as_array().unwrap().len());
+    let found = rows.iter().filter(|r| r["disparity"].is_number()).count();
+    assert!(found >= 10, "a real pair: most corners get a disparity ({found} of {})", rows.len());
+    assert!(rows.last().unwrap()["disparity"].is_null(), "the outside point has none");
+    for r in rows.iter().filter(|r| r["disparity"].is_number()) {
+        let dd = r["disparity"].as_f64().unwrap();
+        assert!((0.0..=63.0).contains(&dd), "within the searched range: {r}");
+    }
+}
+
+#[test]
 fn bad_stereo_parameters_are_one_line() {
     let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
     let out = tmp().join("x.npy").display().to_string();

@@ -4,7 +4,8 @@
 //! * [`rig`]: a rectified rig (intrinsics, baseline, Q, depth ↔ disparity, JSON);
 //! * [`bm`]: block matching, bit-exact with OpenCV's `StereoBM`;
 //! * [`postprocess`]: `filter_speckles`, `validate_disparity` (OpenCV semantics);
-//! * [`sparse`]: disparity of given left-image points with a left–right check;
+//! * [`sparse`]: disparity of given left-image points (ZNCC search, Lucas–Kanade sub-pixel refinement, left–right
+//!   and depth-edge checks) with a confidence;
 //! * [`triangulate`]: `triangulate_points`, `reproject_image_to_3d`;
 //! * [`disparity`]: the place of semi-global matching (`StereoSGBM`, another branch).
 
