@@ -374,4 +374,25 @@ mod tests {
         };
         assert_eq!(run(1), run(3));
     }
+
+    #[test]
+    fn one_pass_path_of_large_images_equals_scalar() {
+        // Tolerance: exact. Images of ≥ 2^20 pixels take the one-pass kernels for every constant Sobel/Scharr pair
+        // (smaller ones only for add-only vertical taps), so this checks the Scharr and ksize-5 pairs there too,
+        // on an odd width (unaligned rows) with every border.
+        let (w, h) = (1029, 1020);
+        let buf = noise(w * h, 7);
+        let v = ImageView::from_slice(&buf, w, h).unwrap();
+        for (dx, dy, k) in [(1, 0, -1), (0, 1, -1), (1, 0, 5), (0, 2, 5), (1, 1, 3)] {
+            let (kx, ky) = deriv_kernels(dx, dy, k, false).unwrap();
+            let to_int = |k: &[f32]| -> Vec<i64> { k.iter().map(|&v| v as i64).collect() };
+            let (ix, iy) = (to_int(&kx), to_int(&ky));
+            for border in [Border::Reflect101, Border::Replicate, Border::Constant(9.0)] {
+                let a = deriv_int::filter_u8_i16(simd::SimdLevel::Scalar, v, &ix, &iy, 0, None, border);
+                let b = deriv_int::filter_u8_i16(simd::SimdLevel::Wide, v, &ix, &iy, 3, None, border);
+                let a3 = a.map(|x| x.wrapping_add(3));
+                assert_eq!(a3, b, "{dx}{dy} k{k} {border:?}");
+            }
+        }
+    }
 }

@@ -441,6 +441,66 @@ fn pick(ky: &[i16], kx: &[i16]) -> Option<Pair> {
     }
 }
 
+/// A vertical pass over whole lanes of two rows, the second sharing the first's common line loads.
+type VPass2 = fn(&[&[u8]], &mut [i16], Option<&mut [i16]>);
+/// A horizontal pass over whole lanes, without `post`.
+type HPass = fn(i16, &[i16], &mut [MaybeUninit<i16>]);
+
+/// Vertical pass over whole lanes of one or two rows with a constant kernel: the second row shares the loads of
+/// the `N − 1` source lines the two have in common.
+#[inline(never)]
+fn vpass2_taps<K: Taps, const N: usize>(lines: &[&[u8]], o0: &mut [i16], o1: Option<&mut [i16]>) {
+    let n = o0.len();
+    let a: [&[u8]; N] = std::array::from_fn(|j| &lines[j][..n]);
+    match o1 {
+        Some(o1) => {
+            let last = &lines[N][..n];
+            let o1 = &mut o1[..n];
+            let at1 = |j: usize, x: usize| if j + 1 < N { ld8(a[j + 1], x) } else { ld8(last, x) };
+            for (c, (p, q)) in o0.chunks_exact_mut(L).zip(o1.chunks_exact_mut(L)).enumerate() {
+                let s0 = K::apply(|j| ld8(a[j], c * L));
+                let s1 = K::apply(|j| at1(j, c * L));
+                p.copy_from_slice(&s0.to_array());
+                q.copy_from_slice(&s1.to_array());
+            }
+        }
+        None => {
+            for (c, p) in o0.chunks_exact_mut(L).enumerate() {
+                p.copy_from_slice(&K::apply(|j| ld8(a[j], c * L)).to_array());
+            }
+        }
+    }
+}
+
+/// The two-pass kernels (vertical pass of a row pair into intermediate rows, then the horizontal pass of each)
+/// when both kernels are among the constant Sobel/Scharr taps.
+fn pick_two_pass(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
+    macro_rules! taps_fn {
+        ($k:expr, $f:ident, $t:ty) => {{
+            let f: $t = match $k {
+                [1, 2, 1] => $f::<Sym3<1, 2>, 3>,
+                [3, 10, 3] => $f::<Sym3<3, 10>, 3>,
+                [1, -2, 1] => $f::<Sym3<1, -2>, 3>,
+                [-1, 0, 1] => $f::<Anti3<1>, 3>,
+                [1, 4, 6, 4, 1] => $f::<Sym5<1, 4, 6>, 5>,
+                [-1, -2, 0, 2, 1] => $f::<Anti5<1, 2>, 5>,
+                [1, 0, -2, 0, 1] => $f::<Sym5<1, 0, -2>, 5>,
+                _ => return None,
+            };
+            f
+        }};
+    }
+    Some((taps_fn!(ky, vpass2_taps, VPass2), taps_fn!(kx, hpass_taps, HPass)))
+}
+
+/// Images of at least this many pixels take the one-pass [`pair_taps`]; smaller ones too when the vertical taps
+/// are adds (|k| ≤ 2), else the two-pass kernels. Measured (medians of interleaved runs, native build): at
+/// 1920×1080, where input and output (3 bytes a pixel) stream through L3, one pass is 13 % faster for Sobel and
+/// Scharr; at 640×480 (cache resident) one pass equals the two-pass Sobel but is 4–9 % slower for Scharr, whose
+/// vertical taps are multiplies that one pass repeats per horizontal shift. The cut sits where 3 bytes a pixel
+/// pass this machine's 2 MB L2 with margin.
+const ONE_PASS_MIN_PIXELS: usize = 1 << 20;
+
 /// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
 pub(crate) fn filter_u8_i16(
     src: ImageView<'_, u8>,
@@ -454,9 +514,42 @@ pub(crate) fn filter_u8_i16(
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
     let vconst = fold(ky, sy, 0, |_| i16::from(cval));
-    if let (None, Some(pair)) = (post, pick(ky, kx)) {
-        let e = Edge::new(kx, ky, border, vconst, delta, src.width());
-        return vfirst::run_pairs(src, ky.len(), border, cval, |lines: &[&[u8]], o0, o1| pair(&e, lines, o0, o1));
+    let (w, h) = src.size();
+    let one_pass = w * h >= ONE_PASS_MIN_PIXELS || ky.iter().all(|k| k.abs() <= 2);
+    if let (None, Some(pair), true) = (post, pick(ky, kx), one_pass) {
+        let e = Edge::new(kx, ky, border, vconst, delta, w);
+        return vfirst::run_pairs(src, ky.len(), border, cval, |_: &mut (), lines: &[&[u8]], o0, o1| {
+            pair(&e, lines, o0, o1)
+        });
+    }
+    if let (None, Some((vp, hp))) = (post, pick_two_pass(ky, kx)) {
+        let done = w / L * L;
+        return vfirst::run_pairs(
+            src,
+            ky.len(),
+            border,
+            cval,
+            |t: &mut [Vec<i16>; 2],
+             lines: &[&[u8]],
+             o0: &mut [MaybeUninit<i16>],
+             o1: Option<&mut [MaybeUninit<i16>]>| {
+                let [t0, t1] = t;
+                t0.resize(w + lo + hi, 0);
+                t1.resize(w + lo + hi, 0);
+                let two = o1.is_some();
+                vp(lines, &mut t0[lo..lo + done], two.then_some(&mut t1[lo..lo + done]));
+                for (t, o, l) in std::iter::once((t0, o0, lines)).chain(o1.map(|o| (t1, o, &lines[1..]))) {
+                    for x in done..w {
+                        t[lo + x] = fold(ky, sy, 0, |j| i16::from(l[j][x]));
+                    }
+                    vfirst::border_cols(t, w, lo, hi, border, vconst);
+                    hp(delta, t, &mut o[..done]);
+                    for x in done..w {
+                        o[x] = MaybeUninit::new(fold(kx, sx, delta, |i| t[x + i]));
+                    }
+                }
+            },
+        );
     }
     vfirst::run(
         src,

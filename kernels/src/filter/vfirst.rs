@@ -116,7 +116,7 @@ where
 
 /// Fills the `lo` + `hi` border columns of a vertical-pass row `tmp` (`tmp.len() == w + lo + hi`).
 #[inline(always)]
-fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize, border: Border, vconst: B) {
+pub(crate) fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize, border: Border, vconst: B) {
     for i in 0..lo {
         tmp[i] = border.index(i as isize - lo as isize, w).map_or(vconst, |s| tmp[lo + s]);
     }
@@ -125,14 +125,16 @@ fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize, border: B
     }
 }
 
-/// Two output rows a step, each pair from the source lines directly: `pair(lines, out0, out1)` writes every
+/// Two output rows a step, each pair from the source lines directly: `pair(scratch, lines, out0, out1)` (`scratch`:
+/// one `P::default()` per band) writes every
 /// element of `out0` from `lines[..ky_len]` and, when `out1` is given, of `out1` from `lines[1..]` (the last row of
 /// an odd band comes alone, `lines` then holds `ky_len` lines). The pair shares the loads of its common lines.
-pub(crate) fn run_pairs<S, U, F>(src: ImageView<'_, S>, ky_len: usize, border: Border, cval: S, pair: F) -> Image<U>
+pub(crate) fn run_pairs<S, U, P, F>(src: ImageView<'_, S>, ky_len: usize, border: Border, cval: S, pair: F) -> Image<U>
 where
     S: Pixel,
     U: Pixel,
-    F: Fn(&[&[S]], &mut [MaybeUninit<U>], Option<&mut [MaybeUninit<U>]>) + Sync + Send,
+    P: Default,
+    F: Fn(&mut P, &[&[S]], &mut [MaybeUninit<U>], Option<&mut [MaybeUninit<U>]>) + Sync + Send,
 {
     let (w, h) = src.size();
     let anchor = (ky_len / 2) as isize;
@@ -143,6 +145,7 @@ where
     let mut v: Vec<U> = Vec::with_capacity(n);
     par::row_bands(&mut v.spare_capacity_mut()[..n], w, |rows, band| {
         let mut lines: Vec<&[S]> = Vec::with_capacity(ky_len + 1);
+        let mut scratch = P::default();
         let y0 = rows.start;
         for y in rows.clone().step_by(2) {
             let two = y + 1 < rows.end;
@@ -150,7 +153,7 @@ where
             lines.extend((0..ky_len + usize::from(two)).map(|j| line(y as isize + j as isize - anchor)));
             let r = (y - y0) * w;
             let (o0, o1) = band[r..].split_at_mut(w);
-            pair(&lines, o0, two.then(|| &mut o1[..w]));
+            pair(&mut scratch, &lines, o0, two.then(|| &mut o1[..w]));
         }
     });
     if n > 0 {
