@@ -169,7 +169,7 @@ pub fn calc_optical_flow_pyr_lk(
         // The two pyramids are independent: with two or more threads they build side by side (each level's rows
         // may split further), which keeps both threads busy on the small levels too.
         let (a, b) = rayon::join(
-            || pp.rebuild(prev, params.win_size, params.max_level, true),
+            || pp.rebuild_for_points(prev, params.win_size, params.max_level, prev_pts),
             || np.rebuild(next, params.win_size, params.max_level, false),
         );
         a?;
@@ -366,6 +366,18 @@ fn out_of_range(ip: (i32, i32), win: (usize, usize), lv: &Level) -> bool {
     ip.0 < -(win.0 as i32) || ip.0 >= lv.w as i32 || ip.1 < -(win.1 as i32) || ip.1 >= lv.h as i32
 }
 
+/// `2^−l` in f32, as OpenCV computes it.
+#[inline]
+fn level_scale(l: usize) -> f32 {
+    (1.0 / f64::from(1u32 << l)) as f32
+}
+
+/// A point's position at level `l` (before the half-window shift); `sparse.rs` marks the windows from it.
+#[inline]
+pub(crate) fn level_point(pt: Vec2, l: usize) -> Vec2 {
+    pt * level_scale(l)
+}
+
 #[inline]
 fn floor_i(v: f32) -> i32 {
     v.floor() as i32
@@ -395,9 +407,8 @@ impl Ctx<'_> {
             _ => patch.prepare(ww, wh),
         }
         for l in (0..=self.max_level).rev() {
-            let scale = (1.0 / f64::from(1u32 << l)) as f32;
-            let mut p = prev_pt * scale;
-            let mut q = if l == self.max_level { guess.map_or(p, |g| g * scale) } else { next_pt * 2.0 };
+            let mut p = level_point(prev_pt, l);
+            let mut q = if l == self.max_level { guess.map_or(p, |g| g * level_scale(l)) } else { next_pt * 2.0 };
             next_pt = q;
             let (lp, ln) = (&self.prev.levels[l], &self.next.levels[l]);
             p -= half;

@@ -17,13 +17,24 @@
 //! padded by one element each side; rows run in parallel through [`crate::par::row_bands`]. A pyramid can be
 //! rebuilt in place ([`FlowPyramid::rebuild`]), which allocates nothing when the geometry is unchanged.
 
+use super::sparse;
 use crate::border::Border;
 use crate::error::{Error, Result};
 use crate::image::ImageView;
 use crate::par;
 use crate::pyramid;
 use crate::simd::{self, SimdLevel};
+use glam::Vec2;
 use wide::i16x16;
+
+/// Which derivatives a rebuild computes.
+#[derive(Clone, Copy)]
+enum Deriv<'a> {
+    None,
+    Full,
+    /// Only where the LK windows of these points read (`sparse.rs`).
+    Sparse(&'a [Vec2]),
+}
 
 /// Spare columns at the right of every padded row (see the module doc).
 pub(crate) const SLACK: usize = 16;
@@ -111,6 +122,29 @@ impl FlowPyramid {
         max_level: i32,
         with_derivatives: bool,
     ) -> Result<()> {
+        self.rebuild_impl(img, win_size, max_level, if with_derivatives { Deriv::Full } else { Deriv::None })
+    }
+
+    /// [`rebuild`](Self::rebuild) with the derivatives computed only where the LK windows of `pts` read them
+    /// (see `sparse.rs`); for `calc_optical_flow_pyr_lk`'s own pyramid, which nobody else reads.
+    pub(crate) fn rebuild_for_points(
+        &mut self,
+        img: ImageView<'_, u8>,
+        win_size: (usize, usize),
+        max_level: i32,
+        pts: &[Vec2],
+    ) -> Result<()> {
+        self.rebuild_impl(img, win_size, max_level, Deriv::Sparse(pts))
+    }
+
+    fn rebuild_impl(
+        &mut self,
+        img: ImageView<'_, u8>,
+        win_size: (usize, usize),
+        max_level: i32,
+        mode: Deriv<'_>,
+    ) -> Result<()> {
+        let with_derivatives = !matches!(mode, Deriv::None);
         const WHAT: &str = "build_optical_flow_pyramid";
         img.require_non_empty(WHAT)?;
         check_win(WHAT, win_size)?;
@@ -163,11 +197,17 @@ impl FlowPyramid {
             }
             let lv = &mut self.levels[l];
             pad_reflect101(&mut lv.img, w, h, stride, px, py, &mut self.scratch);
-            if with_derivatives {
-                let Level { img: im, deriv, .. } = lv;
-                let src = ImageView::new(&im[py * stride + px..], w, h, stride).expect("level geometry");
-                let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
-                par::row_bands(dst, 2 * stride, |rows, band| scharr_band(src, level, rows, band, 2 * stride, 2 * px));
+            match mode {
+                Deriv::None => {}
+                Deriv::Full => {
+                    let Level { img: im, deriv, .. } = lv;
+                    let src = ImageView::new(&im[py * stride + px..], w, h, stride).expect("level geometry");
+                    let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
+                    par::row_bands(dst, 2 * stride, |rows, band| {
+                        scharr_band(src, level, rows, band, 2 * stride, 2 * px)
+                    });
+                }
+                Deriv::Sparse(pts) => sparse::scharr_for_points(lv, (px, py), level, pts, l, win_size),
             }
         }
         Ok(())
@@ -312,7 +352,7 @@ fn edge(t0: &mut [i16], t1: &mut [i16], w: usize) {
     t1[w + 1] = t1[r];
 }
 
-fn vertical_scalar(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
+pub(crate) fn vertical_scalar(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
     for x in 0..t0.len() {
         let (a, b, c) = (i16::from(r0[x]), i16::from(r1[x]), i16::from(r2[x]));
         t0[x] = (a + c) * 3 + b * 10;
@@ -320,7 +360,7 @@ fn vertical_scalar(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i1
     }
 }
 
-fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
+pub(crate) fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
     let n = t0.len() / 16 * 16;
     let (c3, c10) = (i16x16::splat(3), i16x16::splat(10));
     for x in (0..n).step_by(16) {
@@ -333,14 +373,14 @@ fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]
 }
 
 /// `t0`, `t1` are padded by one element each side; `out` receives `2·(t0.len() − 2)` interleaved values.
-fn horizontal_scalar(t0: &[i16], t1: &[i16], out: &mut [i16]) {
+pub(crate) fn horizontal_scalar(t0: &[i16], t1: &[i16], out: &mut [i16]) {
     for x in 0..out.len() / 2 {
         out[2 * x] = t0[x + 2] - t0[x];
         out[2 * x + 1] = (t1[x] + t1[x + 2]) * 3 + t1[x + 1] * 10;
     }
 }
 
-fn horizontal_fast(t0: &[i16], t1: &[i16], out: &mut [i16]) {
+pub(crate) fn horizontal_fast(t0: &[i16], t1: &[i16], out: &mut [i16]) {
     let w = out.len() / 2;
     let n = w / 16 * 16;
     let (c3, c10) = (i16x16::splat(3), i16x16::splat(10));

@@ -295,3 +295,67 @@ fn z512_loops_equal_scalar() {
         }
     }
 }
+
+#[test]
+fn scharr_segments_equal_whole_rows() {
+    // Every segment [x0, x1) of rows 1..=40 wide, both implementation levels, equals the whole-row pass.
+    for w in 1..=40 {
+        let h = 3;
+        let buf = noise(w * h, w as u64 + 100);
+        let v = ImageView::from_slice(&buf, w, h).unwrap();
+        let mut whole = vec![0i16; 2 * w * h];
+        scharr_band(v, SimdLevel::Scalar, 0..h, &mut whole, 2 * w, 0);
+        let (mut t0, mut t1) = (Vec::new(), Vec::new());
+        for level in [SimdLevel::Scalar, SimdLevel::Wide] {
+            for y in 0..h {
+                let r = |yy: isize| v.row(crate::border::Border::Reflect101.index(yy, h).unwrap());
+                for x0 in 0..w {
+                    for x1 in x0 + 1..=w {
+                        let mut out = vec![0i16; 2 * (x1 - x0)];
+                        let (r0, r1, r2) = (r(y as isize - 1), r(y as isize), r(y as isize + 1));
+                        super::sparse::segment(r0, r1, r2, x0, x1, level, &mut t0, &mut t1, &mut out);
+                        assert_eq!(out, whole[y * 2 * w + 2 * x0..y * 2 * w + 2 * x1], "{w} y {y} [{x0}, {x1})");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn sparse_derivatives_give_identical_tracks() {
+    // calc_optical_flow_pyr_lk builds its previous-frame derivatives only where the windows read (sparse.rs); it
+    // must equal tracking on full pyramids for every window shape, near and outside the borders, on noise (where
+    // any wrong derivative moves the point), and when its per-thread pyramid is reused with other points.
+    for (w, h, win, seed) in
+        [(211, 157, (21, 21), 1u64), (97, 64, (9, 13), 2), (130, 77, (31, 31), 3), (64, 300, (7, 7), 4)]
+    {
+        let a = Image::from_vec(w, h, noise(w * h, seed)).unwrap();
+        let a = crate::filter::gaussian_blur(a.view(), (5, 5), 1.2, 1.2, crate::Border::Reflect101).unwrap();
+        let b = Image::from_fn(w, h, |x, y| a.view().row(y.saturating_sub(2))[x.saturating_sub(1)]);
+        for (k, n) in [(0usize, 40usize), (1, 200)] {
+            let mut pts = grid(w, h, n);
+            pts.iter_mut().for_each(|p| *p += Vec2::new(k as f32 * 3.3, k as f32 * 1.7));
+            pts.extend(
+                [(-12.0, 5.0), (w as f32 + 3.0, 8.0), (0.0, 0.0), (w as f32 - 0.5, h as f32 - 0.5)]
+                    .map(|(x, y)| Vec2::new(x, y)),
+            );
+            for level in [SimdLevel::Scalar, SimdLevel::Wide] {
+                let params = LkParams { win_size: win, max_level: 3, ..Default::default() };
+                let pa = build_optical_flow_pyramid(a.view(), win, 3, true).unwrap();
+                let pb = build_optical_flow_pyramid(b.view(), win, 3, false).unwrap();
+                let mut full = LkOutput::default();
+                calc_impl(&pa, &pb, &pts, None, &params, &mut full, level).unwrap();
+                let mut ps = FlowPyramid::default();
+                ps.rebuild_for_points(a.view(), win, 3, &pts).unwrap();
+                let mut sparse = LkOutput::default();
+                calc_impl(&ps, &pb, &pts, None, &params, &mut sparse, level).unwrap();
+                assert_eq!(full, sparse, "{w}×{h} win {win:?} set {k}");
+                if level == SimdLevel::Wide {
+                    let direct = calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap();
+                    assert_eq!(full, direct, "{w}×{h} win {win:?} set {k}");
+                }
+            }
+        }
+    }
+}
