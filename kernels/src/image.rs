@@ -254,6 +254,11 @@ impl<'a, T: Pixel> ImageView<'a, T> {
     pub fn is_empty(&self) -> bool {
         self.width == 0 || self.height == 0
     }
+    /// The whole buffer the view reads (row `y` starts at `y · stride`).
+    #[inline]
+    pub(crate) fn data(&self) -> &'a [T] {
+        self.data
+    }
     /// Row `y`, `width` elements (panics if `y >= height`).
     #[inline]
     pub fn row(&self, y: usize) -> &'a [T] {

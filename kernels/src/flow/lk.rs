@@ -28,7 +28,7 @@
 //! consecutive points share cached image bands; each point goes through all levels in one task, so results depend
 //! neither on the thread count nor on the order. Per-thread scratch is kept in a thread-local buffer.
 
-use super::pyramid::{FlowPyramid, Level, check_win};
+use super::pyramid::{FlowPyramid, Level, check_win, inside};
 use super::window::{self, Patch, Src};
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
 use super::z512::{self, Patch16};
@@ -169,13 +169,13 @@ pub fn calc_optical_flow_pyr_lk(
         // The two pyramids are independent: with two or more threads they build side by side (each level's rows
         // may split further), which keeps both threads busy on the small levels too.
         let (a, b) = rayon::join(
-            || pp.rebuild_for_points(prev, params.win_size, params.max_level, prev_pts),
-            || np.rebuild(next, params.win_size, params.max_level, false),
+            || pp.rebuild_for_points(prev, params.win_size, params.max_level, Some(prev_pts)),
+            || np.rebuild_for_points(next, params.win_size, params.max_level, None),
         );
         a?;
         b?;
         let mut out = LkOutput::default();
-        calc_optical_flow_pyr_lk_pyramids(pp, np, prev_pts, guess, params, &mut out)?;
+        calc_core(pp, np, Some((prev, next)), prev_pts, guess, params, &mut out, simd::level())?;
         Ok(out)
     };
     // The two pyramids are kept per calling thread and rebuilt in place, so repeated calls on same-sized frames
@@ -212,6 +212,24 @@ pub fn calc_optical_flow_pyr_lk_pyramids(
 pub(crate) fn calc_impl(
     prev: &FlowPyramid,
     next: &FlowPyramid,
+    prev_pts: &[Vec2],
+    guess: Option<&[Vec2]>,
+    params: &LkParams,
+    out: &mut LkOutput,
+    level: SimdLevel,
+) -> Result<()> {
+    calc_core(prev, next, None, prev_pts, guess, params, out, level)
+}
+
+/// The two frames' level 0 as the caller's images, for pyramids whose level 0 holds only the frame that
+/// windows not [`inside`] the image read (`FlowPyramid::rebuild_for_points`).
+pub(crate) type Level0<'a> = Option<(ImageView<'a, u8>, ImageView<'a, u8>)>;
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn calc_core(
+    prev: &FlowPyramid,
+    next: &FlowPyramid,
+    l0: Level0<'_>,
     prev_pts: &[Vec2],
     guess: Option<&[Vec2]>,
     params: &LkParams,
@@ -268,7 +286,7 @@ pub(crate) fn calc_impl(
     out.status.resize(n, true);
     out.err.clear();
     out.err.resize(n, 0.0);
-    let ctx = Ctx { prev, next, r, max_level, level };
+    let ctx = Ctx { prev, next, l0, r, max_level, level };
     const CHUNK: usize = 16;
     // Points run in order of their row (then column), so consecutive points read overlapping bands of every level
     // and their windows are mostly in cache; a point's result does not depend on the order, so the output is the
@@ -356,6 +374,7 @@ impl Loops {
 struct Ctx<'a> {
     prev: &'a FlowPyramid,
     next: &'a FlowPyramid,
+    l0: Level0<'a>,
     r: Resolved,
     max_level: usize,
     level: SimdLevel,
@@ -392,6 +411,20 @@ impl Ctx<'_> {
         row * stride * cn + col * cn
     }
 
+    /// Where the window with corner `ip` of level `l` reads its pixels: the caller's image `user` (frame `k` of
+    /// `l0`) when level 0 is held in part and the window lies [`inside`] it, else the padded level.
+    #[inline]
+    fn img_src<'b>(&'b self, k: usize, l: usize, lv: &'b Level, pad: (usize, usize), ip: (i32, i32)) -> Src<'b, u8> {
+        if l == 0
+            && let Some(v) = self.l0.map(|p| if k == 0 { p.0 } else { p.1 })
+        {
+            if inside(ip, self.r.win, lv.w, lv.h) {
+                return Src { buf: v.data(), stride: v.stride(), at: ip.1 as usize * v.stride() + ip.0 as usize };
+            }
+        }
+        Src { buf: &lv.img, stride: lv.stride, at: Self::offset(ip, pad, lv.stride, 1) }
+    }
+
     /// One point through every level: `(next point, status, err)`.
     fn track(&self, prev_pt: Vec2, guess: Option<Vec2>, scratch: &mut Scratch) -> (Vec2, bool, f32) {
         let r = &self.r;
@@ -421,7 +454,7 @@ impl Ctx<'_> {
                 continue;
             }
             let wt = window::weights(p.x - ip.0 as f32, p.y - ip.1 as f32);
-            let img = Src { buf: &lp.img, stride: lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 1) };
+            let img = self.img_src(0, l, lp, self.prev.pad, ip);
             let der = Src { buf: &lp.deriv, stride: 2 * lp.stride, at: Self::offset(ip, self.prev.pad, lp.stride, 2) };
             let ia = match loops {
                 Loops::Scalar => {
@@ -460,7 +493,7 @@ impl Ctx<'_> {
                     break;
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
-                let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
+                let jm = self.img_src(1, l, ln, self.next.pad, iq);
                 let (ib1, ib2) = match loops {
                     Loops::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
                     Loops::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
@@ -492,7 +525,7 @@ impl Ctx<'_> {
                     continue;
                 }
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
-                let jm = Src { buf: &ln.img, stride: ln.stride, at: Self::offset(iq, self.next.pad, ln.stride, 1) };
+                let jm = self.img_src(1, l, ln, self.next.pad, iq);
                 let s = match loops {
                     #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
                     Loops::Z512 => z512::abs_diff_sum(jm, wt, &scratch.p16),

@@ -122,19 +122,21 @@ impl FlowPyramid {
         max_level: i32,
         with_derivatives: bool,
     ) -> Result<()> {
-        self.rebuild_impl(img, win_size, max_level, if with_derivatives { Deriv::Full } else { Deriv::None })
+        self.rebuild_impl(img, win_size, max_level, if with_derivatives { Deriv::Full } else { Deriv::None }, false)
     }
 
-    /// [`rebuild`](Self::rebuild) with the derivatives computed only where the LK windows of `pts` read them
-    /// (see `sparse.rs`); for `calc_optical_flow_pyr_lk`'s own pyramid, which nobody else reads.
+    /// [`rebuild`](Self::rebuild) for `calc_optical_flow_pyr_lk`'s own pyramids, which nobody else reads: level 0
+    /// is copied only in the frame that windows not [`inside`] the image read (the window loops read the caller's
+    /// image for the others), and with `Some(pts)` the derivatives are computed only where the windows of `pts`
+    /// read them (see `sparse.rs`).
     pub(crate) fn rebuild_for_points(
         &mut self,
         img: ImageView<'_, u8>,
         win_size: (usize, usize),
         max_level: i32,
-        pts: &[Vec2],
+        pts: Option<&[Vec2]>,
     ) -> Result<()> {
-        self.rebuild_impl(img, win_size, max_level, Deriv::Sparse(pts))
+        self.rebuild_impl(img, win_size, max_level, pts.map_or(Deriv::None, Deriv::Sparse), true)
     }
 
     fn rebuild_impl(
@@ -143,6 +145,7 @@ impl FlowPyramid {
         win_size: (usize, usize),
         max_level: i32,
         mode: Deriv<'_>,
+        frame0: bool,
     ) -> Result<()> {
         let with_derivatives = !matches!(mode, Deriv::None);
         const WHAT: &str = "build_optical_flow_pyramid";
@@ -175,7 +178,9 @@ impl FlowPyramid {
                 lv.deriv = vec![0; 2 * stride * rows];
             }
             // Image content of the level, then its reflect-101 padding.
-            if l == 0 {
+            if l == 0 && frame0 {
+                copy_frame(img, &mut self.levels[0].img, stride, (px, py), win_size);
+            } else if l == 0 {
                 let roi = &mut self.levels[0].img[py * stride..(py + h) * stride];
                 par::row_bands(roi, stride, |rows, band| {
                     for (i, y) in rows.enumerate() {
@@ -184,7 +189,8 @@ impl FlowPyramid {
                 });
             } else {
                 let (lo, hi) = self.levels.split_at_mut(l);
-                let prev = lo[l - 1].roi();
+                // With a partial level 0 the caller's image is the source of level 1 (the same pixels).
+                let prev = if l == 1 && frame0 { img } else { lo[l - 1].roi() };
                 let cur = &mut hi[0];
                 pyramid::down_into(
                     prev,
@@ -207,7 +213,10 @@ impl FlowPyramid {
                         scharr_band(src, level, rows, band, 2 * stride, 2 * px)
                     });
                 }
-                Deriv::Sparse(pts) => sparse::scharr_for_points(lv, (px, py), level, pts, l, win_size),
+                Deriv::Sparse(pts) => {
+                    let src = if l == 0 && frame0 { Some(img) } else { None };
+                    sparse::scharr_for_points(lv, src, (px, py), level, pts, l, win_size);
+                }
             }
         }
         Ok(())
@@ -258,6 +267,36 @@ impl Level {
         let rows = self.img.len() / self.stride;
         let py = (rows - self.h) / 2;
         ImageView::new(&self.img[py * self.stride + px..], self.w, self.h, self.stride).expect("level geometry")
+    }
+}
+
+/// Columns the window loops may read past a window's last pixel column (the `wide` loops load whole vectors:
+/// `⌈w/8⌉·8 + 8 − w ≤ 15`).
+pub(crate) const READ_PAST: usize = 16;
+
+/// True when a window of `win` with corner `ip` reads only pixels of a `w × h` image: rows `ip.y ..= ip.y + win.1`
+/// and columns `ip.x .. ip.x + win.0 + READ_PAST`.
+#[inline]
+pub(crate) fn inside(ip: (i32, i32), win: (usize, usize), w: usize, h: usize) -> bool {
+    ip.0 >= 0 && ip.1 >= 0 && ip.0 as usize + win.0 + READ_PAST <= w && ip.1 as usize + win.1 < h
+}
+
+/// Copies into the padded level-0 buffer only the frame that windows not [`inside`] the image read: full rows in
+/// the top and bottom `win.1 + 2` rows, the left and right `win.0 + READ_PAST + 8` columns of the others (all of
+/// the image when it is smaller than twice that). The reflect-101 padding then reads only this frame.
+fn copy_frame(img: ImageView<'_, u8>, buf: &mut [u8], stride: usize, pad: (usize, usize), win: (usize, usize)) {
+    let (w, h) = img.size();
+    let (sx, sy) = (win.0 + READ_PAST + 8, win.1 + 2);
+    let full = w <= 2 * sx || h <= 2 * sy;
+    for y in 0..h {
+        let dst = &mut buf[(pad.1 + y) * stride + pad.0..(pad.1 + y) * stride + pad.0 + w];
+        let src = img.row(y);
+        if full || y < sy || y >= h - sy {
+            dst.copy_from_slice(src);
+        } else {
+            dst[..sx].copy_from_slice(&src[..sx]);
+            dst[w - sx..].copy_from_slice(&src[w - sx..]);
+        }
     }
 }
 

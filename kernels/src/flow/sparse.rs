@@ -50,10 +50,12 @@ impl Marks {
                 continue;
             }
             let (c0, c1) = (x0 as usize / CHUNK, (x1 as usize - 1) / CHUNK);
-            for y in y0 as usize..y1 as usize {
-                let row = &mut self.bits[y * self.words..(y + 1) * self.words];
-                for c in c0..=c1 {
-                    row[c / 64] |= 1 << (c % 64);
+            for k in c0 / 64..=c1 / 64 {
+                // Bits c0 ..= c1 that fall in word k.
+                let (lo, hi) = (c0.max(64 * k) - 64 * k, c1.min(64 * k + 63) - 64 * k);
+                let m = (u64::MAX >> (63 - hi)) & (u64::MAX << lo);
+                for y in y0 as usize..y1 as usize {
+                    self.bits[y * self.words + k] |= m;
                 }
             }
         }
@@ -87,9 +89,11 @@ thread_local! {
     static ROWS: RefCell<(Vec<i16>, Vec<i16>)> = RefCell::new(Default::default());
 }
 
-/// Computes the derivative of level `lv` (stored at `pad` inside its buffers) where the windows of `pts` read it.
+/// Computes the derivative of level `lv` (stored at `pad` inside its buffers) where the windows of `pts` read it,
+/// from `src` when given (the caller's level-0 image, whose pixels the level holds only in part), else the level.
 pub(crate) fn scharr_for_points(
     lv: &mut Level,
+    src: Option<ImageView<'_, u8>>,
     pad: (usize, usize),
     level: SimdLevel,
     pts: &[Vec2],
@@ -101,7 +105,8 @@ pub(crate) fn scharr_for_points(
         marks.mark(pts, l, win, w, h);
         let (px, py) = pad;
         let Level { img, deriv, .. } = lv;
-        let src = ImageView::new(&img[py * stride + px..], w, h, stride).expect("level geometry");
+        let src =
+            src.unwrap_or_else(|| ImageView::new(&img[py * stride + px..], w, h, stride).expect("level geometry"));
         let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
         let marks = &*marks;
         par::row_bands(dst, 2 * stride, |rows, band| {

@@ -1,7 +1,7 @@
 //! Tests of the optical-flow pyramid and LK. Literal tables come from the installed cv2 5.1.0 wheel
 //! (`cv2.buildOpticalFlowPyramid` on the input written beside them).
 
-use super::lk::calc_impl;
+use super::lk::{calc_core, calc_impl};
 use super::pyramid::scharr_band;
 use super::window::{self, Patch, Src};
 use super::*;
@@ -324,12 +324,17 @@ fn scharr_segments_equal_whole_rows() {
 
 #[test]
 fn sparse_derivatives_give_identical_tracks() {
-    // calc_optical_flow_pyr_lk builds its previous-frame derivatives only where the windows read (sparse.rs); it
-    // must equal tracking on full pyramids for every window shape, near and outside the borders, on noise (where
+    // calc_optical_flow_pyr_lk builds its previous-frame derivatives only where the windows read (sparse.rs) and
+    // copies level 0 only in its border frame (windows inside read the caller's image); it must equal tracking on
+    // full pyramids for every window shape, near and outside the borders, on noise (where
     // any wrong derivative moves the point), and when its per-thread pyramid is reused with other points.
-    for (w, h, win, seed) in
-        [(211, 157, (21, 21), 1u64), (97, 64, (9, 13), 2), (130, 77, (31, 31), 3), (64, 300, (7, 7), 4)]
-    {
+    for (w, h, win, seed) in [
+        (211, 157, (21, 21), 1u64),
+        (97, 64, (9, 13), 2),
+        (130, 77, (31, 31), 3),
+        (64, 300, (7, 7), 4),
+        (400, 260, (21, 21), 5),
+    ] {
         let a = Image::from_vec(w, h, noise(w * h, seed)).unwrap();
         let a = crate::filter::gaussian_blur(a.view(), (5, 5), 1.2, 1.2, crate::Border::Reflect101).unwrap();
         let b = Image::from_fn(w, h, |x, y| a.view().row(y.saturating_sub(2))[x.saturating_sub(1)]);
@@ -346,10 +351,12 @@ fn sparse_derivatives_give_identical_tracks() {
                 let pb = build_optical_flow_pyramid(b.view(), win, 3, false).unwrap();
                 let mut full = LkOutput::default();
                 calc_impl(&pa, &pb, &pts, None, &params, &mut full, level).unwrap();
-                let mut ps = FlowPyramid::default();
-                ps.rebuild_for_points(a.view(), win, 3, &pts).unwrap();
+                let (mut ps, mut pn) = (FlowPyramid::default(), FlowPyramid::default());
+                ps.rebuild_for_points(a.view(), win, 3, Some(&pts)).unwrap();
+                pn.rebuild_for_points(b.view(), win, 3, None).unwrap();
                 let mut sparse = LkOutput::default();
-                calc_impl(&ps, &pb, &pts, None, &params, &mut sparse, level).unwrap();
+                let l0 = Some((a.view(), b.view()));
+                calc_core(&ps, &pn, l0, &pts, None, &params, &mut sparse, level).unwrap();
                 assert_eq!(full, sparse, "{w}×{h} win {win:?} set {k}");
                 if level == SimdLevel::Wide {
                     let direct = calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).unwrap();

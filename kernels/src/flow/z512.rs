@@ -334,21 +334,32 @@ fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32
         bx = _mm512_add_epi32(bx, _mm512_madd_epi16(ad, load(&p.aix, y * L)));
         by = _mm512_add_epi32(by, _mm512_madd_epi16(ad, load(&p.aiy, y * L)));
     }
-    let arr = |v: __m512i| {
-        let mut a = [0i32; 16];
-        // SAFETY: `a` holds sixteen i32 = 64 bytes.
-        unsafe { _mm512_storeu_si512(a.as_mut_ptr().cast(), v) };
-        a.map(i64::from)
-    };
-    const EXACT: i64 = 1 << 24;
-    let (sx, sy, bx, by) = (arr(sx), arr(sy), arr(bx), arr(by));
     // Whole groups: f32 lane k adds the pair sums of i32 lanes 4g + k, g = 0.., row after row. When their absolute
     // values add up to less than 2²⁴ every partial sum is an exact f32, so the lane is the exact integer sum;
-    // otherwise the chain is replayed from the stored pair sums.
-    let group_lanes = |s: &[i64; 16], b: &[i64; 16], off: usize| -> __m128 {
-        let lane_sum = |v: &[i64; 16], k: usize| (0..groups).map(|g| v[4 * g + k]).sum::<i64>();
-        if (0..4).all(|k| lane_sum(b, k) < EXACT) {
-            _mm_setr_ps(lane_sum(s, 0) as f32, lane_sum(s, 1) as f32, lane_sum(s, 2) as f32, lane_sum(s, 3) as f32)
+    // otherwise the chain is replayed from the stored pair sums. The bound is summed with every lane clamped to
+    // 2²⁴ (the same verdict as the exact sum, without overflow); the sums themselves wrap in i32, which only
+    // matters when the bound fails and they are not used.
+    let exact = _mm512_set1_epi32(1 << 24);
+    let clamp = |b: __m512i| _mm512_min_epi32(b, exact);
+    let (cbx, cby) = (clamp(bx), clamp(by));
+    // Lanes 4g + k of the whole groups (the low `groups` 128-bit lanes), summed per k.
+    let group_sum = |v: __m512i| {
+        let mut q = _mm_setzero_si128();
+        for g in 0..groups {
+            let l = match g {
+                0 => _mm512_castsi512_si128(v),
+                1 => _mm512_extracti32x4_epi32::<1>(v),
+                2 => _mm512_extracti32x4_epi32::<2>(v),
+                _ => _mm512_extracti32x4_epi32::<3>(v),
+            };
+            q = _mm_add_epi32(q, l);
+        }
+        q
+    };
+    let group_lanes = |s: __m512i, cb: __m512i, off: usize| -> __m128 {
+        let below = _mm_cmplt_epi32_mask(group_sum(cb), _mm512_castsi512_si128(exact)) == 0xF;
+        if below {
+            _mm_cvtepi32_ps(group_sum(s))
         } else {
             let mut q = _mm_setzero_ps();
             for y in 0..h {
@@ -362,14 +373,16 @@ fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32
         }
     };
     let (qx, qy) = if groups > 0 {
-        (group_lanes(&sx, &bx, 0), group_lanes(&sy, &by, 16))
+        (group_lanes(sx, cbx, 0), group_lanes(sy, cby, 16))
     } else {
         (_mm_setzero_ps(), _mm_setzero_ps())
     };
     let (t1, t2) = if full < w {
-        let tail = |v: &[i64; 16]| v[full / 2..].iter().sum::<i64>();
-        let (ex, ey) = (tail(&bx) < EXACT, tail(&by) < EXACT);
-        let (mut t1, mut t2) = (tail(&sx) as f32, tail(&sy) as f32);
+        // The tail's i32 lanes are full/2 .. 16.
+        let tm: __mmask16 = !((1u16 << (full / 2)) - 1);
+        let tail = |v: __m512i| _mm512_mask_reduce_add_epi32(tm, v);
+        let (ex, ey) = (tail(cbx) < 1 << 24, tail(cby) < 1 << 24);
+        let (mut t1, mut t2) = (tail(sx) as f32, tail(sy) as f32);
         if !(ex && ey) {
             // Some partial sum may not be an exact f32: replay OpenCV's serial sum.
             let (mut r1, mut r2) = (0.0f32, 0.0f32);
