@@ -391,7 +391,7 @@ fn edge(t0: &mut [i16], t1: &mut [i16], w: usize) {
     t1[w + 1] = t1[r];
 }
 
-pub(crate) fn vertical_scalar(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
+fn vertical_scalar(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
     for x in 0..t0.len() {
         let (a, b, c) = (i16::from(r0[x]), i16::from(r1[x]), i16::from(r2[x]));
         t0[x] = (a + c) * 3 + b * 10;
@@ -399,7 +399,7 @@ pub(crate) fn vertical_scalar(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t
     }
 }
 
-pub(crate) fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
+fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1: &mut [i16]) {
     let n = t0.len() / 16 * 16;
     let (c3, c10) = (i16x16::splat(3), i16x16::splat(10));
     for x in (0..n).step_by(16) {
@@ -412,14 +412,14 @@ pub(crate) fn vertical_fast(r0: &[u8], r1: &[u8], r2: &[u8], t0: &mut [i16], t1:
 }
 
 /// `t0`, `t1` are padded by one element each side; `out` receives `2·(t0.len() − 2)` interleaved values.
-pub(crate) fn horizontal_scalar(t0: &[i16], t1: &[i16], out: &mut [i16]) {
+fn horizontal_scalar(t0: &[i16], t1: &[i16], out: &mut [i16]) {
     for x in 0..out.len() / 2 {
         out[2 * x] = t0[x + 2] - t0[x];
         out[2 * x + 1] = (t1[x] + t1[x + 2]) * 3 + t1[x + 1] * 10;
     }
 }
 
-pub(crate) fn horizontal_fast(t0: &[i16], t1: &[i16], out: &mut [i16]) {
+fn horizontal_fast(t0: &[i16], t1: &[i16], out: &mut [i16]) {
     let w = out.len() / 2;
     let n = w / 16 * 16;
     let (c3, c10) = (i16x16::splat(3), i16x16::splat(10));

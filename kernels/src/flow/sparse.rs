@@ -15,13 +15,14 @@
 //! computes 16 % of level 0 at 1920 × 1080 (56 % at 640 × 480) and 35–100 % of the smaller levels.
 
 use super::lk::level_point;
-use super::pyramid::{Level, horizontal_fast, horizontal_scalar, vertical_fast, vertical_scalar};
+use super::pyramid::Level;
 use crate::border::Border;
 use crate::image::ImageView;
 use crate::par;
 use crate::simd::SimdLevel;
 use glam::Vec2;
 use std::cell::RefCell;
+use wide::{i16x16, u8x16};
 
 /// Pixels per marked chunk.
 const CHUNK: usize = 32;
@@ -61,32 +62,27 @@ impl Marks {
         }
     }
 
-    /// The runs `[x0, x1)` (pixels, clipped to `w`) of marked chunks of row `y`.
+    /// The runs `[x0, x1)` (pixels, clipped to `w`) of marked chunks of row `y` (a run crossing a word boundary
+    /// comes as two).
     fn runs(&self, y: usize, w: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
         let row = &self.bits[y * self.words..(y + 1) * self.words];
-        let chunks = w.div_ceil(CHUNK);
-        let on = move |c: usize| c < chunks && row[c / 64] >> (c % 64) & 1 == 1;
-        let mut c = 0;
+        let (mut k, mut cur) = (0, row.first().copied().unwrap_or(0));
         std::iter::from_fn(move || {
-            while c < chunks && !on(c) {
-                c += 1;
+            while cur == 0 {
+                k += 1;
+                cur = *row.get(k)?;
             }
-            if c >= chunks {
-                return None;
-            }
-            let start = c;
-            while on(c) {
-                c += 1;
-            }
-            Some((start * CHUNK, (c * CHUNK).min(w)))
+            let s = cur.trailing_zeros() as usize;
+            let ones = (!(cur >> s)).trailing_zeros() as usize;
+            cur = if s + ones >= 64 { 0 } else { cur & !((1u64 << (s + ones)) - 1) };
+            Some(((64 * k + s) * CHUNK, ((64 * k + s + ones) * CHUNK).min(w)))
         })
     }
 }
 
 thread_local! {
-    /// Chunk marks and the two vertical-pass rows, kept per thread so that repeated calls allocate nothing.
+    /// Chunk marks, kept per thread so that repeated calls allocate nothing.
     static MARKS: RefCell<Marks> = RefCell::new(Marks::default());
-    static ROWS: RefCell<(Vec<i16>, Vec<i16>)> = RefCell::new(Default::default());
 }
 
 /// Computes the derivative of level `lv` (stored at `pad` inside its buffers) where the windows of `pts` read it,
@@ -109,25 +105,7 @@ pub(crate) fn scharr_for_points(
             src.unwrap_or_else(|| ImageView::new(&img[py * stride + px..], w, h, stride).expect("level geometry"));
         let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
         let marks = &*marks;
-        par::row_bands(dst, 2 * stride, |rows, band| {
-            ROWS.with(|c| match c.try_borrow_mut() {
-                Ok(mut t) => {
-                    let (t0, t1) = &mut *t;
-                    band_rows(src, level, marks, rows.clone(), band, 2 * stride, 2 * px, t0, t1);
-                }
-                Err(_) => band_rows(
-                    src,
-                    level,
-                    marks,
-                    rows.clone(),
-                    band,
-                    2 * stride,
-                    2 * px,
-                    &mut Vec::new(),
-                    &mut Vec::new(),
-                ),
-            })
-        });
+        par::row_bands(dst, 2 * stride, |rows, band| band_rows(src, level, marks, rows, band, 2 * stride, 2 * px));
     };
     MARKS.with(|c| match c.try_borrow_mut() {
         Ok(mut m) => run(&mut m, lv),
@@ -135,7 +113,6 @@ pub(crate) fn scharr_for_points(
     });
 }
 
-#[allow(clippy::too_many_arguments)]
 fn band_rows(
     src: ImageView<'_, u8>,
     level: SimdLevel,
@@ -144,8 +121,6 @@ fn band_rows(
     band: &mut [i16],
     dstride: usize,
     x_off: usize,
-    t0: &mut Vec<i16>,
-    t1: &mut Vec<i16>,
 ) {
     let (w, h) = src.size();
     for (i, y) in rows.enumerate() {
@@ -155,50 +130,57 @@ fn band_rows(
         let r2 = src.row(Border::Reflect101.index(yi + 1, h).unwrap_or(0));
         for (x0, x1) in marks.runs(y, w) {
             let out = &mut band[i * dstride + x_off + 2 * x0..i * dstride + x_off + 2 * x1];
-            segment(r0, r1, r2, x0, x1, level, t0, t1, out);
+            segment(r0, r1, r2, x0, x1, level, out);
         }
     }
 }
 
 /// Scharr `(Ix, Iy)` of columns `x0..x1` of a row whose source rows above, at and below are `r0`, `r1`, `r2`
-/// (full level rows), interleaved into `out`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn segment(
-    r0: &[u8],
-    r1: &[u8],
-    r2: &[u8],
-    x0: usize,
-    x1: usize,
-    level: SimdLevel,
-    t0: &mut Vec<i16>,
-    t1: &mut Vec<i16>,
-    out: &mut [i16],
-) {
+/// (full level rows), interleaved into `out`. Both passes run in registers (the vertical pass three times, at
+/// columns x − 1, x, x + 1): a short segment's vertical results would otherwise be reloaded, misaligned, right
+/// after being stored, which stalls on store forwarding.
+pub(crate) fn segment(r0: &[u8], r1: &[u8], r2: &[u8], x0: usize, x1: usize, level: SimdLevel, out: &mut [i16]) {
     let w = r1.len();
-    // t[k] holds the vertical pass of column x0 − 1 + k, k = 0 ..= x1 − x0 + 1.
-    let n = x1 - x0 + 2;
-    t0.clear();
-    t0.resize(n, 0);
-    t1.clear();
-    t1.resize(n, 0);
-    let (lo, hi) = (x0.saturating_sub(1), (x1 + 1).min(w));
-    let k0 = lo + 1 - x0;
-    let (a, b) = (&mut t0[k0..k0 + hi - lo], &mut t1[k0..k0 + hi - lo]);
-    match level {
-        SimdLevel::Scalar => vertical_scalar(&r0[lo..hi], &r1[lo..hi], &r2[lo..hi], a, b),
-        SimdLevel::Wide => vertical_fast(&r0[lo..hi], &r1[lo..hi], &r2[lo..hi], a, b),
-    }
     // Reflect-101 at the level's edges: column −1 reads column 1, column w reads w − 2 (a 1-wide level: column 0).
-    if x0 == 0 {
-        let s = if w > 1 { 2 } else { 1 };
-        (t0[0], t1[0]) = (t0[s], t1[s]);
+    let col = |c: isize| -> usize {
+        if c < 0 {
+            usize::from(w > 1)
+        } else if c as usize >= w {
+            w.saturating_sub(2)
+        } else {
+            c as usize
+        }
+    };
+    let v0 = |c: usize| (i16::from(r0[c]) + i16::from(r2[c])) * 3 + i16::from(r1[c]) * 10;
+    let v1 = |c: usize| i16::from(r2[c]) - i16::from(r0[c]);
+    let scalar = |x: usize, o: &mut [i16]| {
+        let (m, p) = (col(x as isize - 1), col(x as isize + 1));
+        o[0] = v0(p) - v0(m);
+        o[1] = (v1(m) + v1(p)) * 3 + v1(x) * 10;
+    };
+    let mut x = x0;
+    if level == SimdLevel::Wide {
+        if x == 0 && x < x1 {
+            scalar(0, &mut out[..2]);
+            x = 1;
+        }
+        let (c3, c10) = (i16x16::splat(3), i16x16::splat(10));
+        // Columns x − 1 ..= x + 16 must lie inside the row.
+        while x + 16 <= x1 && x + 17 <= w {
+            let l = |r: &[u8], o: usize| i16x16::from(u8x16::from(&r[x + o - 1..x + o + 15]));
+            let (am, bm, cm) = (l(r0, 0), l(r1, 0), l(r2, 0));
+            let (ap, bp, cp) = (l(r0, 2), l(r1, 2), l(r2, 2));
+            let ix = ((ap + cp) * c3 + bp * c10 - (am + cm) * c3 - bm * c10).to_array();
+            let iy = ((cm - am + (cp - ap)) * c3 + (l(r2, 1) - l(r0, 1)) * c10).to_array();
+            let o = &mut out[2 * (x - x0)..2 * (x - x0) + 32];
+            for (k, o) in o.chunks_exact_mut(2).enumerate() {
+                o[0] = ix[k];
+                o[1] = iy[k];
+            }
+            x += 16;
+        }
     }
-    if x1 == w {
-        let s = if w > 1 { n - 3 } else { n - 2 };
-        (t0[n - 1], t1[n - 1]) = (t0[s], t1[s]);
-    }
-    match level {
-        SimdLevel::Scalar => horizontal_scalar(t0, t1, out),
-        SimdLevel::Wide => horizontal_fast(t0, t1, out),
+    for x in x..x1 {
+        scalar(x, &mut out[2 * (x - x0)..2 * (x - x0) + 2]);
     }
 }

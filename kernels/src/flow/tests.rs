@@ -299,13 +299,12 @@ fn z512_loops_equal_scalar() {
 #[test]
 fn scharr_segments_equal_whole_rows() {
     // Every segment [x0, x1) of rows 1..=40 wide, both implementation levels, equals the whole-row pass.
-    for w in 1..=40 {
+    for w in (1..=40).chain([61, 97]) {
         let h = 3;
         let buf = noise(w * h, w as u64 + 100);
         let v = ImageView::from_slice(&buf, w, h).unwrap();
         let mut whole = vec![0i16; 2 * w * h];
         scharr_band(v, SimdLevel::Scalar, 0..h, &mut whole, 2 * w, 0);
-        let (mut t0, mut t1) = (Vec::new(), Vec::new());
         for level in [SimdLevel::Scalar, SimdLevel::Wide] {
             for y in 0..h {
                 let r = |yy: isize| v.row(crate::border::Border::Reflect101.index(yy, h).unwrap());
@@ -313,7 +312,7 @@ fn scharr_segments_equal_whole_rows() {
                     for x1 in x0 + 1..=w {
                         let mut out = vec![0i16; 2 * (x1 - x0)];
                         let (r0, r1, r2) = (r(y as isize - 1), r(y as isize), r(y as isize + 1));
-                        super::sparse::segment(r0, r1, r2, x0, x1, level, &mut t0, &mut t1, &mut out);
+                        super::sparse::segment(r0, r1, r2, x0, x1, level, &mut out);
                         assert_eq!(out, whole[y * 2 * w + 2 * x0..y * 2 * w + 2 * x1], "{w} y {y} [{x0}, {x1})");
                     }
                 }
