@@ -75,8 +75,12 @@ fn band_rows_u8(
     let idx = |p: isize, n: usize| border.index(p, n).unwrap_or(0);
     for (i, y) in rows.enumerate() {
         let r: [&[u8]; 5] = std::array::from_fn(|k| src.row(idx(2 * y as isize + k as isize - 2, h)));
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+        let n0 = super::z512::vertical(r, vp);
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl")))]
+        let n0 = 0;
         let n = w / 16 * 16;
-        for x in (0..n).step_by(16) {
+        for x in (n0..n).step_by(16) {
             let l = |k: usize| u16x16::from(u8x16::from(&r[k][x..x + 16]));
             let v = l(2) * six + (l(1) + l(3)) * four + l(0) + l(4);
             vp[x + 2..x + 18].copy_from_slice(&v.to_array());
@@ -89,8 +93,12 @@ fn band_rows_u8(
         let (c, d) = (vp[2 + idx(w as isize, w)], vp[2 + idx(w as isize + 1, w)]);
         (vp[0], vp[1], vp[w + 2], vp[w + 3]) = (a, b, c, d);
         let out = &mut band[i * stride + x_off..i * stride + x_off + dw];
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+        let h0 = super::z512::horizontal(vp, out);
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl")))]
+        let h0 = 0;
         let n = dw / 8 * 8;
-        for x in (0..n).step_by(8) {
+        for x in (h0..n).step_by(8) {
             let pairs = |o: usize| u32x8::from_ne_bytes(u16x16::from(&vp[2 * x + o..2 * x + o + 16]).to_ne_bytes());
             let (p0, p1, p2) = (pairs(0), pairs(2), pairs(4));
             let s = (p0 & lo16) + (p2 & lo16) + ((p0 >> 16) + (p1 >> 16)) * four32 + (p1 & lo16) * six32 + rnd;

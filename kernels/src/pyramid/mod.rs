@@ -22,13 +22,16 @@
 //!
 //! Fast path, u8: vertical pass first over whole source rows in `u16x16` lanes, then the stride-2 horizontal pass
 //! on the 16-bit sums read as `u32` pairs (even column in the low half, odd in the high half), eight outputs per
-//! three loads. Integer sums are exact, so this equals the horizontal-first scalar oracle bit for bit.
+//! three loads (with AVX-512BW, `z512.rs`: 32 columns per vertical step, 16 outputs per horizontal step). Integer
+//! sums are exact, so this equals the horizontal-first scalar oracle bit for bit.
 //! Fast path, f32: OpenCV's order (horizontal first, taps gathered into `f32x8`, then vertical `f32x8`), each source
 //! row filtered once per band through a five-row cache. Bands of output rows run in parallel through
 //! [`crate::par::row_bands`].
 
 mod down;
 mod up;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+mod z512;
 
 use crate::border::Border;
 use crate::error::{Error, Result};
