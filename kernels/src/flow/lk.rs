@@ -27,6 +27,12 @@
 //! Parallelism: points are independent and run on the rayon pool in chunks, in order of their row so that
 //! consecutive points share cached image bands; each point goes through all levels in one task, so results depend
 //! neither on the thread count nor on the order. Per-thread scratch is kept in a thread-local buffer.
+//!
+//! Pyramids built inside [`calc_optical_flow_pyr_lk`] (kept per calling thread, never returned) do only the work
+//! the windows need, with identical results: the previous frame's Scharr derivatives are computed only in the
+//! 32-pixel chunks of the rows the windows of `prev_pts` read (`sparse.rs`; 16 % of level 0 on the 1080p bench),
+//! and level 0 of both frames is copied into its padded buffer only in the border frame read by windows not
+//! [`inside`] the image: the others read the caller's image directly.
 
 use super::pyramid::{FlowPyramid, Level, check_win, inside};
 use super::window::{self, Patch, Src};
@@ -411,16 +417,15 @@ impl Ctx<'_> {
         row * stride * cn + col * cn
     }
 
-    /// Where the window with corner `ip` of level `l` reads its pixels: the caller's image `user` (frame `k` of
+    /// Where the window with corner `ip` of level `l` reads its pixels: the caller's image (frame `k` of
     /// `l0`) when level 0 is held in part and the window lies [`inside`] it, else the padded level.
     #[inline]
     fn img_src<'b>(&'b self, k: usize, l: usize, lv: &'b Level, pad: (usize, usize), ip: (i32, i32)) -> Src<'b, u8> {
         if l == 0
             && let Some(v) = self.l0.map(|p| if k == 0 { p.0 } else { p.1 })
+            && inside(ip, self.r.win, lv.w, lv.h)
         {
-            if inside(ip, self.r.win, lv.w, lv.h) {
-                return Src { buf: v.data(), stride: v.stride(), at: ip.1 as usize * v.stride() + ip.0 as usize };
-            }
+            return Src { buf: v.data(), stride: v.stride(), at: ip.1 as usize * v.stride() + ip.0 as usize };
         }
         Src { buf: &lv.img, stride: lv.stride, at: Self::offset(ip, pad, lv.stride, 1) }
     }
