@@ -33,11 +33,120 @@ const INT_DESCR_FCTR: f32 = 512.0;
 pub(crate) struct Scratch {
     pub(super) x: Vec<f32>,
     pub(super) y: Vec<f32>,
-    rbin: Vec<f32>,
-    cbin: Vec<f32>,
+    pub(super) rbin: Vec<f32>,
+    pub(super) cbin: Vec<f32>,
     pub(super) w: Vec<f32>,
     pub(super) ori: Vec<f32>,
     pub(super) mag: Vec<f32>,
+}
+
+impl Scratch {
+    /// Makes every buffer at least `n` long (never shrinks, never clears: callers overwrite what they read).
+    pub(super) fn ensure(&mut self, n: usize) {
+        for v in [&mut self.x, &mut self.y, &mut self.rbin, &mut self.cbin, &mut self.w, &mut self.ori, &mut self.mag] {
+            if v.len() < n {
+                v.resize(n, 0.0);
+            }
+        }
+    }
+}
+
+/// Columns `j` of the window row whose real-valued rotated coordinate `a·j + b` lies in (−2.5, 2.5), widened by
+/// one column each side so that the f32 evaluation (error ≪ 1e-3 column) cannot fall outside; `None` when `|a|` is
+/// too small for the bound to be reliable (then the whole row is tested).
+fn bin_interval(a: f32, b: f32) -> Option<(i64, i64)> {
+    let (a, b) = (a as f64, b as f64);
+    if a.abs() < 1e-3 {
+        return None;
+    }
+    let (u, v) = ((-2.5 - b) / a, (2.5 - b) / a);
+    let (lo, hi) = if u < v { (u, v) } else { (v, u) };
+    Some((lo.floor() as i64 - 1, hi.ceil() as i64 + 1))
+}
+
+/// The window scan of `calcSIFTDescriptor`: for each sample inside the histogram and the image (raster order),
+/// its gradient (`x`, `y`), bin coordinates (`rbin`, `cbin`) and Gaussian exponent (`w`) go into `s`; returns the
+/// sample count. Buffers are left at least `count` rounded up to [`LANES`] long.
+///
+/// Each of OpenCV's four bin tests is monotone in the column `j` (`fj·cos_t − fi·sin_t` rounds monotonically), so
+/// the accepted samples of a row are one run of consecutive columns: the run's ends are found with the exact f32
+/// tests inside an analytic bracket, and the run is filled with straight-line (vectorisable) code. The values and
+/// their order equal those of the per-pixel scan (`tests::gather_equals_per_pixel_scan`).
+#[allow(clippy::too_many_arguments)]
+fn gather(
+    data: &[f32],
+    cols: usize,
+    rows: usize,
+    ptx: i64,
+    pty: i64,
+    radius: i64,
+    cos_t: f32,
+    sin_t: f32,
+    s: &mut Scratch,
+) -> usize {
+    let half = (D / 2) as f32;
+    let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
+    // Columns with both horizontal neighbours inside the image: c = ptx + j in [1, cols − 2].
+    let jlo0 = (-radius).max(1 - ptx);
+    let jhi0 = radius.min(cols as i64 - 2 - ptx);
+    let ilo = (-radius).max(1 - pty);
+    let ihi = radius.min(rows as i64 - 2 - pty);
+    if jlo0 > jhi0 || ilo > ihi {
+        s.ensure(0);
+        return 0;
+    }
+    let cap = ((ihi - ilo + 1) * (jhi0 - jlo0 + 1)) as usize;
+    s.ensure(cap.div_ceil(LANES) * LANES);
+    let accept = |fj: f32, fs: f32, fc: f32| {
+        let c_rot = fj * cos_t - fs;
+        let r_rot = fj * sin_t + fc;
+        let rbin = r_rot + half - 0.5;
+        let cbin = c_rot + half - 0.5;
+        rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32
+    };
+    let mut n = 0;
+    for i in ilo..=ihi {
+        let fi = i as f32;
+        let (fs, fc) = (fi * sin_t, fi * cos_t);
+        let (mut lo, mut hi) = (jlo0, jhi0);
+        for (a, b) in [(sin_t, fc), (cos_t, -fs)] {
+            if let Some((l, h)) = bin_interval(a, b) {
+                lo = lo.max(l);
+                hi = hi.min(h);
+            }
+        }
+        while lo <= hi && !accept(lo as f32, fs, fc) {
+            lo += 1;
+        }
+        while hi >= lo && !accept(hi as f32, fs, fc) {
+            hi -= 1;
+        }
+        if lo > hi {
+            continue;
+        }
+        let len = (hi - lo + 1) as usize;
+        let k0 = (pty + i) as usize * cols + (ptx + lo) as usize;
+        let mid = &data[k0 - 1..k0 + len + 1];
+        let up = &data[k0 - cols..k0 - cols + len];
+        let down = &data[k0 + cols..k0 + cols + len];
+        let out = n..n + len;
+        let (x, y) = (&mut s.x[out.clone()], &mut s.y[out.clone()]);
+        for t in 0..len {
+            x[t] = mid[t + 2] - mid[t];
+            y[t] = up[t] - down[t];
+        }
+        let (rb, cb, w) = (&mut s.rbin[out.clone()], &mut s.cbin[out.clone()], &mut s.w[out]);
+        for t in 0..len {
+            let fj = (lo + t as i64) as f32;
+            let c_rot = fj * cos_t - fs;
+            let r_rot = fj * sin_t + fc;
+            rb[t] = r_rot + half - 0.5;
+            cb[t] = c_rot + half - 0.5;
+            w[t] = (c_rot * c_rot + r_rot * r_rot) * exp_scale;
+        }
+        n += len;
+    }
+    n
 }
 
 /// `calcSIFTDescriptor(img, (px, py), ori, scl)` into `dst` (128 floats).
@@ -57,7 +166,6 @@ pub(crate) fn calc_descriptor(
     let mut cos_t = angle_rad.cos();
     let mut sin_t = angle_rad.sin();
     let bins_per_rad = N as f32 / 360.0;
-    let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
     let hist_width = SCL_FCTR * scl;
     let mut radius = round_f32(hist_width * std::f32::consts::SQRT_2 * (D + 1) as f32 * 0.5) as i64;
     let diag = ((cols as f64) * (cols as f64) + (rows as f64) * (rows as f64)).sqrt() as i64;
@@ -65,49 +173,10 @@ pub(crate) fn calc_descriptor(
     cos_t /= hist_width;
     sin_t /= hist_width;
 
-    s.x.clear();
-    s.y.clear();
-    s.rbin.clear();
-    s.cbin.clear();
-    s.w.clear();
-    let half = (D / 2) as f32;
-    for i in -radius..=radius {
-        let r = pty + i;
-        let row_ok = r > 0 && r < rows as i64 - 1;
-        for j in -radius..=radius {
-            let (fi, fj) = (i as f32, j as f32);
-            let c_rot = fj * cos_t - fi * sin_t;
-            let r_rot = fj * sin_t + fi * cos_t;
-            let rbin = r_rot + half - 0.5;
-            let cbin = c_rot + half - 0.5;
-            let c = ptx + j;
-            if rbin > -1.0
-                && rbin < D as f32
-                && cbin > -1.0
-                && cbin < D as f32
-                && row_ok
-                && c > 0
-                && c < cols as i64 - 1
-            {
-                let k = r as usize * cols + c as usize;
-                s.x.push(data[k + 1] - data[k - 1]);
-                s.y.push(data[k - cols] - data[k + cols]);
-                s.rbin.push(rbin);
-                s.cbin.push(cbin);
-                s.w.push((c_rot * c_rot + r_rot * r_rot) * exp_scale);
-            }
-        }
-    }
-
-    let len = s.x.len();
-    // Pad to whole vectors; a zero gradient adds +0.0 to a valid bin, which changes nothing.
+    let len = gather(data, cols, rows, ptx, pty, radius, cos_t, sin_t, s);
     let padded = len.div_ceil(LANES) * LANES;
-    for v in [&mut s.x, &mut s.y, &mut s.rbin, &mut s.cbin, &mut s.w] {
-        v.resize(padded, 0.0);
-    }
-    s.ori.resize(padded, 0.0);
-    s.mag.resize(padded, 0.0);
-    grad_ori_mag(&s.x, &s.y, &s.w, &mut s.ori, &mut s.mag);
+    // The padding lanes hold stale values; their results are never read.
+    grad_ori_mag(&s.x[..padded], &s.y[..padded], &s.w[..padded], &mut s.ori[..padded], &mut s.mag[..padded]);
 
     const HL: usize = (D + 2) * (D + 2) * (N + 2);
     let mut hist = [0f32; HL];
@@ -175,5 +244,85 @@ pub(crate) fn calc_descriptor(
     let scale = INT_DESCR_FCTR / nrm2.sqrt().max(f32::EPSILON);
     for v in raw.iter_mut() {
         *v = round_f32(*v * scale).clamp(0, 255) as f32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The per-pixel window scan of `calcSIFTDescriptor`, as OpenCV writes it: the oracle of [`gather`].
+    #[allow(clippy::too_many_arguments)]
+    fn gather_per_pixel(
+        data: &[f32],
+        cols: usize,
+        rows: usize,
+        ptx: i64,
+        pty: i64,
+        radius: i64,
+        cos_t: f32,
+        sin_t: f32,
+    ) -> [Vec<f32>; 5] {
+        let half = (D / 2) as f32;
+        let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
+        let mut out: [Vec<f32>; 5] = Default::default();
+        for i in -radius..=radius {
+            let r = pty + i;
+            for j in -radius..=radius {
+                let (fi, fj) = (i as f32, j as f32);
+                let c_rot = fj * cos_t - fi * sin_t;
+                let r_rot = fj * sin_t + fi * cos_t;
+                let rbin = r_rot + half - 0.5;
+                let cbin = c_rot + half - 0.5;
+                let c = ptx + j;
+                if rbin > -1.0
+                    && rbin < D as f32
+                    && cbin > -1.0
+                    && cbin < D as f32
+                    && r > 0
+                    && r < rows as i64 - 1
+                    && c > 0
+                    && c < cols as i64 - 1
+                {
+                    let k = r as usize * cols + c as usize;
+                    out[0].push(data[k + 1] - data[k - 1]);
+                    out[1].push(data[k - cols] - data[k + cols]);
+                    out[2].push(rbin);
+                    out[3].push(cbin);
+                    out[4].push((c_rot * c_rot + r_rot * r_rot) * exp_scale);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn gather_equals_per_pixel_scan() {
+        let (cols, rows) = (61usize, 47usize);
+        let data: Vec<f32> = (0..cols * rows).map(|i| ((i * 7919) % 251) as f32 * 0.37).collect();
+        let mut s = Scratch::default();
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) as f32 / (1u64 << 31) as f32
+        };
+        let mut angles: Vec<f32> = vec![0.0, 45.0, 90.0, 180.0, 270.0, 359.9, 0.01, 89.99];
+        angles.extend((0..200).map(|_| next() * 360.0));
+        for (n, &ori) in angles.iter().enumerate() {
+            let scl = 0.3 + next() * 6.0;
+            let (ptx, pty) = ((next() * 80.0) as i64 - 10, (next() * 66.0) as i64 - 10);
+            let hist_width = SCL_FCTR * scl;
+            let radius = round_f32(hist_width * std::f32::consts::SQRT_2 * (D + 1) as f32 * 0.5) as i64;
+            let angle_rad = ori * (std::f64::consts::PI / 180.0) as f32;
+            let (cos_t, sin_t) = (angle_rad.cos() / hist_width, angle_rad.sin() / hist_width);
+            let want = gather_per_pixel(&data, cols, rows, ptx, pty, radius, cos_t, sin_t);
+            let len = gather(&data, cols, rows, ptx, pty, radius, cos_t, sin_t, &mut s);
+            assert_eq!(len, want[0].len(), "case {n}: ori {ori} scl {scl} at ({ptx}, {pty})");
+            for (got, want) in [&s.x, &s.y, &s.rbin, &s.cbin, &s.w].into_iter().zip(&want) {
+                let g: Vec<u32> = got[..len].iter().map(|v| v.to_bits()).collect();
+                let w: Vec<u32> = want.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(g, w, "case {n}: ori {ori} scl {scl} at ({ptx}, {pty})");
+            }
+        }
     }
 }

@@ -272,35 +272,36 @@ fn orientation_hist(
     let expf_scale = -1.0 / (2.0 * sigma * sigma);
     let mut temp = [0f32; N + 4];
     let nd360 = N as f32 / 360.0;
-    let (gx, gy, gw) = (&mut s.x, &mut s.y, &mut s.w);
-    gx.clear();
-    gy.clear();
-    gw.clear();
-    for i in -radius..=radius {
-        let y = y0 as i64 + i as i64;
-        if y <= 0 || y >= h as i64 - 1 {
-            continue;
-        }
-        let row = y as usize * w;
-        for j in -radius..=radius {
-            let x = x0 as i64 + j as i64;
-            if x <= 0 || x >= w as i64 - 1 {
-                continue;
+    // Rows and columns with all four neighbours inside the image; each window row is one contiguous run.
+    let r = radius as i64;
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let (ilo, ihi) = ((-r).max(1 - y0), r.min(h as i64 - 2 - y0));
+    let (jlo, jhi) = ((-r).max(1 - x0), r.min(w as i64 - 2 - x0));
+    let run = (jhi - jlo + 1).max(0) as usize;
+    let cap = run * (ihi - ilo + 1).max(0) as usize;
+    s.ensure(cap.div_ceil(LANES) * LANES);
+    let mut len = 0;
+    if run > 0 {
+        for i in ilo..=ihi {
+            let k0 = (y0 + i) as usize * w + (x0 + jlo) as usize;
+            let mid = &data[k0 - 1..k0 + run + 1];
+            let up = &data[k0 - w..k0 - w + run];
+            let down = &data[k0 + w..k0 + w + run];
+            let out = len..len + run;
+            let (gx, gy, gw) = (&mut s.x[out.clone()], &mut s.y[out.clone()], &mut s.w[out]);
+            let ii = (i * i) as i32;
+            for t in 0..run {
+                gx[t] = mid[t + 2] - mid[t];
+                gy[t] = up[t] - down[t];
+                let j = (jlo + t as i64) as i32;
+                gw[t] = ((ii + j * j) as f32) * expf_scale;
             }
-            let k = row + x as usize;
-            gx.push(data[k + 1] - data[k - 1]);
-            gy.push(data[k - w] - data[k + w]);
-            gw.push(((i * i + j * j) as f32) * expf_scale);
+            len += run;
         }
     }
-    let len = gx.len();
     let padded = len.div_ceil(LANES) * LANES;
-    for v in [&mut *gx, &mut *gy, &mut *gw] {
-        v.resize(padded, 0.0);
-    }
-    s.ori.resize(padded, 0.0);
-    s.mag.resize(padded, 0.0);
-    grad_ori_mag(&s.x, &s.y, &s.w, &mut s.ori, &mut s.mag);
+    // The padding lanes hold stale values; their results are never read.
+    grad_ori_mag(&s.x[..padded], &s.y[..padded], &s.w[..padded], &mut s.ori[..padded], &mut s.mag[..padded]);
     for (&o, &m) in s.ori[..len].iter().zip(&s.mag[..len]) {
         let mut bin = round_f32(nd360 * o);
         if bin >= N as i32 {
