@@ -5,9 +5,10 @@
 //! ```
 //! Each input is an H×W u8 `.npy` (for the bench numbers: `fixtures/inputs/bench.png` resized with
 //! `cv2.INTER_AREA`, as `benches/compare_opencv.py` does). For each it prints the keypoint count, the median time
-//! of `detect_and_compute` with default parameters (after warm-up, inside a `T`-thread pool, default 1), and a
-//! checksum of keypoints and descriptors,
-//! and the median CPU time of the pool thread that ran the call (the whole time at 1 thread), so that two builds can be checked to give identical results.
+//! of `detect_and_compute` with default parameters (after warm-up, inside a `T`-thread pool, default 1), the
+//! median CPU time of the pool thread that ran it (all of it at 1 thread: steadier than the wall clock on a
+//! loaded machine), and a checksum of keypoints and descriptors so that two builds can be checked to give
+//! identical results.
 
 use peregrine_kernels::sift::{Sift, SiftParams};
 use peregrine_kernels::{io, par};

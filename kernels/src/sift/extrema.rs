@@ -95,50 +95,105 @@ fn scan_row(
     let (cur, prev, next) = (img.as_slice(), dog[idx - 1].as_slice(), dog[idx + 1].as_slice());
     let mut out = Vec::new();
     let mut scratch = Scratch::default();
-    for c in IMG_BORDER..w - IMG_BORDER {
-        let i = r * w + c;
-        let val = cur[i];
-        if val.abs() <= p.threshold || !is_extremum(prev, cur, next, w, i, val) {
-            continue;
-        }
-        let Some((kpt, layer1, r1, c1)) = adjust_local_extrema(dog, o, layer, r, c, p) else {
-            continue;
+    let (c0, c1) = (IMG_BORDER, w - IMG_BORDER);
+    let mut c = c0;
+    while c < c1 {
+        // 16 columns at a time, the candidate test in SIMD; the last < 16 columns one by one.
+        let mut bits = if c + LANES <= c1 {
+            extremum_mask(prev, cur, next, w, r * w + c, p.threshold)
+        } else {
+            let i = r * w + c;
+            let val = cur[i];
+            u32::from(val.abs() > p.threshold && is_extremum(prev, cur, next, w, i, val))
         };
-        let scl_octv = kpt.size * 0.5 / (1u32 << o) as f32;
-        let mut hist = [0f32; ORI_HIST_BINS];
-        let omax = orientation_hist(
-            &gauss[o * (p.layers + 3) + layer1],
-            c1,
-            r1,
-            round_f32(ORI_RADIUS * scl_octv),
-            ORI_SIG_FCTR * scl_octv,
-            &mut hist,
-            &mut scratch,
-        );
-        let mag_thr = omax * ORI_PEAK_RATIO;
-        let n = ORI_HIST_BINS;
-        for j in 0..n {
-            let l = if j > 0 { j - 1 } else { n - 1 };
-            let r2 = if j < n - 1 { j + 1 } else { 0 };
-            if hist[j] > hist[l] && hist[j] > hist[r2] && hist[j] >= mag_thr {
-                let mut bin = j as f32 + 0.5 * (hist[l] - hist[r2]) / (hist[l] - 2.0 * hist[j] + hist[r2]);
-                bin = if bin < 0.0 {
-                    n as f32 + bin
-                } else if bin >= n as f32 {
-                    bin - n as f32
-                } else {
-                    bin
-                };
-                let mut k = kpt;
-                k.angle = 360.0 - (360.0 / n as f32) * bin;
-                if (k.angle - 360.0).abs() < f32::EPSILON {
-                    k.angle = 0.0;
-                }
-                out.push(k);
-            }
+        let base = c;
+        c += if c + LANES <= c1 { LANES } else { 1 };
+        while bits != 0 {
+            let cc = base + bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            scan_candidate(gauss, dog, o, layer, r, cc, p, &mut scratch, &mut out);
         }
     }
     out
+}
+
+/// Bit `t` set when column `i + t` (flat index, 16 columns) passes the threshold and is an extremum of its 26
+/// neighbours, exactly as [`is_extremum`]: `v ≥ max` of the 27 values when `v > 0`, else `v ≤ min` (the value
+/// itself is among the 27, which changes neither test).
+#[inline]
+fn extremum_mask(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, thr: f32) -> u32 {
+    use wide::f32x16;
+    let ld = |s: &[f32], k: usize| -> f32x16 {
+        let a: [f32; LANES] = s[k..k + LANES].try_into().unwrap_or([0.0; LANES]);
+        f32x16::from(a)
+    };
+    let v = ld(cur, i);
+    let pass = v.abs().simd_gt(f32x16::splat(thr));
+    if !pass.any() {
+        return 0;
+    }
+    let (mut mx, mut mn) = (v, v);
+    for layer in [prev, cur, next] {
+        for k in [i - w - 1, i - w, i - w + 1, i - 1, i, i + 1, i + w - 1, i + w, i + w + 1] {
+            let n = ld(layer, k);
+            mx = mx.fast_max(n);
+            mn = mn.fast_min(n);
+        }
+    }
+    let pos = v.simd_gt(f32x16::ZERO);
+    let ext = pos.select(v.simd_ge(mx), v.simd_le(mn));
+    (pass & ext).to_bitmask()
+}
+
+/// Refines the candidate at (`r`, `c`) of `dog[o][layer]` and appends its oriented keypoints to `out`.
+#[allow(clippy::too_many_arguments)]
+fn scan_candidate(
+    gauss: &[Image<f32>],
+    dog: &[Image<f32>],
+    o: usize,
+    layer: usize,
+    r: usize,
+    c: usize,
+    p: &ScanParams,
+    scratch: &mut Scratch,
+    out: &mut Vec<KeyPoint>,
+) {
+    let Some((kpt, layer1, r1, c1)) = adjust_local_extrema(dog, o, layer, r, c, p) else {
+        return;
+    };
+    let scl_octv = kpt.size * 0.5 / (1u32 << o) as f32;
+    let mut hist = [0f32; ORI_HIST_BINS];
+    let omax = orientation_hist(
+        &gauss[o * (p.layers + 3) + layer1],
+        c1,
+        r1,
+        round_f32(ORI_RADIUS * scl_octv),
+        ORI_SIG_FCTR * scl_octv,
+        &mut hist,
+        scratch,
+    );
+    let mag_thr = omax * ORI_PEAK_RATIO;
+    let n = ORI_HIST_BINS;
+    for j in 0..n {
+        let l = if j > 0 { j - 1 } else { n - 1 };
+        let r2 = if j < n - 1 { j + 1 } else { 0 };
+        if hist[j] > hist[l] && hist[j] > hist[r2] && hist[j] >= mag_thr {
+            let mut bin = j as f32 + 0.5 * (hist[l] - hist[r2]) / (hist[l] - 2.0 * hist[j] + hist[r2]);
+            bin = if bin < 0.0 {
+                n as f32 + bin
+            } else if bin >= n as f32 {
+                bin - n as f32
+            } else {
+                bin
+            };
+            let mut k = kpt;
+            k.angle = 360.0 - (360.0 / n as f32) * bin;
+            if (k.angle - 360.0).abs() < f32::EPSILON {
+                k.angle = 0.0;
+            }
+            out.push(k);
+        }
+    }
 }
 
 /// `Matx33f::solve(DECOMP_LU)` of OpenCV for a 3×1 right-hand side: Cramer's rule, zeros when det == 0.
@@ -323,4 +378,41 @@ fn orientation_hist(
         maxval = if i == 0 { *hv } else { maxval.max(*hv) };
     }
     maxval
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn extremum_mask_equals_scalar_test() {
+        // Coarsely quantised values, so that ties with neighbours (the non-strict comparisons) are frequent.
+        let w = 41;
+        let mut seed = 7u64;
+        let mut layer = || -> Vec<f32> {
+            (0..w * 5)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((seed >> 40) % 7) as f32 - 3.0
+                })
+                .collect()
+        };
+        let (prev, cur, next) = (layer(), layer(), layer());
+        let mut hits = 0;
+        for thr in [-1.0, 0.0, 1.0, 2.0] {
+            for r in 1..4 {
+                for c in 1..w - LANES {
+                    let i = r * w + c;
+                    let bits = extremum_mask(&prev, &cur, &next, w, i, thr);
+                    for t in 0..LANES {
+                        let v = cur[i + t];
+                        let want = v.abs() > thr && is_extremum(&prev, &cur, &next, w, i + t, v);
+                        assert_eq!(bits >> t & 1 == 1, want, "thr {thr} row {r} column {}", c + t);
+                        hits += usize::from(want);
+                    }
+                }
+            }
+        }
+        assert!(hits > 20, "{hits}");
+    }
 }

@@ -263,19 +263,35 @@ impl Sift {
 
     fn descriptors(&self, gauss: &[Image<f32>], kps: &[KeyPoint], first_octave: i32) -> Result<Descriptors> {
         let per = self.params.n_octave_layers as usize + 3;
-        let mut data = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
-        data.par_chunks_mut(DESCRIPTOR_SIZE * 16).enumerate().for_each(|(ci, chunk)| {
+        // Keypoints come sorted by x; their windows are visited in (pyramid image, row) order instead, so that
+        // consecutive windows share cache lines, and each descriptor is copied to its keypoint's row at the end.
+        // Every descriptor depends on its own keypoint only, so the order changes no value.
+        let at = |k: &KeyPoint| {
+            let (o, layer, scale) = k.unpack_octave();
+            ((o - first_octave) as usize * per + layer as usize, scale)
+        };
+        let mut order: Vec<(usize, i64, u32)> = kps
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let (img, scale) = at(k);
+                (img, mathf::round_f32(k.y * scale) as i64, i as u32)
+            })
+            .collect();
+        order.sort_unstable();
+        const CHUNK: usize = 16;
+        let mut sorted = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
+        sorted.par_chunks_mut(DESCRIPTOR_SIZE * CHUNK).zip(order.par_chunks(CHUNK)).for_each(|(chunk, ids)| {
             let mut scratch = descriptor::Scratch::default();
-            for (j, dst) in chunk.chunks_mut(DESCRIPTOR_SIZE).enumerate() {
-                let k = &kps[ci * 16 + j];
-                let (o, layer, scale) = k.unpack_octave();
-                let img = &gauss[(o - first_octave) as usize * per + layer as usize];
+            for (dst, &(img, _, id)) in chunk.chunks_mut(DESCRIPTOR_SIZE).zip(ids) {
+                let k = &kps[id as usize];
+                let (_, _, scale) = k.unpack_octave();
                 let mut angle = 360.0 - k.angle;
                 if (angle - 360.0).abs() < f32::EPSILON {
                     angle = 0.0;
                 }
                 descriptor::calc_descriptor(
-                    img,
+                    &gauss[img],
                     k.x * scale,
                     k.y * scale,
                     angle,
@@ -285,6 +301,11 @@ impl Sift {
                 );
             }
         });
+        let mut data = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
+        for (src, &(_, _, id)) in sorted.chunks_exact(DESCRIPTOR_SIZE).zip(&order) {
+            let id = id as usize;
+            data[id * DESCRIPTOR_SIZE..(id + 1) * DESCRIPTOR_SIZE].copy_from_slice(src);
+        }
         Ok(Descriptors { data })
     }
 }
