@@ -16,7 +16,7 @@
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
-use super::mathf::{LANES, floor_f32, grad_ori_mag, round_f32};
+use super::mathf::{LANES, grad_ori_mag, round_f32};
 use crate::image::Image;
 
 const D: usize = 4;
@@ -180,22 +180,26 @@ pub(crate) fn calc_descriptor(
 
     const HL: usize = (D + 2) * (D + 2) * (N + 2);
     let mut hist = [0f32; HL];
-    for k in 0..len {
-        let (ori_k, mag) = (s.ori[k], s.mag[k]);
-        let (mut rbin, mut cbin) = (s.rbin[k], s.cbin[k]);
-        let mut obin = (ori_k - ori) * bins_per_rad;
-        let r0 = floor_f32(rbin);
-        let c0 = floor_f32(cbin);
-        let mut o0 = floor_f32(obin);
-        rbin -= r0 as f32;
-        cbin -= c0 as f32;
-        obin -= o0 as f32;
-        if o0 < 0 {
-            o0 += N as i32;
-        }
-        if o0 >= N as i32 {
-            o0 -= N as i32;
-        }
+    // The trilinear weights of 16 samples at a time in SIMD (the same f32 operations as OpenCV's scalar loop, so
+    // the same values), then the votes in sample order, so every bin sums its votes in OpenCV's order.
+    use wide::f32x16;
+    let ld = |v: &[f32], k: usize| -> f32x16 {
+        let a: [f32; LANES] = v[k..k + LANES].try_into().unwrap_or([0.0; LANES]);
+        f32x16::from(a)
+    };
+    let (vori, vbpr) = (f32x16::splat(ori), f32x16::splat(bins_per_rad));
+    for k0 in (0..len).step_by(LANES) {
+        let mag = ld(&s.mag, k0);
+        let (rbin, cbin) = (ld(&s.rbin, k0), ld(&s.cbin, k0));
+        let obin = (ld(&s.ori, k0) - vori) * vbpr;
+        let (r0, c0, o0) = (rbin.floor(), cbin.floor(), obin.floor());
+        let (rbin, cbin, obin) = (rbin - r0, cbin - c0, obin - o0);
+        // Integer-valued f32 from here (exact): wrap the orientation bin, then the flat bin index.
+        let n8 = f32x16::splat(N as f32);
+        let o0 = o0.simd_lt(f32x16::ZERO).select(o0 + n8, o0);
+        let o0 = o0.simd_ge(n8).select(o0 - n8, o0);
+        let one = f32x16::ONE;
+        let idx = ((r0 + one) * f32x16::splat((D + 2) as f32) + (c0 + one)) * f32x16::splat((N + 2) as f32) + o0;
         let v_r1 = mag * rbin;
         let v_r0 = mag - v_r1;
         let v_rc11 = v_r1 * cbin;
@@ -210,15 +214,25 @@ pub(crate) fn calc_descriptor(
         let v_rco010 = v_rc01 - v_rco011;
         let v_rco001 = v_rc00 * obin;
         let v_rco000 = v_rc00 - v_rco001;
-        let idx = (((r0 + 1) as usize * (D + 2) + (c0 + 1) as usize) * (N + 2)) + o0 as usize;
-        hist[idx] += v_rco000;
-        hist[idx + 1] += v_rco001;
-        hist[idx + (N + 2)] += v_rco010;
-        hist[idx + (N + 3)] += v_rco011;
-        hist[idx + (D + 2) * (N + 2)] += v_rco100;
-        hist[idx + (D + 2) * (N + 2) + 1] += v_rco101;
-        hist[idx + (D + 3) * (N + 2)] += v_rco110;
-        hist[idx + (D + 3) * (N + 2) + 1] += v_rco111;
+        let wts = [v_rco000, v_rco001, v_rco010, v_rco011, v_rco100, v_rco101, v_rco110, v_rco111].map(|v| v.to_array());
+        let idx = idx.trunc_int().to_array();
+        const OFF: [usize; 8] = [
+            0,
+            1,
+            N + 2,
+            N + 3,
+            (D + 2) * (N + 2),
+            (D + 2) * (N + 2) + 1,
+            (D + 3) * (N + 2),
+            (D + 3) * (N + 2) + 1,
+        ];
+        for t in 0..(len - k0).min(LANES) {
+            // In range for real samples: −1 < rbin, cbin < D and 0 ≤ o0 < N.
+            let base = idx[t] as usize;
+            for (w, off) in wts.iter().zip(OFF) {
+                hist[base + off] += w[t];
+            }
+        }
     }
 
     let raw = &mut dst[..DESCRIPTOR_SIZE];

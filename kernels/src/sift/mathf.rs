@@ -1,4 +1,4 @@
-//! The scalar helpers OpenCV's SIFT relies on, in f32: `cvRound`, `cvFloor` and `hal::fastAtan2`.
+//! The scalar helpers OpenCV's SIFT relies on, in f32: `cvRound` and `hal::fastAtan2`.
 //!
 //! ```text
 //! fast_atan2(y, x):  c = min(|x|,|y|) / (max(|x|,|y|) + ε)      ε = (float)DBL_EPSILON
@@ -49,12 +49,6 @@ pub(crate) fn round_f32(v: f32) -> i32 {
 #[inline]
 pub(crate) fn round_f64(v: f64) -> i32 {
     v.round_ties_even() as i32
-}
-
-/// `cvFloor` of an f32.
-#[inline]
-pub(crate) fn floor_f32(v: f32) -> i32 {
-    v.floor() as i32
 }
 
 /// Lanes of the batched gradient helpers.
@@ -126,6 +120,5 @@ mod tests {
         assert_eq!(round_f32(3.5), 4);
         assert_eq!(round_f32(-2.5), -2);
         assert_eq!(round_f64(0.5), 0);
-        assert_eq!(floor_f32(-0.5), -1);
     }
 }

@@ -185,7 +185,7 @@ impl Sift {
         self.check_input(img, mask)?;
         let layers = self.params.n_octave_layers as usize;
         let (gauss, octaves) = self.pyramid(img, 0)?;
-        let dog = pyramid::dog_pyramid(&gauss, octaves, layers);
+        let dog = pyramid::dog_pyramid(&gauss, octaves, layers)?;
         let p = extrema::ScanParams {
             layers,
             contrast_threshold: self.params.contrast_threshold as f32,

@@ -121,7 +121,7 @@ pub(crate) fn gaussian_pyramid(base: Image<f32>, octaves: usize, layers: usize, 
 }
 
 /// The DoG pyramid: `octaves × (layers + 2)` differences of consecutive Gaussian layers.
-pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -> Vec<Image<f32>> {
+pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -> Result<Vec<Image<f32>>> {
     use rayon::prelude::*;
     let per = layers + 3;
     (0..octaves * (layers + 2))
@@ -130,11 +130,8 @@ pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -
             let (o, i) = (a / (layers + 2), a % (layers + 2));
             let g0 = &gauss[o * per + i];
             let g1 = &gauss[o * per + i + 1];
-            let mut d = Image::<f32>::new(g0.width(), g0.height());
-            for ((o, &b), &a) in d.as_mut_slice().iter_mut().zip(g1.as_slice()).zip(g0.as_slice()) {
-                *o = b - a;
-            }
-            d
+            let d: Vec<f32> = g1.as_slice().iter().zip(g0.as_slice()).map(|(&b, &a)| b - a).collect();
+            Image::from_vec(g0.width(), g0.height(), d)
         })
         .collect()
 }
