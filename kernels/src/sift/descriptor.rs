@@ -12,7 +12,10 @@
 //! thr = 0.2·‖v‖;  v = min(v, thr);  v = saturate_u8(round(v · 512/max(‖v‖, FLT_EPSILON)))
 //! ```
 //! Matches `calcSIFTDescriptor` of OpenCV's `sift.simd.hpp`: same f32 operations in the same order, samples
-//! accumulated in raster order. The float descriptors are therefore integers 0..255, norm about 512.
+//! accumulated in raster order. Speed without changing a value: the accepted samples of each window row are one run
+//! of columns (the bin tests are monotone in the column), found at its two ends and filled with straight-line code
+//! instead of testing every pixel of the square window; gradients, angles and magnitudes, then the trilinear weights,
+//! are computed 16 samples at a time (`wide`), and only the histogram votes stay scalar, in sample order. The float descriptors are therefore integers 0..255, norm about 512.
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
@@ -337,6 +340,96 @@ mod tests {
                 let w: Vec<u32> = want.iter().map(|v| v.to_bits()).collect();
                 assert_eq!(g, w, "case {n}: ori {ori} scl {scl} at ({ptx}, {pty})");
             }
+        }
+    }
+
+    /// OpenCV's per-sample descriptor loop in scalar code (the oracle of the SIMD weights in [`calc_descriptor`]),
+    /// from the window samples of [`gather_per_pixel`] to the final 128 values.
+    fn descriptor_scalar(img: &Image<f32>, px: f32, py: f32, ori: f32, scl: f32) -> Vec<f32> {
+        let (cols, rows) = img.size();
+        let (ptx, pty) = (round_f32(px) as i64, round_f32(py) as i64);
+        let angle_rad = ori * (std::f64::consts::PI / 180.0) as f32;
+        let hist_width = SCL_FCTR * scl;
+        let mut radius = round_f32(hist_width * std::f32::consts::SQRT_2 * (D + 1) as f32 * 0.5) as i64;
+        let diag = ((cols as f64) * (cols as f64) + (rows as f64) * (rows as f64)).sqrt() as i64;
+        radius = radius.min(diag);
+        let (cos_t, sin_t) = (angle_rad.cos() / hist_width, angle_rad.sin() / hist_width);
+        let [mut x, mut y, rb, cb, mut w] = gather_per_pixel(img.as_slice(), cols, rows, ptx, pty, radius, cos_t, sin_t);
+        let len = x.len();
+        let padded = len.div_ceil(LANES) * LANES;
+        for v in [&mut x, &mut y, &mut w] {
+            v.resize(padded, 0.0);
+        }
+        let (mut o, mut m) = (vec![0f32; padded], vec![0f32; padded]);
+        grad_ori_mag(&x, &y, &w, &mut o, &mut m);
+        let mut hist = [0f32; (D + 2) * (D + 2) * (N + 2)];
+        for k in 0..len {
+            let (mut rbin, mut cbin) = (rb[k], cb[k]);
+            let mut obin = (o[k] - ori) * (N as f32 / 360.0);
+            let (r0, c0) = (rbin.floor() as i32, cbin.floor() as i32);
+            let mut o0 = obin.floor() as i32;
+            rbin -= r0 as f32;
+            cbin -= c0 as f32;
+            obin -= o0 as f32;
+            if o0 < 0 {
+                o0 += N as i32;
+            }
+            if o0 >= N as i32 {
+                o0 -= N as i32;
+            }
+            let v_r1 = m[k] * rbin;
+            let v_r0 = m[k] - v_r1;
+            let (v_rc11, v_rc01) = (v_r1 * cbin, v_r0 * cbin);
+            let (v_rc10, v_rc00) = (v_r1 - v_rc11, v_r0 - v_rc01);
+            let idx = (((r0 + 1) as usize * (D + 2) + (c0 + 1) as usize) * (N + 2)) + o0 as usize;
+            for (off, v) in [(0, v_rc00), (N + 2, v_rc01), ((D + 2) * (N + 2), v_rc10), ((D + 3) * (N + 2), v_rc11)] {
+                let v1 = v * obin;
+                hist[idx + off] += v - v1;
+                hist[idx + off + 1] += v1;
+            }
+        }
+        let mut raw = vec![0f32; DESCRIPTOR_SIZE];
+        for i in 0..D {
+            for j in 0..D {
+                let idx = ((i + 1) * (D + 2) + (j + 1)) * (N + 2);
+                hist[idx] += hist[idx + N];
+                hist[idx + 1] += hist[idx + N + 1];
+                raw[(i * D + j) * N..(i * D + j + 1) * N].copy_from_slice(&hist[idx..idx + N]);
+            }
+        }
+        let mut nrm2 = 0f32;
+        for &v in &raw {
+            nrm2 += v * v;
+        }
+        let thr = nrm2.sqrt() * MAG_THR;
+        nrm2 = 0.0;
+        for v in raw.iter_mut() {
+            *v = v.min(thr);
+            nrm2 += *v * *v;
+        }
+        let scale = INT_DESCR_FCTR / nrm2.sqrt().max(f32::EPSILON);
+        raw.iter().map(|&v| round_f32(v * scale).clamp(0, 255) as f32).collect()
+    }
+
+    #[test]
+    fn descriptor_equals_scalar_loop() {
+        let (cols, rows) = (97usize, 83usize);
+        let img = Image::from_fn(cols, rows, |x, y| {
+            ((x as f32 * 0.31).sin() * (y as f32 * 0.17).cos() * 70.0 + ((x * 5 + y * 11) % 13) as f32) * 0.01
+        });
+        let mut s = Scratch::default();
+        let mut seed = 99u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) as f32 / (1u64 << 31) as f32
+        };
+        let mut dst = vec![0f32; DESCRIPTOR_SIZE];
+        for n in 0..300 {
+            let ori = if n < 4 { n as f32 * 90.0 } else { next() * 360.0 };
+            let (px, py, scl) = (next() * 110.0 - 6.0, next() * 96.0 - 6.0, 0.5 + next() * 5.0);
+            calc_descriptor(&img, px, py, ori, scl, &mut s, &mut dst);
+            let want = descriptor_scalar(&img, px, py, ori, scl);
+            assert_eq!(dst, want, "case {n}: ({px}, {py}) ori {ori} scl {scl}");
         }
     }
 }

@@ -3,7 +3,8 @@
 //! ```text
 //! thr = floor(0.5·contrastThreshold/L·255)
 //! for o, layer in 1..=L, rows r and columns c in [5, size−5):            (rows in parallel)
-//!     v = dog[o][layer](r, c);  |v| > thr and v ≥ (v > 0) or ≤ (v < 0) all 26 neighbours (non-strict)
+//!     v = dog[o][layer](r, c);  |v| > thr and v ≥ (v > 0) or ≤ (v ≤ 0) all 26 neighbours (non-strict;
+//!         16 columns at a time in SIMD as v ≥ max / v ≤ min of the 27 values)
 //!     refine (≤ 5 Newton steps, derivatives /255, 3×3 solve), reject outside layers 1..L or the 5-px border
 //!     reject |D + ½∇D·x|·L < contrastThreshold, det H ≤ 0, tr²·r ≥ (r+1)²·det
 //!     36-bin orientation histogram on g[o][layer], radius cvRound(4.5 s), σ_w = 1.5 s, s = size/2/2^o,
@@ -55,8 +56,11 @@ pub(crate) fn find_scale_space_extrema(
             if h <= 2 * IMG_BORDER || w <= 2 * IMG_BORDER {
                 continue;
             }
-            let rows: Vec<Vec<KeyPoint>> =
-                (IMG_BORDER..h - IMG_BORDER).into_par_iter().map(|r| scan_row(gauss, dog, o, layer, r, &p)).collect();
+            // One scratch per rayon task (reused across its rows); rows are collected in order.
+            let rows: Vec<Vec<KeyPoint>> = (IMG_BORDER..h - IMG_BORDER)
+                .into_par_iter()
+                .map_init(Scratch::default, |s, r| scan_row(gauss, dog, o, layer, r, &p, s))
+                .collect();
             for r in rows {
                 out.extend(r);
             }
@@ -88,13 +92,13 @@ fn scan_row(
     layer: usize,
     r: usize,
     p: &ScanParams,
+    scratch: &mut Scratch,
 ) -> Vec<KeyPoint> {
     let idx = o * (p.layers + 2) + layer;
     let img = &dog[idx];
     let (w, _) = img.size();
     let (cur, prev, next) = (img.as_slice(), dog[idx - 1].as_slice(), dog[idx + 1].as_slice());
     let mut out = Vec::new();
-    let mut scratch = Scratch::default();
     let (c0, c1) = (IMG_BORDER, w - IMG_BORDER);
     let mut c = c0;
     while c < c1 {
@@ -111,7 +115,7 @@ fn scan_row(
         while bits != 0 {
             let cc = base + bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            scan_candidate(gauss, dog, o, layer, r, cc, p, &mut scratch, &mut out);
+            scan_candidate(gauss, dog, o, layer, r, cc, p, scratch, &mut out);
         }
     }
     out

@@ -7,7 +7,8 @@
 //! kps   = extrema of dog, refined, tested, oriented                       (extrema.rs)
 //! kps   = sort + remove duplicates; retain_best(nfeatures) if nfeatures > 0  (keypoint.rs)
 //! kps   = map to input pixels (pt/2, size/2, octave −1 → 255); mask filter
-//! desc  = calc_descriptor for each keypoint, in parallel                 (descriptor.rs)
+//! desc  = calc_descriptor for each keypoint, in parallel, visited in (image, row) order for the cache
+//!                                                                        (descriptor.rs)
 //! ```
 //!
 //! Tolerance against OpenCV (golden cases `sift/*`, real photographs 256×192 to 640×480): for each OpenCV keypoint
@@ -281,8 +282,8 @@ impl Sift {
         order.sort_unstable();
         const CHUNK: usize = 16;
         let mut sorted = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
-        sorted.par_chunks_mut(DESCRIPTOR_SIZE * CHUNK).zip(order.par_chunks(CHUNK)).for_each(|(chunk, ids)| {
-            let mut scratch = descriptor::Scratch::default();
+        let chunks = sorted.par_chunks_mut(DESCRIPTOR_SIZE * CHUNK).zip(order.par_chunks(CHUNK));
+        chunks.for_each_init(descriptor::Scratch::default, |scratch, (chunk, ids)| {
             for (dst, &(img, _, id)) in chunk.chunks_mut(DESCRIPTOR_SIZE).zip(ids) {
                 let k = &kps[id as usize];
                 let (_, _, scale) = k.unpack_octave();
@@ -296,7 +297,7 @@ impl Sift {
                     k.y * scale,
                     angle,
                     k.size * scale * 0.5,
-                    &mut scratch,
+                    scratch,
                     dst,
                 );
             }
