@@ -66,16 +66,18 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
 }
 
 /// `cv::resize(src, (w/2, h/2), INTER_NEAREST)`.
-pub(crate) fn downsample_nearest(src: &Image<f32>) -> Image<f32> {
+pub(crate) fn downsample_nearest(src: &Image<f32>) -> Result<Image<f32>> {
     let (w, h) = src.size();
     let (dw, dh) = (w / 2, h / 2);
     let ifx = 1.0 / (dw as f64 / w as f64);
     let ify = 1.0 / (dh as f64 / h as f64);
     let xs: Vec<usize> = (0..dw).map(|x| ((x as f64 * ifx).floor() as usize).min(w - 1)).collect();
-    Image::from_fn(dw, dh, |x, y| {
-        let sy = ((y as f64 * ify).floor() as usize).min(h - 1);
-        src.row(sy)[xs[x]]
-    })
+    let mut data = Vec::with_capacity(dw * dh);
+    for y in 0..dh {
+        let row = src.row(((y as f64 * ify).floor() as usize).min(h - 1));
+        data.extend(xs.iter().map(|&x| row[x]));
+    }
+    Image::from_vec(dw, dh, data)
 }
 
 /// The per-layer incremental sigmas `sig[0..L+3]` of `buildGaussianPyramid`.
@@ -110,7 +112,7 @@ pub(crate) fn gaussian_pyramid(base: Image<f32>, octaves: usize, layers: usize, 
                 continue;
             }
             let next = if i == 0 {
-                downsample_nearest(&pyr[(o - 1) * per + layers])
+                downsample_nearest(&pyr[(o - 1) * per + layers])?
             } else {
                 gaussian_blur(pyr[o * per + i - 1].view(), (0, 0), s, s, Border::Reflect101)?
             };
