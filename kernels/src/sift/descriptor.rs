@@ -217,18 +217,11 @@ pub(crate) fn calc_descriptor(
         let v_rco010 = v_rc01 - v_rco011;
         let v_rco001 = v_rc00 * obin;
         let v_rco000 = v_rc00 - v_rco001;
-        let wts = [v_rco000, v_rco001, v_rco010, v_rco011, v_rco100, v_rco101, v_rco110, v_rco111].map(|v| v.to_array());
+        let wts =
+            [v_rco000, v_rco001, v_rco010, v_rco011, v_rco100, v_rco101, v_rco110, v_rco111].map(|v| v.to_array());
         let idx = idx.trunc_int().to_array();
-        const OFF: [usize; 8] = [
-            0,
-            1,
-            N + 2,
-            N + 3,
-            (D + 2) * (N + 2),
-            (D + 2) * (N + 2) + 1,
-            (D + 3) * (N + 2),
-            (D + 3) * (N + 2) + 1,
-        ];
+        const OFF: [usize; 8] =
+            [0, 1, N + 2, N + 3, (D + 2) * (N + 2), (D + 2) * (N + 2) + 1, (D + 3) * (N + 2), (D + 3) * (N + 2) + 1];
         for t in 0..(len - k0).min(LANES) {
             // In range for real samples: −1 < rbin, cbin < D and 0 ≤ o0 < N.
             let base = idx[t] as usize;
@@ -354,7 +347,8 @@ mod tests {
         let diag = ((cols as f64) * (cols as f64) + (rows as f64) * (rows as f64)).sqrt() as i64;
         radius = radius.min(diag);
         let (cos_t, sin_t) = (angle_rad.cos() / hist_width, angle_rad.sin() / hist_width);
-        let [mut x, mut y, rb, cb, mut w] = gather_per_pixel(img.as_slice(), cols, rows, ptx, pty, radius, cos_t, sin_t);
+        let [mut x, mut y, rb, cb, mut w] =
+            gather_per_pixel(img.as_slice(), cols, rows, ptx, pty, radius, cos_t, sin_t);
         let len = x.len();
         let padded = len.div_ceil(LANES) * LANES;
         for v in [&mut x, &mut y, &mut w] {
