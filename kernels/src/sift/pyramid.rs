@@ -40,15 +40,17 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
         }
     };
     let xt: Vec<(usize, usize, f32)> = (0..dw).map(|d| taps(d, w)).collect();
-    // Horizontal pass on every source row.
+    // Horizontal pass on every source row (bands of rows in parallel).
     let mut hrows = vec![0f32; dw * h];
-    for y in 0..h {
-        let s = src.row(y);
-        let out = &mut hrows[y * dw..(y + 1) * dw];
-        for (o, &(a, b, f)) in out.iter_mut().zip(&xt) {
-            *o = s[a] as f32 * (1.0 - f) + s[b] as f32 * f;
+    par::row_bands(&mut hrows, dw, |rows, band| {
+        for (i, y) in rows.enumerate() {
+            let s = src.row(y);
+            let out = &mut band[i * dw..(i + 1) * dw];
+            for (o, &(a, b, f)) in out.iter_mut().zip(&xt) {
+                *o = s[a] as f32 * (1.0 - f) + s[b] as f32 * f;
+            }
         }
-    }
+    });
     let mut dst = Image::<f32>::new(dw, dh);
     par::row_bands(dst.as_mut_slice(), dw, |rows, band| {
         for (i, y) in rows.enumerate() {
