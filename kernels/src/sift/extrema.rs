@@ -3,7 +3,8 @@
 //! ```text
 //! thr = floor(0.5·contrastThreshold/L·255)
 //! for o, layer in 1..=L, rows r and columns c in [5, size−5):            (rows in parallel)
-//!     v = dog[o][layer](r, c);  |v| > thr and v ≥ (v > 0) or ≤ (v < 0) all 26 neighbours (non-strict)
+//!     v = dog[o][layer](r, c);  |v| > thr and v ≥ (v > 0) or ≤ (v ≤ 0) all 26 neighbours (non-strict;
+//!         16 columns at a time in SIMD as v ≥ max / v ≤ min of the 27 values)
 //!     refine (≤ 5 Newton steps, derivatives /255, 3×3 solve), reject outside layers 1..L or the 5-px border
 //!     reject |D + ½∇D·x|·L < contrastThreshold, det H ≤ 0, tr²·r ≥ (r+1)²·det
 //!     36-bin orientation histogram on g[o][layer], radius cvRound(4.5 s), σ_w = 1.5 s, s = size/2/2^o,
@@ -55,8 +56,11 @@ pub(crate) fn find_scale_space_extrema(
             if h <= 2 * IMG_BORDER || w <= 2 * IMG_BORDER {
                 continue;
             }
-            let rows: Vec<Vec<KeyPoint>> =
-                (IMG_BORDER..h - IMG_BORDER).into_par_iter().map(|r| scan_row(gauss, dog, o, layer, r, &p)).collect();
+            // One scratch per rayon task (reused across its rows); rows are collected in order.
+            let rows: Vec<Vec<KeyPoint>> = (IMG_BORDER..h - IMG_BORDER)
+                .into_par_iter()
+                .map_init(Scratch::default, |s, r| scan_row(gauss, dog, o, layer, r, &p, s))
+                .collect();
             for r in rows {
                 out.extend(r);
             }
@@ -88,57 +92,112 @@ fn scan_row(
     layer: usize,
     r: usize,
     p: &ScanParams,
+    scratch: &mut Scratch,
 ) -> Vec<KeyPoint> {
     let idx = o * (p.layers + 2) + layer;
     let img = &dog[idx];
     let (w, _) = img.size();
     let (cur, prev, next) = (img.as_slice(), dog[idx - 1].as_slice(), dog[idx + 1].as_slice());
     let mut out = Vec::new();
-    let mut scratch = Scratch::default();
-    for c in IMG_BORDER..w - IMG_BORDER {
-        let i = r * w + c;
-        let val = cur[i];
-        if val.abs() <= p.threshold || !is_extremum(prev, cur, next, w, i, val) {
-            continue;
-        }
-        let Some((kpt, layer1, r1, c1)) = adjust_local_extrema(dog, o, layer, r, c, p) else {
-            continue;
+    let (c0, c1) = (IMG_BORDER, w - IMG_BORDER);
+    let mut c = c0;
+    while c < c1 {
+        // 16 columns at a time, the candidate test in SIMD; the last < 16 columns one by one.
+        let mut bits = if c + LANES <= c1 {
+            extremum_mask(prev, cur, next, w, r * w + c, p.threshold)
+        } else {
+            let i = r * w + c;
+            let val = cur[i];
+            u32::from(val.abs() > p.threshold && is_extremum(prev, cur, next, w, i, val))
         };
-        let scl_octv = kpt.size * 0.5 / (1u32 << o) as f32;
-        let mut hist = [0f32; ORI_HIST_BINS];
-        let omax = orientation_hist(
-            &gauss[o * (p.layers + 3) + layer1],
-            c1,
-            r1,
-            round_f32(ORI_RADIUS * scl_octv),
-            ORI_SIG_FCTR * scl_octv,
-            &mut hist,
-            &mut scratch,
-        );
-        let mag_thr = omax * ORI_PEAK_RATIO;
-        let n = ORI_HIST_BINS;
-        for j in 0..n {
-            let l = if j > 0 { j - 1 } else { n - 1 };
-            let r2 = if j < n - 1 { j + 1 } else { 0 };
-            if hist[j] > hist[l] && hist[j] > hist[r2] && hist[j] >= mag_thr {
-                let mut bin = j as f32 + 0.5 * (hist[l] - hist[r2]) / (hist[l] - 2.0 * hist[j] + hist[r2]);
-                bin = if bin < 0.0 {
-                    n as f32 + bin
-                } else if bin >= n as f32 {
-                    bin - n as f32
-                } else {
-                    bin
-                };
-                let mut k = kpt;
-                k.angle = 360.0 - (360.0 / n as f32) * bin;
-                if (k.angle - 360.0).abs() < f32::EPSILON {
-                    k.angle = 0.0;
-                }
-                out.push(k);
-            }
+        let base = c;
+        c += if c + LANES <= c1 { LANES } else { 1 };
+        while bits != 0 {
+            let cc = base + bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            scan_candidate(gauss, dog, o, layer, r, cc, p, scratch, &mut out);
         }
     }
     out
+}
+
+/// Bit `t` set when column `i + t` (flat index, 16 columns) passes the threshold and is an extremum of its 26
+/// neighbours, exactly as [`is_extremum`]: `v ≥ max` of the 27 values when `v > 0`, else `v ≤ min` (the value
+/// itself is among the 27, which changes neither test).
+#[inline]
+fn extremum_mask(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, thr: f32) -> u32 {
+    use wide::f32x16;
+    let ld = |s: &[f32], k: usize| -> f32x16 {
+        let a: [f32; LANES] = s[k..k + LANES].try_into().unwrap_or([0.0; LANES]);
+        f32x16::from(a)
+    };
+    let v = ld(cur, i);
+    let pass = v.abs().simd_gt(f32x16::splat(thr));
+    if !pass.any() {
+        return 0;
+    }
+    let (mut mx, mut mn) = (v, v);
+    for layer in [prev, cur, next] {
+        for k in [i - w - 1, i - w, i - w + 1, i - 1, i, i + 1, i + w - 1, i + w, i + w + 1] {
+            let n = ld(layer, k);
+            mx = mx.fast_max(n);
+            mn = mn.fast_min(n);
+        }
+    }
+    let pos = v.simd_gt(f32x16::ZERO);
+    let ext = pos.select(v.simd_ge(mx), v.simd_le(mn));
+    (pass & ext).to_bitmask()
+}
+
+/// Refines the candidate at (`r`, `c`) of `dog[o][layer]` and appends its oriented keypoints to `out`.
+#[allow(clippy::too_many_arguments)]
+fn scan_candidate(
+    gauss: &[Image<f32>],
+    dog: &[Image<f32>],
+    o: usize,
+    layer: usize,
+    r: usize,
+    c: usize,
+    p: &ScanParams,
+    scratch: &mut Scratch,
+    out: &mut Vec<KeyPoint>,
+) {
+    let Some((kpt, layer1, r1, c1)) = adjust_local_extrema(dog, o, layer, r, c, p) else {
+        return;
+    };
+    let scl_octv = kpt.size * 0.5 / (1u32 << o) as f32;
+    let mut hist = [0f32; ORI_HIST_BINS];
+    let omax = orientation_hist(
+        &gauss[o * (p.layers + 3) + layer1],
+        c1,
+        r1,
+        round_f32(ORI_RADIUS * scl_octv),
+        ORI_SIG_FCTR * scl_octv,
+        &mut hist,
+        scratch,
+    );
+    let mag_thr = omax * ORI_PEAK_RATIO;
+    let n = ORI_HIST_BINS;
+    for j in 0..n {
+        let l = if j > 0 { j - 1 } else { n - 1 };
+        let r2 = if j < n - 1 { j + 1 } else { 0 };
+        if hist[j] > hist[l] && hist[j] > hist[r2] && hist[j] >= mag_thr {
+            let mut bin = j as f32 + 0.5 * (hist[l] - hist[r2]) / (hist[l] - 2.0 * hist[j] + hist[r2]);
+            bin = if bin < 0.0 {
+                n as f32 + bin
+            } else if bin >= n as f32 {
+                bin - n as f32
+            } else {
+                bin
+            };
+            let mut k = kpt;
+            k.angle = 360.0 - (360.0 / n as f32) * bin;
+            if (k.angle - 360.0).abs() < f32::EPSILON {
+                k.angle = 0.0;
+            }
+            out.push(k);
+        }
+    }
 }
 
 /// `Matx33f::solve(DECOMP_LU)` of OpenCV for a 3×1 right-hand side: Cramer's rule, zeros when det == 0.
@@ -272,35 +331,36 @@ fn orientation_hist(
     let expf_scale = -1.0 / (2.0 * sigma * sigma);
     let mut temp = [0f32; N + 4];
     let nd360 = N as f32 / 360.0;
-    let (gx, gy, gw) = (&mut s.x, &mut s.y, &mut s.w);
-    gx.clear();
-    gy.clear();
-    gw.clear();
-    for i in -radius..=radius {
-        let y = y0 as i64 + i as i64;
-        if y <= 0 || y >= h as i64 - 1 {
-            continue;
-        }
-        let row = y as usize * w;
-        for j in -radius..=radius {
-            let x = x0 as i64 + j as i64;
-            if x <= 0 || x >= w as i64 - 1 {
-                continue;
+    // Rows and columns with all four neighbours inside the image; each window row is one contiguous run.
+    let r = radius as i64;
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let (ilo, ihi) = ((-r).max(1 - y0), r.min(h as i64 - 2 - y0));
+    let (jlo, jhi) = ((-r).max(1 - x0), r.min(w as i64 - 2 - x0));
+    let run = (jhi - jlo + 1).max(0) as usize;
+    let cap = run * (ihi - ilo + 1).max(0) as usize;
+    s.ensure(cap.div_ceil(LANES) * LANES);
+    let mut len = 0;
+    if run > 0 {
+        for i in ilo..=ihi {
+            let k0 = (y0 + i) as usize * w + (x0 + jlo) as usize;
+            let mid = &data[k0 - 1..k0 + run + 1];
+            let up = &data[k0 - w..k0 - w + run];
+            let down = &data[k0 + w..k0 + w + run];
+            let out = len..len + run;
+            let (gx, gy, gw) = (&mut s.x[out.clone()], &mut s.y[out.clone()], &mut s.w[out]);
+            let ii = (i * i) as i32;
+            for t in 0..run {
+                gx[t] = mid[t + 2] - mid[t];
+                gy[t] = up[t] - down[t];
+                let j = (jlo + t as i64) as i32;
+                gw[t] = ((ii + j * j) as f32) * expf_scale;
             }
-            let k = row + x as usize;
-            gx.push(data[k + 1] - data[k - 1]);
-            gy.push(data[k - w] - data[k + w]);
-            gw.push(((i * i + j * j) as f32) * expf_scale);
+            len += run;
         }
     }
-    let len = gx.len();
     let padded = len.div_ceil(LANES) * LANES;
-    for v in [&mut *gx, &mut *gy, &mut *gw] {
-        v.resize(padded, 0.0);
-    }
-    s.ori.resize(padded, 0.0);
-    s.mag.resize(padded, 0.0);
-    grad_ori_mag(&s.x, &s.y, &s.w, &mut s.ori, &mut s.mag);
+    // The padding lanes hold stale values; their results are never read.
+    grad_ori_mag(&s.x[..padded], &s.y[..padded], &s.w[..padded], &mut s.ori[..padded], &mut s.mag[..padded]);
     for (&o, &m) in s.ori[..len].iter().zip(&s.mag[..len]) {
         let mut bin = round_f32(nd360 * o);
         if bin >= N as i32 {
@@ -322,4 +382,41 @@ fn orientation_hist(
         maxval = if i == 0 { *hv } else { maxval.max(*hv) };
     }
     maxval
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn extremum_mask_equals_scalar_test() {
+        // Coarsely quantised values, so that ties with neighbours (the non-strict comparisons) are frequent.
+        let w = 41;
+        let mut seed = 7u64;
+        let mut layer = || -> Vec<f32> {
+            (0..w * 5)
+                .map(|_| {
+                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((seed >> 40) % 7) as f32 - 3.0
+                })
+                .collect()
+        };
+        let (prev, cur, next) = (layer(), layer(), layer());
+        let mut hits = 0;
+        for thr in [-1.0, 0.0, 1.0, 2.0] {
+            for r in 1..4 {
+                for c in 1..w - LANES {
+                    let i = r * w + c;
+                    let bits = extremum_mask(&prev, &cur, &next, w, i, thr);
+                    for t in 0..LANES {
+                        let v = cur[i + t];
+                        let want = v.abs() > thr && is_extremum(&prev, &cur, &next, w, i + t, v);
+                        assert_eq!(bits >> t & 1 == 1, want, "thr {thr} row {r} column {}", c + t);
+                        hits += usize::from(want);
+                    }
+                }
+            }
+        }
+        assert!(hits > 20, "{hits}");
+    }
 }

@@ -7,7 +7,8 @@
 //! kps   = extrema of dog, refined, tested, oriented                       (extrema.rs)
 //! kps   = sort + remove duplicates; retain_best(nfeatures) if nfeatures > 0  (keypoint.rs)
 //! kps   = map to input pixels (pt/2, size/2, octave −1 → 255); mask filter
-//! desc  = calc_descriptor for each keypoint, in parallel                 (descriptor.rs)
+//! desc  = calc_descriptor for each keypoint, in parallel, visited in (image, row) order for the cache
+//!                                                                        (descriptor.rs)
 //! ```
 //!
 //! Tolerance against OpenCV (golden cases `sift/*`, real photographs 256×192 to 640×480): for each OpenCV keypoint
@@ -185,7 +186,7 @@ impl Sift {
         self.check_input(img, mask)?;
         let layers = self.params.n_octave_layers as usize;
         let (gauss, octaves) = self.pyramid(img, 0)?;
-        let dog = pyramid::dog_pyramid(&gauss, octaves, layers);
+        let dog = pyramid::dog_pyramid(&gauss, octaves, layers)?;
         let p = extrema::ScanParams {
             layers,
             contrast_threshold: self.params.contrast_threshold as f32,
@@ -263,28 +264,49 @@ impl Sift {
 
     fn descriptors(&self, gauss: &[Image<f32>], kps: &[KeyPoint], first_octave: i32) -> Result<Descriptors> {
         let per = self.params.n_octave_layers as usize + 3;
-        let mut data = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
-        data.par_chunks_mut(DESCRIPTOR_SIZE * 16).enumerate().for_each(|(ci, chunk)| {
-            let mut scratch = descriptor::Scratch::default();
-            for (j, dst) in chunk.chunks_mut(DESCRIPTOR_SIZE).enumerate() {
-                let k = &kps[ci * 16 + j];
-                let (o, layer, scale) = k.unpack_octave();
-                let img = &gauss[(o - first_octave) as usize * per + layer as usize];
+        // Keypoints come sorted by x; their windows are visited in (pyramid image, row) order instead, so that
+        // consecutive windows share cache lines, and each descriptor is copied to its keypoint's row at the end.
+        // Every descriptor depends on its own keypoint only, so the order changes no value.
+        let at = |k: &KeyPoint| {
+            let (o, layer, scale) = k.unpack_octave();
+            ((o - first_octave) as usize * per + layer as usize, scale)
+        };
+        let mut order: Vec<(usize, i64, u32)> = kps
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                let (img, scale) = at(k);
+                (img, mathf::round_f32(k.y * scale) as i64, i as u32)
+            })
+            .collect();
+        order.sort_unstable();
+        const CHUNK: usize = 16;
+        let mut sorted = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
+        let chunks = sorted.par_chunks_mut(DESCRIPTOR_SIZE * CHUNK).zip(order.par_chunks(CHUNK));
+        chunks.for_each_init(descriptor::Scratch::default, |scratch, (chunk, ids)| {
+            for (dst, &(img, _, id)) in chunk.chunks_mut(DESCRIPTOR_SIZE).zip(ids) {
+                let k = &kps[id as usize];
+                let (_, _, scale) = k.unpack_octave();
                 let mut angle = 360.0 - k.angle;
                 if (angle - 360.0).abs() < f32::EPSILON {
                     angle = 0.0;
                 }
                 descriptor::calc_descriptor(
-                    img,
+                    &gauss[img],
                     k.x * scale,
                     k.y * scale,
                     angle,
                     k.size * scale * 0.5,
-                    &mut scratch,
+                    scratch,
                     dst,
                 );
             }
         });
+        let mut data = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
+        for (src, &(_, _, id)) in sorted.chunks_exact(DESCRIPTOR_SIZE).zip(&order) {
+            let id = id as usize;
+            data[id * DESCRIPTOR_SIZE..(id + 1) * DESCRIPTOR_SIZE].copy_from_slice(src);
+        }
         Ok(Descriptors { data })
     }
 }

@@ -40,15 +40,17 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
         }
     };
     let xt: Vec<(usize, usize, f32)> = (0..dw).map(|d| taps(d, w)).collect();
-    // Horizontal pass on every source row.
+    // Horizontal pass on every source row (bands of rows in parallel).
     let mut hrows = vec![0f32; dw * h];
-    for y in 0..h {
-        let s = src.row(y);
-        let out = &mut hrows[y * dw..(y + 1) * dw];
-        for (o, &(a, b, f)) in out.iter_mut().zip(&xt) {
-            *o = s[a] as f32 * (1.0 - f) + s[b] as f32 * f;
+    par::row_bands(&mut hrows, dw, |rows, band| {
+        for (i, y) in rows.enumerate() {
+            let s = src.row(y);
+            let out = &mut band[i * dw..(i + 1) * dw];
+            for (o, &(a, b, f)) in out.iter_mut().zip(&xt) {
+                *o = s[a] as f32 * (1.0 - f) + s[b] as f32 * f;
+            }
         }
-    }
+    });
     let mut dst = Image::<f32>::new(dw, dh);
     par::row_bands(dst.as_mut_slice(), dw, |rows, band| {
         for (i, y) in rows.enumerate() {
@@ -66,16 +68,18 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
 }
 
 /// `cv::resize(src, (w/2, h/2), INTER_NEAREST)`.
-pub(crate) fn downsample_nearest(src: &Image<f32>) -> Image<f32> {
+pub(crate) fn downsample_nearest(src: &Image<f32>) -> Result<Image<f32>> {
     let (w, h) = src.size();
     let (dw, dh) = (w / 2, h / 2);
     let ifx = 1.0 / (dw as f64 / w as f64);
     let ify = 1.0 / (dh as f64 / h as f64);
     let xs: Vec<usize> = (0..dw).map(|x| ((x as f64 * ifx).floor() as usize).min(w - 1)).collect();
-    Image::from_fn(dw, dh, |x, y| {
-        let sy = ((y as f64 * ify).floor() as usize).min(h - 1);
-        src.row(sy)[xs[x]]
-    })
+    let mut data = Vec::with_capacity(dw * dh);
+    for y in 0..dh {
+        let row = src.row(((y as f64 * ify).floor() as usize).min(h - 1));
+        data.extend(xs.iter().map(|&x| row[x]));
+    }
+    Image::from_vec(dw, dh, data)
 }
 
 /// The per-layer incremental sigmas `sig[0..L+3]` of `buildGaussianPyramid`.
@@ -110,7 +114,7 @@ pub(crate) fn gaussian_pyramid(base: Image<f32>, octaves: usize, layers: usize, 
                 continue;
             }
             let next = if i == 0 {
-                downsample_nearest(&pyr[(o - 1) * per + layers])
+                downsample_nearest(&pyr[(o - 1) * per + layers])?
             } else {
                 gaussian_blur(pyr[o * per + i - 1].view(), (0, 0), s, s, Border::Reflect101)?
             };
@@ -121,7 +125,7 @@ pub(crate) fn gaussian_pyramid(base: Image<f32>, octaves: usize, layers: usize, 
 }
 
 /// The DoG pyramid: `octaves × (layers + 2)` differences of consecutive Gaussian layers.
-pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -> Vec<Image<f32>> {
+pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -> Result<Vec<Image<f32>>> {
     use rayon::prelude::*;
     let per = layers + 3;
     (0..octaves * (layers + 2))
@@ -130,11 +134,8 @@ pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -
             let (o, i) = (a / (layers + 2), a % (layers + 2));
             let g0 = &gauss[o * per + i];
             let g1 = &gauss[o * per + i + 1];
-            let mut d = Image::<f32>::new(g0.width(), g0.height());
-            for ((o, &b), &a) in d.as_mut_slice().iter_mut().zip(g1.as_slice()).zip(g0.as_slice()) {
-                *o = b - a;
-            }
-            d
+            let d: Vec<f32> = g1.as_slice().iter().zip(g0.as_slice()).map(|(&b, &a)| b - a).collect();
+            Image::from_vec(g0.width(), g0.height(), d)
         })
         .collect()
 }
