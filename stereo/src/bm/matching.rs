@@ -28,6 +28,9 @@ pub(crate) trait Acc: Copy + Default + Send + Sync + Ord {
     const MAX: Self;
     /// `v` clamped to the lane's range (so that `s <= saturating_from_i32(t)` equals `s as i32 <= t`).
     fn saturating_from_i32(v: i32) -> Self;
+    /// `v` as `u16` lanes when `Self` is `u16` (for the AVX-512 row pass).
+    #[allow(dead_code)]
+    fn as_u16_mut(v: &mut [Self]) -> Option<&mut [u16]>;
 }
 impl Acc for u16 {
     const MAX: Self = u16::MAX;
@@ -50,6 +53,10 @@ impl Acc for u16 {
     #[inline(always)]
     fn saturating_from_i32(v: i32) -> Self {
         v.clamp(0, i32::from(u16::MAX)) as u16
+    }
+    #[inline(always)]
+    fn as_u16_mut(v: &mut [Self]) -> Option<&mut [u16]> {
+        Some(v)
     }
 }
 impl Acc for i32 {
@@ -74,6 +81,10 @@ impl Acc for i32 {
     fn saturating_from_i32(v: i32) -> Self {
         v
     }
+    #[inline(always)]
+    fn as_u16_mut(_: &mut [Self]) -> Option<&mut [u16]> {
+        None
+    }
 }
 
 /// Everything the matching core needs, resolved from the parameters.
@@ -93,6 +104,8 @@ pub(crate) struct Geometry {
     /// Output rows `[y0, y1)` (the valid ROI's rows).
     pub y0: usize,
     pub y1: usize,
+    /// Use the AVX-512 row pass where the build has it (`false`: the portable pass, for tests).
+    pub simd: bool,
 }
 
 impl Geometry {
@@ -125,120 +138,168 @@ pub(crate) fn compute<A: Acc>(
     (disp, cost)
 }
 
-/// One band of output rows `[b0, b1)`.
+/// The rows entering (`ln`, `rn`: row y + w2) and leaving (`lo`, `ro`: row y − w2 − 1) the vertical window, and
+/// each window column's clamped left / right column.
+pub(crate) struct RowSrc<'a> {
+    pub ln: &'a [u8],
+    pub rn: &'a [u8],
+    pub lo: &'a [u8],
+    pub ro: &'a [u8],
+    pub lcol: &'a [usize],
+    pub rcol: &'a [usize],
+}
+
+/// One band of output rows `[b0, b1)`, row by row (see the module doc): `vsad[j]` holds column `j`'s vertical
+/// window sums for every disparity, kept up to date by adding the row entering the window and subtracting the one
+/// leaving it; a running horizontal window over `vsad` then gives each pixel's `sad` in the same column pass.
 fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, disp: &mut [i16], cost: &mut [i32]) {
     let (w, nd, w2) = (g.w, g.ndisp, g.w2);
     let ew = g.ext_width();
-    let r0 = b0 - w2; // first context row
-    let nrows = (b1 + w2) - r0;
-    let mut hsad = vec![A::default(); nrows * nd];
-    let mut htext = vec![0i32; nrows];
-    let mut sad = vec![A::default(); nd];
+    let win = 2 * w2 + 1;
+    let ncols = g.width1 + win;
+    // Column j is window column c = j − w2 − 1 (x's window is j ∈ x + 1 ..= x + win).
+    let col = |j: usize, ofs: usize, hi: usize| (ofs as isize + j as isize - w2 as isize - 1).clamp(0, hi as isize);
+    let lcol: Vec<usize> = (0..ncols).map(|j| col(j, g.lofs, w - 1) as usize).collect();
+    let rcol: Vec<usize> = (0..ncols).map(|j| col(j, g.rofs, w - nd) as usize).collect();
+    let mut vsad = vec![A::default(); ncols * nd];
+    let mut vtext = vec![0i32; ncols];
     let cap = g.cap;
-    let cl = |c: isize| (g.lofs as isize + c).clamp(0, w as isize - 1) as usize;
-    let cr = |c: isize| (g.rofs as isize + c).clamp(0, (w - nd) as isize) as usize;
     let tab = |v: u8| (i32::from(v) - cap).abs();
 
-    // Initial window: columns -w2-1 ..= w2-1.
-    for c in -(w2 as isize) - 1..w2 as isize {
-        let (lc, rc) = (cl(c), cr(c));
-        for r in 0..nrows {
-            let y = r0 + r;
-            let lv = left[y * w + lc];
-            let rrow = &right[y * w + rc..y * w + rc + nd];
-            let hs = &mut hsad[r * nd..(r + 1) * nd];
-            for (h, &rv) in hs.iter_mut().zip(rrow) {
-                *h = h.add(A::from_u16(absdiff(lv, rv)));
+    // Rows b0 − w2 ..= b0 + w2: the first output row's vertical window.
+    for y in b0 - w2..=b0 + w2 {
+        let (lrow, rrow) = (&left[y * w..(y + 1) * w], &right[y * w..(y + 1) * w]);
+        for j in 0..ncols {
+            let lv = lrow[lcol[j]];
+            let rr = &rrow[rcol[j]..rcol[j] + nd];
+            for (v, &rv) in vsad[j * nd..(j + 1) * nd].iter_mut().zip(rr) {
+                *v = v.add(A::from_u16(absdiff(lv, rv)));
             }
-            htext[r] += tab(lv);
+            vtext[j] += tab(lv);
         }
     }
 
-    let mut col_out = vec![0i16; b1 - b0];
-    let mut col_cost = vec![0i32; b1 - b0];
+    for (i, y) in (b0..b1).enumerate() {
+        // None for the band's first row: its window is already summed.
+        let src = (i > 0).then(|| RowSrc {
+            ln: &left[(y + w2) * w..(y + w2 + 1) * w],
+            rn: &right[(y + w2) * w..(y + w2 + 1) * w],
+            lo: &left[(y - w2 - 1) * w..(y - w2) * w],
+            ro: &right[(y - w2 - 1) * w..(y - w2) * w],
+            lcol: &lcol,
+            rcol: &rcol,
+        });
+        let drow = &mut disp[i * ew..(i + 1) * ew];
+        let crow = &mut cost[i * ew..(i + 1) * ew];
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
+        if g.simd {
+            if let Some(v16) = A::as_u16_mut(&mut vsad) {
+                if nd == 64 {
+                    // SAFETY: this build enables AVX-512F and AVX-512BW (the cfg above).
+                    unsafe { super::z512::row::<2>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
+                    continue;
+                } else if nd == 32 {
+                    // SAFETY: as above.
+                    unsafe { super::z512::row::<1>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
+                    continue;
+                }
+            }
+        }
+        row(g, &mut vsad, &mut vtext, src.as_ref(), drow, crow);
+    }
+}
+
+/// One output row (portable): moves every column of `vsad` / `vtext` down a row when `src` is given, runs the
+/// horizontal window and writes the accepted pixels into `drow` / `crow` at `lofs + x`.
+fn row<A: Acc>(
+    g: &Geometry,
+    vsad: &mut [A],
+    vtext: &mut [i32],
+    src: Option<&RowSrc<'_>>,
+    drow: &mut [i16],
+    crow: &mut [i32],
+) {
+    let (nd, win, cap) = (g.ndisp, 2 * g.w2 + 1, g.cap);
+    let tab = |v: u8| (i32::from(v) - cap).abs();
+    let update = |vsad: &mut [A], vtext: &mut [i32], j: usize| {
+        if let Some(s) = src {
+            let (a, b, rc) = (s.ln[s.lcol[j]], s.lo[s.lcol[j]], s.rcol[j]);
+            update_col(&mut vsad[j * nd..(j + 1) * nd], a, &s.rn[rc..rc + nd], b, &s.ro[rc..rc + nd]);
+            vtext[j] += tab(a) - tab(b);
+        }
+    };
+    // x = 0's window plus the column it drops (j = 0): columns 0..win.
+    let mut sad = vec![A::default(); nd];
+    let mut tsum = 0i32;
+    for j in 0..win {
+        update(vsad, vtext, j);
+        for (s, &v) in sad.iter_mut().zip(&vsad[j * nd..(j + 1) * nd]) {
+            *s = s.add(v);
+        }
+        tsum += vtext[j];
+    }
     for x in 0..g.width1 {
-        let (c1, c0) = (x as isize + w2 as isize, x as isize - w2 as isize - 1);
-        let (l1c, r1c, l0c, r0c) = (cl(c1), cr(c1), cl(c0), cr(c0));
-        for r in 0..nrows {
-            let y = r0 + r;
-            let (l1, l0) = (left[y * w + l1c], left[y * w + l0c]);
-            let rr1 = &right[y * w + r1c..y * w + r1c + nd];
-            let rr0 = &right[y * w + r0c..y * w + r0c + nd];
-            let hs = &mut hsad[r * nd..(r + 1) * nd];
-            for ((h, &a), &b) in hs.iter_mut().zip(rr1).zip(rr0) {
-                *h = h.add(A::from_u16(absdiff(l1, a))).sub(A::from_u16(absdiff(l0, b)));
-            }
-            htext[r] += tab(l1) - tab(l0);
+        // Column x + win enters the horizontal window, column x leaves it.
+        let ja = x + win;
+        update(vsad, vtext, ja);
+        let (lo_part, hi_part) = vsad.split_at(ja * nd);
+        let minsad = slide_and_min(&mut sad, &hi_part[..nd], &lo_part[x * nd..(x + 1) * nd]);
+        tsum += vtext[ja] - vtext[x];
+        if tsum < g.texture_threshold {
+            continue;
         }
-        // Vertical window: rows [y - w2, y + w2] are context rows [y - b0, y - b0 + 2 w2].
-        sad.fill(A::default());
-        let mut tsum = 0i32;
-        for r in 0..2 * w2 {
-            for (s, &h) in sad.iter_mut().zip(&hsad[r * nd..(r + 1) * nd]) {
-                *s = s.add(h);
-            }
-            tsum += htext[r];
-        }
-        for (i, y) in (b0..b1).enumerate() {
-            let ra = i + 2 * w2; // row added
-            let add = &hsad[ra * nd..(ra + 1) * nd];
-            let minsad = add_and_min(&mut sad, add);
-            tsum += htext[ra];
-            let (dv, cv) = decide(g, &sad, minsad);
-            col_out[i] = if tsum < g.texture_threshold { INVALID_MARK } else { dv };
-            col_cost[i] = cv;
-            // Leave the window: subtract the top row.
-            let rs = i;
-            for (s, &h) in sad.iter_mut().zip(&hsad[rs * nd..(rs + 1) * nd]) {
-                *s = s.sub(h);
-            }
-            tsum -= htext[rs];
-            let _ = y;
-        }
-        let xo = g.lofs + x;
-        for i in 0..b1 - b0 {
-            if col_out[i] != INVALID_MARK {
-                disp[i * ew + xo] = col_out[i];
-                cost[i * ew + xo] = col_cost[i];
-            }
+        let (dv, cv) = decide(g, &sad, minsad);
+        if dv != INVALID_MARK {
+            drow[g.lofs + x] = dv;
+            crow[g.lofs + x] = cv;
         }
     }
 }
 
-/// |a − b| of two bytes as two saturating subtractions (byte lanes when vectorised, rather than 32-bit lanes).
+/// `vs[d] += |ln − rn[d]| − |lo − ro[d]|` for every d (one column's vertical window moves down a row).
 #[inline(always)]
-fn absdiff(a: u8, b: u8) -> u16 {
-    u16::from(a.saturating_sub(b) | b.saturating_sub(a))
+fn update_col<A: Acc>(vs: &mut [A], ln: u8, rn: &[u8], lo: u8, ro: &[u8]) {
+    for ((v, &a), &b) in vs.iter_mut().zip(rn).zip(ro) {
+        *v = v.add(A::from_u16(absdiff(ln, a))).sub(A::from_u16(absdiff(lo, b)));
+    }
 }
 
-/// `sad[d] += add[d]` for every d, returning the least new `sad[d]`: one pass with `L` independent lane minima.
+/// `sad[d] += add[d] − sub[d]` for every d, returning the least new `sad[d]`, with `L` lane minima.
 #[inline]
-fn add_and_min_lanes<A: Acc, const L: usize>(sad: &mut [A], add: &[A]) -> A {
+fn slide_and_min_lanes<A: Acc, const L: usize>(sad: &mut [A], add: &[A], sub: &[A]) -> A {
     let mut m = [A::MAX; L];
-    for (sl, al) in sad.chunks_exact_mut(L).zip(add.chunks_exact(L)) {
+    for ((sl, al), bl) in sad.chunks_exact_mut(L).zip(add.chunks_exact(L)).zip(sub.chunks_exact(L)) {
         for k in 0..L {
-            sl[k] = sl[k].add(al[k]);
+            sl[k] = sl[k].add(al[k]).sub(bl[k]);
             m[k] = m[k].min(sl[k]);
         }
     }
     m.iter().copied().min().unwrap_or(A::MAX)
 }
 
-/// [`add_and_min_lanes`] over 32-lane chunks, then 16-lane ones (numDisparities is a multiple of 16), then a
-/// scalar tail. Tracking where each lane's minimum is in the same pass measured slower than [`first_index_of`]
-/// afterwards.
+/// [`slide_and_min_lanes`] over 32-lane chunks, then 16-lane ones, then a scalar tail.
 #[inline]
-fn add_and_min<A: Acc>(sad: &mut [A], add: &[A]) -> A {
+fn slide_and_min<A: Acc>(sad: &mut [A], add: &[A], sub: &[A]) -> A {
     let n32 = sad.len() / 32 * 32;
     let n16 = sad.len() / 16 * 16;
     let (s32, rest) = sad.split_at_mut(n32);
     let (s16, tail) = rest.split_at_mut(n16 - n32);
-    let mut m = add_and_min_lanes::<A, 32>(s32, &add[..n32]).min(add_and_min_lanes::<A, 16>(s16, &add[n32..n16]));
-    for (s, &a) in tail.iter_mut().zip(&add[n16..]) {
-        *s = s.add(a);
+    let mut m = slide_and_min_lanes::<A, 32>(s32, &add[..n32], &sub[..n32]).min(slide_and_min_lanes::<A, 16>(
+        s16,
+        &add[n32..n16],
+        &sub[n32..n16],
+    ));
+    for ((s, &a), &b) in tail.iter_mut().zip(&add[n16..]).zip(&sub[n16..]) {
+        *s = s.add(a).sub(b);
         m = m.min(*s);
     }
     m
+}
+
+/// |a − b| of two bytes as two saturating subtractions (byte lanes when vectorised, rather than 32-bit lanes).
+#[inline(always)]
+fn absdiff(a: u8, b: u8) -> u16 {
+    u16::from(a.saturating_sub(b) | b.saturating_sub(a))
 }
 
 /// The first `d` with `sad[d] == v` (0 when none): a lane-wise compare on 32-wide chunks, then a scalar search in
@@ -299,19 +360,17 @@ fn decide<A: Acc>(g: &Geometry, sad: &[A], minsad: A) -> (i16, i32) {
             return (INVALID_MARK, 0);
         }
     }
-    let at = |d: isize| -> i32 {
-        let d = if d < 0 {
-            1
-        } else if d as usize >= nd {
-            nd as isize - 2
-        } else {
-            d
-        };
-        sad[d as usize].to_i32()
-    };
-    let (p, n) = (at(mind as isize + 1), at(mind as isize - 1));
+    let p = sad[if mind + 1 >= nd { nd - 2 } else { mind + 1 }].to_i32();
+    let n = sad[if mind == 0 { 1 } else { mind - 1 }].to_i32();
+    subpixel(g, mind, ms, p, n)
+}
+
+/// Sub-pixel step from the winner `mind`, its cost `ms` and the costs `p`, `n` at `mind + 1`, `mind − 1` (mirrored
+/// at the ends): `(disp16, ms)`.
+#[inline]
+pub(crate) fn subpixel(g: &Geometry, mind: usize, ms: i32, p: i32, n: i32) -> (i16, i32) {
     let den = p + n - 2 * ms + (p - n).abs();
-    let dint = nd as i32 - 1 - mind as i32 + g.min_disp;
+    let dint = g.ndisp as i32 - 1 - mind as i32 + g.min_disp;
     let frac = if den != 0 { (p - n) * 256 / den } else { 0 };
     (((dint * 256 + frac + 15) >> 4) as i16, ms)
 }

@@ -27,6 +27,8 @@
 
 mod matching;
 mod prefilter;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
+mod z512;
 
 use peregrine_kernels::{Image, ImageView};
 
@@ -164,6 +166,17 @@ pub fn stereo_bm_bands(
     p: &StereoBmParams,
     bands: usize,
 ) -> Result<Image<i16>> {
+    compute_impl(left, right, p, bands, true)
+}
+
+/// [`stereo_bm_bands`], with `simd = false` forcing the portable row pass (tests compare the two).
+fn compute_impl(
+    left: ImageView<'_, u8>,
+    right: ImageView<'_, u8>,
+    p: &StereoBmParams,
+    bands: usize,
+    simd: bool,
+) -> Result<Image<i16>> {
     left.require_non_empty("stereo_bm")?;
     right.require_non_empty("stereo_bm")?;
     if left.size() != right.size() {
@@ -255,6 +268,7 @@ pub fn stereo_bm_bands(
         uniqueness_ratio: p.uniqueness_ratio,
         y0: roi.y,
         y1: roi.y + roi.height,
+        simd,
     };
     let (rows_d, rows_c) = if p.use_shorts() {
         matching::compute::<u16>(&g, &lp, &rp, invalid, bands)

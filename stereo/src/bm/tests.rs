@@ -69,3 +69,49 @@ fn bad_input_is_an_error() {
     }
     assert!(stereo_bm(l.view(), r.view(), &ok).is_ok());
 }
+
+#[test]
+fn simd_row_pass_equals_portable() {
+    // Odd sizes, both shorts-path disparity counts the AVX-512 pass takes (32, 64) and one it leaves (48),
+    // uniqueness on and off, texture threshold, min_disparity < 0 and > 0, and the left–right check (cost map).
+    let (l, r) = pair(203, 71, 9);
+    for p in [
+        StereoBmParams { num_disparities: 64, block_size: 15, ..Default::default() },
+        StereoBmParams {
+            num_disparities: 64,
+            block_size: 5,
+            uniqueness_ratio: 0,
+            texture_threshold: 0,
+            ..Default::default()
+        },
+        StereoBmParams {
+            num_disparities: 32,
+            block_size: 21,
+            min_disparity: -5,
+            disp12_max_diff: 1,
+            ..Default::default()
+        },
+        StereoBmParams {
+            num_disparities: 32,
+            block_size: 9,
+            min_disparity: 3,
+            uniqueness_ratio: 40,
+            ..Default::default()
+        },
+        StereoBmParams {
+            num_disparities: 64,
+            block_size: 11,
+            pre_filter_type: PreFilterType::NormalizedResponse,
+            pre_filter_cap: 31,
+            texture_threshold: 300,
+            ..Default::default()
+        },
+        StereoBmParams { num_disparities: 48, block_size: 7, ..Default::default() },
+    ] {
+        for bands in [1, 4] {
+            let fast = compute_impl(l.view(), r.view(), &p, bands, true).unwrap();
+            let portable = compute_impl(l.view(), r.view(), &p, bands, false).unwrap();
+            assert_eq!(fast, portable, "{p:?} bands {bands}");
+        }
+    }
+}
