@@ -104,6 +104,8 @@ pub(crate) struct Geometry {
     /// Output rows `[y0, y1)` (the valid ROI's rows).
     pub y0: usize,
     pub y1: usize,
+    /// Keep the cost at each pixel's winner (for the left–right check).
+    pub need_cost: bool,
     /// Use the AVX-512 row pass where the build has it (`false`: the portable pass, for tests).
     pub simd: bool,
 }
@@ -114,9 +116,14 @@ impl Geometry {
     pub fn ext_width(&self) -> usize {
         self.w.max(self.lofs + self.width1)
     }
+    /// Width of one cost row buffer: `ext_width` when the left–right check needs the costs, else 0.
+    pub fn cost_width(&self) -> usize {
+        if self.need_cost { self.ext_width() } else { 0 }
+    }
 }
 
-/// Disparity and cost rows `[y0, y1)`, each `ext_width` wide (`invalid` outside computed columns).
+/// Disparity and cost rows `[y0, y1)`, each `ext_width` wide (`invalid` outside computed columns); the cost rows
+/// are empty unless `g.need_cost`.
 pub(crate) fn compute<A: Acc>(
     g: &Geometry,
     left: &[u8],
@@ -125,12 +132,15 @@ pub(crate) fn compute<A: Acc>(
     bands: usize,
 ) -> (Vec<i16>, Vec<i32>) {
     let ew = g.ext_width();
+    let cw = g.cost_width();
     let rows = g.y1 - g.y0;
     let mut disp = vec![invalid; rows * ew];
-    let mut cost = vec![0i32; rows * ew];
+    let mut cost = vec![0i32; rows * cw];
     let bands = bands.clamp(1, rows.max(1));
     let per = rows.div_ceil(bands);
-    disp.par_chunks_mut(per * ew).zip(cost.par_chunks_mut(per * ew)).enumerate().for_each(|(i, (dc, cc))| {
+    let mut cost_chunks: Vec<&mut [i32]> = cost.chunks_mut((per * cw).max(1)).collect();
+    cost_chunks.resize_with(rows.div_ceil(per), || &mut []);
+    disp.par_chunks_mut(per * ew).zip(cost_chunks).enumerate().for_each(|(i, (dc, cc))| {
         let b0 = g.y0 + i * per;
         let b1 = (b0 + per).min(g.y1);
         band::<A>(g, left, right, b0, b1, dc, cc);
@@ -154,7 +164,7 @@ pub(crate) struct RowSrc<'a> {
 /// leaving it; a running horizontal window over `vsad` then gives each pixel's `sad` in the same column pass.
 fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, disp: &mut [i16], cost: &mut [i32]) {
     let (w, nd, w2) = (g.w, g.ndisp, g.w2);
-    let ew = g.ext_width();
+    let (ew, cw) = (g.ext_width(), g.cost_width());
     let win = 2 * w2 + 1;
     let ncols = g.width1 + win;
     // Column j is window column c = j − w2 − 1 (x's window is j ∈ x + 1 ..= x + win).
@@ -190,7 +200,7 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
             rcol: &rcol,
         });
         let drow = &mut disp[i * ew..(i + 1) * ew];
-        let crow = &mut cost[i * ew..(i + 1) * ew];
+        let crow = &mut cost[i * cw..(i + 1) * cw];
         #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
         if g.simd {
             if let Some(v16) = A::as_u16_mut(&mut vsad) {
@@ -251,7 +261,9 @@ fn row<A: Acc>(
         let (dv, cv) = decide(g, &sad, minsad);
         if dv != INVALID_MARK {
             drow[g.lofs + x] = dv;
-            crow[g.lofs + x] = cv;
+            if let Some(c) = crow.get_mut(g.lofs + x) {
+                *c = cv;
+            }
         }
     }
 }

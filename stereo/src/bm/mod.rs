@@ -268,6 +268,7 @@ fn compute_impl(
         uniqueness_ratio: p.uniqueness_ratio,
         y0: roi.y,
         y1: roi.y + roi.height,
+        need_cost: p.disp12_max_diff >= 0,
         simd,
     };
     let (rows_d, rows_c) = if p.use_shorts() {
@@ -279,7 +280,8 @@ fn compute_impl(
     let mut out = Image::<i16>::filled(w, h, invalid);
     for (i, y) in (g.y0..g.y1).enumerate() {
         let drow = &rows_d[i * ew..(i + 1) * ew];
-        let crow = &rows_c[i * ew..(i + 1) * ew];
+        let cw = g.cost_width();
+        let crow = &rows_c[i * cw..(i + 1) * cw];
         let orow = out.row_mut(y);
         orow.copy_from_slice(&drow[..w]);
         if p.disp12_max_diff >= 0 {

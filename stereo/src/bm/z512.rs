@@ -51,29 +51,31 @@ fn absdiff8(a: __m256i, b: __m256i) -> __m256i {
     _mm256_or_si256(_mm256_subs_epu8(a, b), _mm256_subs_epu8(b, a))
 }
 
-/// Column `j`'s vertical window sums, moved down a row when `src` is given; returns them.
-#[inline]
-#[target_feature(enable = "avx512f,avx512bw")]
-fn column<const K: usize>(vsad: &mut [u16], j: usize, src: Option<&RowSrc<'_>>) -> [__m512i; K] {
-    let at = j * 32 * K;
-    let mut v = [_mm512_setzero_si512(); K];
-    for (k, vk) in v.iter_mut().enumerate() {
-        *vk = load(vsad, at + 32 * k);
-    }
-    if let Some(s) = src {
-        let (lc, rc) = (s.lcol[j], s.rcol[j]);
-        let ln = _mm256_set1_epi8(s.ln[lc] as i8);
-        let lo = _mm256_set1_epi8(s.lo[lc] as i8);
+/// Column `j`'s vertical window sums (`[__m512i; K]`), moved down a row and stored back when `src` is given.
+/// A macro rather than a function: LLVM did not inline the function (measured: its result went through the stack).
+macro_rules! column {
+    ($K:expr, $vsad:expr, $j:expr, $src:expr) => {{
+        let (vsad, j): (&mut [u16], usize) = ($vsad, $j);
+        let at = j * 32 * $K;
+        let mut v = [_mm512_setzero_si512(); $K];
         for (k, vk) in v.iter_mut().enumerate() {
-            let an = absdiff8(ln, load32(s.rn, rc + 32 * k));
-            let ao = absdiff8(lo, load32(s.ro, rc + 32 * k));
-            // Both terms are at most 2·cap ≤ 126, so the difference fits i8.
-            let d = _mm512_cvtepi8_epi16(_mm256_sub_epi8(an, ao));
-            *vk = _mm512_add_epi16(*vk, d);
-            store(vsad, at + 32 * k, *vk);
+            *vk = load(vsad, at + 32 * k);
         }
-    }
-    v
+        if let Some(s) = $src {
+            let (lc, rc) = (s.lcol[j], s.rcol[j]);
+            let ln = _mm256_set1_epi8(s.ln[lc] as i8);
+            let lo = _mm256_set1_epi8(s.lo[lc] as i8);
+            for (k, vk) in v.iter_mut().enumerate() {
+                let an = absdiff8(ln, load32(s.rn, rc + 32 * k));
+                let ao = absdiff8(lo, load32(s.ro, rc + 32 * k));
+                // Both terms are at most 2·cap ≤ 126, so the difference fits i8.
+                let d = _mm512_cvtepi8_epi16(_mm256_sub_epi8(an, ao));
+                *vk = _mm512_add_epi16(*vk, d);
+                store(vsad, at + 32 * k, *vk);
+            }
+        }
+        v
+    }};
 }
 
 /// Least `u16` lane of `v`.
@@ -85,10 +87,11 @@ fn hmin(v: __m512i) -> u16 {
     (_mm_cvtsi128_si32(_mm_minpos_epu16(m)) & 0xffff) as u16
 }
 
-/// Winner, uniqueness and sub-pixel step of one pixel, as `matching::decide`.
+/// Winner, uniqueness and sub-pixel step of one pixel, as `matching::decide`: `(unique, disp16, cost)`, computed
+/// without branches (the uniqueness outcome is data-dependent and mispredicts; a branch on it measured slower).
 #[inline]
 #[target_feature(enable = "avx512f,avx512bw")]
-fn decide<const K: usize>(g: &Geometry, sad: &[__m512i; K]) -> Option<(i16, i32)> {
+fn decide<const K: usize>(g: &Geometry, sad: &[__m512i; K]) -> (bool, i16, i32) {
     let nd = 32 * K;
     let mut m = sad[0];
     for &s in &sad[1..] {
@@ -102,6 +105,7 @@ fn decide<const K: usize>(g: &Geometry, sad: &[__m512i; K]) -> Option<(i16, i32)
     }
     let mind = eq.trailing_zeros() as usize;
     let ms = i32::from(minsad);
+    let mut unique = true;
     if g.uniqueness_ratio > 0 {
         let thresh = ms + ms * g.uniqueness_ratio / 100;
         let tv = _mm512_set1_epi16(thresh.clamp(0, i32::from(u16::MAX)) as u16 as i16);
@@ -111,18 +115,19 @@ fn decide<const K: usize>(g: &Geometry, sad: &[__m512i; K]) -> Option<(i16, i32)
         }
         let (lo, hi) = (mind.saturating_sub(1), (mind + 1).min(nd - 1));
         let inside = (u64::MAX >> (63 - (hi - lo))) << lo;
-        if le & !inside != 0 {
-            return None;
-        }
+        unique = le & !inside == 0;
     }
-    let mut buf = [0u16; 64];
-    for (k, &s) in sad.iter().enumerate() {
-        store(&mut buf, 32 * k, s);
-    }
-    let at = |d: usize| i32::from(buf[d]);
-    let p = at(if mind + 1 >= nd { nd - 2 } else { mind + 1 });
-    let n = at(if mind == 0 { 1 } else { mind - 1 });
-    Some(subpixel(g, mind, ms, p, n))
+    // sad[mind + 1] and sad[mind − 1] (mirrored at the ends) by one lane permute into lanes 0 and 1 (reading them
+    // back from a stored copy measured slower: the narrow loads wait for the wide stores).
+    let pi = if mind + 1 >= nd { nd - 2 } else { mind + 1 };
+    let ni = if mind == 0 { 1 } else { mind - 1 };
+    let idx = _mm512_zextsi128_si512(_mm_cvtsi32_si128((pi | ni << 16) as i32));
+    let pn =
+        if K == 1 { _mm512_permutexvar_epi16(idx, sad[0]) } else { _mm512_permutex2var_epi16(sad[0], idx, sad[K - 1]) };
+    let pn = _mm_cvtsi128_si32(_mm512_castsi512_si128(pn)) as u32;
+    let (p, n) = ((pn & 0xffff) as i32, (pn >> 16) as i32);
+    let (dv, cv) = subpixel(g, mind, ms, p, n);
+    (unique, dv, cv)
 }
 
 /// One output row: updates every column of `vsad` (`ncols × 32K`) and `vtext` when `src` is given, then writes the
@@ -139,35 +144,41 @@ pub(super) fn row<const K: usize>(
     let win = 2 * g.w2 + 1;
     let cap = g.cap;
     let tab = |v: u8| (i32::from(v) - cap).abs();
-    let text = |vtext: &mut [i32], j: usize| {
-        if let Some(s) = src {
-            let lc = s.lcol[j];
-            vtext[j] += tab(s.ln[lc]) - tab(s.lo[lc]);
-        }
-        vtext[j]
-    };
+    // Column j's texture sum, moved down a row when `src` is given.
+    macro_rules! text {
+        ($j:expr) => {{
+            let j = $j;
+            if let Some(s) = src {
+                let lc = s.lcol[j];
+                vtext[j] += tab(s.ln[lc]) - tab(s.lo[lc]);
+            }
+            vtext[j]
+        }};
+    }
     let mut sad = [_mm512_setzero_si512(); K];
     let mut tsum = 0i32;
     for j in 0..win {
-        let v = column::<K>(vsad, j, src);
+        let v = column!(K, &mut *vsad, j, src);
         for k in 0..K {
             sad[k] = _mm512_add_epi16(sad[k], v[k]);
         }
-        tsum += text(vtext, j);
+        tsum += text!(j);
     }
     for x in 0..g.width1 {
         let ja = x + win;
-        let a = column::<K>(vsad, ja, src);
+        let a = column!(K, &mut *vsad, ja, src);
         for (k, sk) in sad.iter_mut().enumerate() {
             *sk = _mm512_sub_epi16(_mm512_add_epi16(*sk, a[k]), load(vsad, (x * K + k) * 32));
         }
-        tsum += text(vtext, ja) - vtext[x];
+        tsum += text!(ja) - vtext[x];
         if tsum < g.texture_threshold {
             continue;
         }
-        if let Some((dv, cv)) = decide::<K>(g, &sad) {
-            drow[g.lofs + x] = dv;
-            crow[g.lofs + x] = cv;
+        let (unique, dv, cv) = decide::<K>(g, &sad);
+        let xo = g.lofs + x;
+        drow[xo] = if unique { dv } else { drow[xo] };
+        if let Some(c) = crow.get_mut(xo) {
+            *c = if unique { cv } else { *c };
         }
     }
 }
