@@ -1,20 +1,30 @@
 //! StereoBM's matching core: SAD over the window, texture and uniqueness tests, sub-pixel refinement
-//! (OpenCV `findStereoCorrespondenceBM` / `findStereoCorrespondenceBM_SIMD`).
+//! (OpenCV `findStereoCorrespondenceBM` / `findStereoCorrespondenceBM_SIMD`: same results, another loop order).
 //!
 //! ```text
 //! for each band of output rows (in parallel; a band reads w2 real rows above and below it):
-//!     for x in 0..width1 (output column X = lofs + x):            column sweep, like OpenCV
-//!         hsad[r][d] += |L[r][cl(x + w2)] - R[r][cr(x + w2) + d]| - |L[r][cl(x - w2 - 1)] - R[r][cr(x - w2 - 1) + d]|
-//!         htext[r]   += |L[r][cl(x + w2)] - cap| - |L[r][cl(x - w2 - 1)] - cap|
-//!         for y in band: sad[d] = Σ_{|r - y| <= w2} hsad[r][d] (running), texture likewise
+//!     vsad[c][d] = Σ_{|r - b0| <= w2} |L[r][cl(c)] - R[r][cr(c) + d]|,  vtext[c] = Σ_r |L[r][cl(c)] - cap|
+//!     for y in band:                                                               row sweep
+//!         y > b0: vsad[c][d] += |L[y+w2][cl(c)] - R[y+w2][cr(c)+d]| - |L[y-w2-1][cl(c)] - R[y-w2-1][cr(c)+d]|
+//!         for x in 0..width1 (output column X = lofs + x), window columns c ∈ [x - w2, x + w2]:
+//!             sad[d] = Σ_c vsad[c][d], texture = Σ_c vtext[c]   (running: c = x + w2 enters, x - w2 - 1 leaves)
+//!             texture < threshold -> invalid
 //!             mind = first d of least sad (largest disparity wins ties)
-//!             texture < threshold -> invalid; some sad[d] <= minsad·(1 + ratio/100), |d - mind| > 1 -> invalid
+//!             some sad[d] <= minsad·(1 + ratio/100), |d - mind| > 1 -> invalid
 //!             p, n = sad[mind ± 1] (mirrored at the ends); den = p + n - 2 sad[mind] + |p - n|
 //!             disp16 = ((ndisp - 1 - mind + minD)·256 + (den ? (p - n)·256 / den : 0) + 15) >> 4
 //! cl(c) = clamp(lofs + c, 0, W - 1), cr(c) = clamp(rofs + c, 0, W - ndisp)   (OpenCV's column clamps)
 //! ```
-//! The sums use `u16` lanes when OpenCV does (preFilterCap <= 31 and blockSize <= 21, where no sum can reach 2^15),
-//! `i32` otherwise; the loops over disparities are written so that the compiler vectorises them.
+//! OpenCV sweeps columns and keeps per-row horizontal sums. Sweeping rows instead keeps one row of vertical sums
+//! (`(width1 + 2·w2 + 1) × ndisp`: 87 KiB at 741 px and 64 disparities in `u16`, L2-resident), reads both images
+//! row by row, and keeps the horizontal window's running `sad` in registers. The sums are exact integers, so the
+//! order does not change them. A band's first window (2·w2 + 1 rows) is summed by the portable code (an AVX-512
+//! version of that step measured no faster).
+//!
+//! The sums use `u16` lanes when OpenCV does (preFilterCap <= 31 and blockSize <= 21, where no sum can reach 2^15;
+//! intermediate wrapping cancels), `i32` otherwise. For `u16` with 32 or 64 disparities an AVX-512BW build runs
+//! `z512`'s row pass; everything else runs the portable row pass `row`, whose loops over disparities the compiler
+//! vectorises and which `bm::tests` checks `z512` against.
 
 use rayon::prelude::*;
 
