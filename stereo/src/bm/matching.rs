@@ -212,17 +212,17 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
         let drow = &mut disp[i * ew..(i + 1) * ew];
         let crow = &mut cost[i * cw..(i + 1) * cw];
         #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
-        if g.simd {
-            if let Some(v16) = A::as_u16_mut(&mut vsad) {
-                if nd == 64 {
-                    // SAFETY: this build enables AVX-512F and AVX-512BW (the cfg above).
-                    unsafe { super::z512::row::<2>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
-                    continue;
-                } else if nd == 32 {
-                    // SAFETY: as above.
-                    unsafe { super::z512::row::<1>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
-                    continue;
-                }
+        if g.simd
+            && let Some(v16) = A::as_u16_mut(&mut vsad)
+        {
+            if nd == 64 {
+                // SAFETY: this build enables AVX-512F and AVX-512BW (the cfg above).
+                unsafe { super::z512::row::<2>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
+                continue;
+            } else if nd == 32 {
+                // SAFETY: as above.
+                unsafe { super::z512::row::<1>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
+                continue;
             }
         }
         row(g, &mut vsad, &mut vtext, src.as_ref(), drow, crow);
