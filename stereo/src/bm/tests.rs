@@ -74,7 +74,23 @@ fn bad_input_is_an_error() {
 fn simd_row_pass_equals_portable() {
     // Odd sizes, both shorts-path disparity counts the AVX-512 pass takes (32, 64) and one it leaves (48),
     // uniqueness on and off, texture threshold, min_disparity < 0 and > 0, and the left–right check (cost map).
-    let (l, r) = pair(203, 71, 9);
+    // Synthetic noise (every pixel textured and unique) and the real motorcycle crops of the goldens (textureless
+    // and ambiguous areas, so the texture and uniqueness outcomes vary).
+    for (w, h) in [(87, 19), (130, 33), (203, 71)] {
+        let (l, r) = pair(w, h, 9);
+        simd_equals_portable_on(&l, &r);
+    }
+    for tag in ["97x61", "251x187"] {
+        let load = |side: &str| {
+            let path = format!("{}/../fixtures/inputs/stereo_{side}_{tag}.png", env!("CARGO_MANIFEST_DIR"));
+            peregrine_kernels::io::load_gray_u8(&path).unwrap()
+        };
+        simd_equals_portable_on(&load("left"), &load("right"));
+    }
+}
+
+fn simd_equals_portable_on(l: &Image<u8>, r: &Image<u8>) {
+    let (w, h) = l.size();
     for p in [
         StereoBmParams { num_disparities: 64, block_size: 15, ..Default::default() },
         StereoBmParams {
@@ -108,10 +124,13 @@ fn simd_row_pass_equals_portable() {
         },
         StereoBmParams { num_disparities: 48, block_size: 7, ..Default::default() },
     ] {
+        if p.block_size as usize >= h || (p.num_disparities + p.block_size) as usize >= w {
+            continue;
+        }
         for bands in [1, 4] {
             let fast = compute_impl(l.view(), r.view(), &p, bands, true).unwrap();
             let portable = compute_impl(l.view(), r.view(), &p, bands, false).unwrap();
-            assert_eq!(fast, portable, "{p:?} bands {bands}");
+            assert_eq!(fast, portable, "{w}×{h} {p:?} bands {bands}");
         }
     }
 }
