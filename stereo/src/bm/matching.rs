@@ -39,7 +39,7 @@ pub(crate) trait Acc: Copy + Default + Send + Sync + Ord {
     /// `v` clamped to the lane's range (so that `s <= saturating_from_i32(t)` equals `s as i32 <= t`).
     fn saturating_from_i32(v: i32) -> Self;
     /// `v` as `u16` lanes when `Self` is `u16` (for the AVX-512 row pass).
-    #[allow(dead_code)]
+    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx512bw")), allow(dead_code))]
     fn as_u16_mut(v: &mut [Self]) -> Option<&mut [u16]>;
 }
 impl Acc for u16 {
@@ -117,6 +117,7 @@ pub(crate) struct Geometry {
     /// Keep the cost at each pixel's winner (for the left–right check).
     pub need_cost: bool,
     /// Use the AVX-512 row pass where the build has it (`false`: the portable pass, for tests).
+    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx512bw")), allow(dead_code))]
     pub simd: bool,
 }
 
