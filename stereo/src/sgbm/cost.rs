@@ -30,6 +30,76 @@ pub(crate) fn st(s: &mut [i16], o: usize, v: i16x16) {
     s[o..o + LANES].copy_from_slice(&a);
 }
 
+/// `[prev[15], cur[0], …, cur[14]]`: the chunk of a cost row one disparity down (`L[d − 1]`).
+///
+/// Path values of the previous pixel are read back at exactly the offsets they were stored at and shifted in
+/// registers: an unaligned reload straddling two fresh stores defeats store-to-load forwarding and stalls the
+/// serial left/right paths (measured: the dominant cost of both modes before this).
+#[inline(always)]
+pub(crate) fn down1(prev: i16x16, cur: i16x16) -> i16x16 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use core::arch::x86_64::*;
+        // SAFETY: AVX2 is enabled for the whole build (the cfg above); i16x16 and __m256i are both 32 bytes of
+        // plain integers, so the transmutes only reinterpret lanes.
+        unsafe {
+            let (p, c): (__m256i, __m256i) = (core::mem::transmute(prev), core::mem::transmute(cur));
+            let t = _mm256_permute2x128_si256::<0x03>(c, p); // [prev.hi, cur.lo]
+            core::mem::transmute(_mm256_alignr_epi8::<14>(c, t))
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        let (p, c): ([i16; LANES], [i16; LANES]) = (prev.into(), cur.into());
+        i16x16::from(std::array::from_fn::<i16, LANES, _>(|l| if l == 0 { p[LANES - 1] } else { c[l - 1] }))
+    }
+}
+
+/// `[cur[1], …, cur[15], next[0]]`: the chunk one disparity up (`L[d + 1]`), see [`down1`].
+#[inline(always)]
+pub(crate) fn up1(cur: i16x16, next: i16x16) -> i16x16 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use core::arch::x86_64::*;
+        // SAFETY: as in `down1`.
+        unsafe {
+            let (c, n): (__m256i, __m256i) = (core::mem::transmute(cur), core::mem::transmute(next));
+            let t = _mm256_permute2x128_si256::<0x21>(c, n); // [cur.hi, next.lo]
+            core::mem::transmute(_mm256_alignr_epi8::<2>(t, c))
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        let (c, n): ([i16; LANES], [i16; LANES]) = (cur.into(), next.into());
+        i16x16::from(std::array::from_fn::<i16, LANES, _>(|l| if l + 1 < LANES { c[l + 1] } else { n[0] }))
+    }
+}
+
+/// The two 8-lane halves of `v` exchanged.
+#[inline(always)]
+pub(crate) fn swap_halves(v: i16x16) -> i16x16 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use core::arch::x86_64::*;
+        // SAFETY: as in `down1`.
+        unsafe {
+            let a: __m256i = core::mem::transmute(v);
+            core::mem::transmute(_mm256_permute2x128_si256::<0x01>(a, a))
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        let a: [i16; LANES] = v.into();
+        i16x16::from(std::array::from_fn::<i16, LANES, _>(|l| a[l ^ 8]))
+    }
+}
+
+/// Lane indices 0..16.
+#[inline(always)]
+pub(crate) fn lane_index() -> i16x16 {
+    i16x16::from([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15])
+}
+
 /// Scratch rows for [`RowCost::hsum_row`].
 pub(crate) struct RowCost {
     sob: Vec<i16>,

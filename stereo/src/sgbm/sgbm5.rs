@@ -12,7 +12,7 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{LANES, RowCost, ld, st};
+use super::cost::{LANES, RowCost, down1, lane_index, ld, st, up1};
 
 const MAX: i16 = i16::MAX;
 
@@ -20,7 +20,13 @@ const MAX: i16 = i16::MAX;
 /// saturating in OpenCV's order. `p` is the previous slot (guards at 0 and D + 1), `o` the chunk start.
 #[inline(always)]
 fn step(p: &[i16], o: usize, cpd: i16x16, p1: i16x16, delta: i16x16) -> i16x16 {
-    let m = ld(p, o + 1).min(ld(p, o).saturating_add(p1)).min(ld(p, o + 2).saturating_add(p1)).min(delta);
+    step_v(ld(p, o), ld(p, o + 1), ld(p, o + 2), cpd, p1, delta)
+}
+
+/// [`step`] from the previous pixel's `L[d − 1]`, `L[d]`, `L[d + 1]` chunks already in registers.
+#[inline(always)]
+fn step_v(lm: i16x16, l0: i16x16, lp: i16x16, cpd: i16x16, p1: i16x16, delta: i16x16) -> i16x16 {
+    let m = l0.min(lm.saturating_add(p1)).min(lp.saturating_add(p1)).min(delta);
     m.saturating_sub(delta).saturating_add(cpd)
 }
 
@@ -34,11 +40,17 @@ pub(crate) fn add_scaled(c: &mut [i16], h: &[i16], scale: i32) {
 
 /// First index of the minimum in OpenCV's `min_pos` form: `(min, index)`, index −1 when all are 32767.
 #[inline(always)]
-fn first_min(minv: i16x16, best: i16x16) -> (i16, i16) {
+pub(crate) fn first_min(minv: i16x16, best: i16x16) -> (i16, i16) {
     let m = minv.reduce_min();
-    let mv: [i16; LANES] = minv.into();
-    let bv: [i16; LANES] = best.into();
-    let pos = (0..LANES).filter(|&l| mv[l] == m).map(|l| bv[l].wrapping_add(l as i16)).min().unwrap_or(i16::MAX);
+    let pos = minv.simd_eq(i16x16::splat(m)).select(best + lane_index(), i16x16::splat(MAX)).reduce_min();
+    (m, pos)
+}
+
+/// Scalar form of [`first_min`] (tests).
+#[cfg(test)]
+pub(crate) fn first_min_scalar(mv: [i16; LANES], bv: [i16; LANES]) -> (i16, i16) {
+    let m = *mv.iter().min().unwrap_or(&MAX);
+    let pos = (0..LANES).filter(|&l| mv[l] == m).map(|l| bv[l].wrapping_add(l as i16)).min().unwrap_or(MAX);
     (m, pos)
 }
 
@@ -183,9 +195,13 @@ pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_
                 &prev[pr[2] * sl..pr[2] * sl + sl],
             ];
             let mut mins = [i16x16::splat(MAX); 4];
+            // Direction 0's previous slot is read at its store offsets and shifted in registers (see `down1`).
+            let (mut qprev, mut qcur) = (i16x16::splat(MAX), ld(p0, 1));
             for d in (0..nd).step_by(LANES) {
                 let cpd = ld(&c, x * nd + d);
-                let l0 = step(p0, d, cpd, p1, deltas[0]);
+                let qnext = if d + LANES < nd { ld(p0, d + LANES + 1) } else { i16x16::splat(MAX) };
+                let l0 = step_v(down1(qprev, qcur), qcur, up1(qcur, qnext), cpd, p1, deltas[0]);
+                (qprev, qcur) = (qcur, qnext);
                 let l1 = step(pp[0], d, cpd, p1, deltas[1]);
                 let l2 = step(pp[1], d, cpd, p1, deltas[2]);
                 let l3 = step(pp[2], d, cpd, p1, deltas[3]);
@@ -218,9 +234,12 @@ pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_
             let mut minl = i16x16::splat(MAX);
             let mut mins = i16x16::splat(MAX);
             let mut best = i16x16::splat(-1);
+            let (mut qprev, mut qcur) = (i16x16::splat(MAX), ld(p, 1));
             for d in (0..nd).step_by(LANES) {
                 let cpd = ld(&c, x * nd + d);
-                let l = step(p, d, cpd, p1, delta);
+                let qnext = if d + LANES < nd { ld(p, d + LANES + 1) } else { i16x16::splat(MAX) };
+                let l = step_v(down1(qprev, qcur), qcur, up1(qcur, qnext), cpd, p1, delta);
+                (qprev, qcur) = (qcur, qnext);
                 st(o, d + 1, l);
                 minl = minl.min(l);
                 let sv = l.saturating_add(ld(&s, x * nd + d));

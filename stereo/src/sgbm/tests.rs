@@ -5,6 +5,7 @@ use peregrine_kernels::Image;
 use super::cost::{RowCost, pixel_cost_scalar};
 use super::median::{median3, median3_scalar};
 use super::*;
+use super::{cost, sgbm5, three_way};
 
 fn pair(w: usize, h: usize, shift: usize) -> (Image<u8>, Image<u8>) {
     let f = |x: usize, y: usize| (((x * 37) ^ (y * 91)).wrapping_mul(2654435761) >> 7) as u8;
@@ -86,5 +87,47 @@ fn shifted_copy_gives_the_shift() {
         let d = p.compute(l.view(), r.view()).unwrap();
         let v = d.row(20)[50];
         assert_eq!(v, 6 * 16, "{mode:?}");
+    }
+}
+
+/// Small-range pseudo-random lanes, so that ties (the case the argmin rules are about) are frequent.
+fn lanes(seed: &mut u64, range: i16, base: i16) -> [i16; cost::LANES] {
+    std::array::from_fn(|_| {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        base + ((*seed >> 33) % range as u64) as i16
+    })
+}
+
+#[test]
+fn lane_shifts_match_scalar() {
+    use wide::i16x16;
+    let mut seed = 7u64;
+    for _ in 0..200 {
+        let (a, b) = (lanes(&mut seed, 30000, -15000), lanes(&mut seed, 30000, -15000));
+        let dn: [i16; 16] = cost::down1(i16x16::from(a), i16x16::from(b)).into();
+        let up: [i16; 16] = cost::up1(i16x16::from(a), i16x16::from(b)).into();
+        let sw: [i16; 16] = cost::swap_halves(i16x16::from(a)).into();
+        for l in 0..16 {
+            assert_eq!(dn[l], if l == 0 { a[15] } else { b[l - 1] });
+            assert_eq!(up[l], if l < 15 { a[l + 1] } else { b[0] });
+            assert_eq!(sw[l], a[l ^ 8]);
+        }
+    }
+}
+
+#[test]
+fn vector_argmins_match_scalar() {
+    let mut seed = 11u64;
+    for i in 0..5000 {
+        let range = [2, 3, 5, 40][i % 4];
+        let mn = lanes(&mut seed, range, i16::MAX - range + 1 - (i % 2) as i16 * 100);
+        let ps: [i16; 16] = std::array::from_fn(|l| lanes(&mut seed, 4, 0)[l] * 16 - (i % 3 == 0) as i16);
+        assert_eq!(
+            three_way::eight_lane_argmin_v(mn, ps),
+            three_way::eight_lane_argmin_scalar(mn, ps),
+            "{mn:?} {ps:?}"
+        );
+        let (a, b) = (wide::i16x16::from(mn), wide::i16x16::from(ps));
+        assert_eq!(sgbm5::first_min(a, b), sgbm5::first_min_scalar(mn, ps), "{mn:?} {ps:?}");
     }
 }

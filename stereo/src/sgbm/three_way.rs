@@ -13,15 +13,22 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{LANES, RowCost, ld, st};
+use super::cost::{LANES, RowCost, down1, lane_index, ld, st, swap_halves, up1};
 use super::sgbm5::{add_scaled, lr_check, subpixel};
 
 const MAX: i16 = i16::MAX;
 
+/// One path step from the previous pixel's `L[d − 1]`, `L[d]`, `L[d + 1]` chunks (OpenCV's 3WAY order).
+#[inline(always)]
+fn step_v(lm: i16x16, l0: i16x16, lp: i16x16, cpd: i16x16, p1: i16x16, mp2: i16x16) -> i16x16 {
+    let side = lm.min(lp).saturating_add(p1);
+    cpd.saturating_add(side.min(l0.min(mp2)).saturating_sub(mp2))
+}
+
+/// [`step_v`] reading a previous slot (guards at 0 and D + 1) at the chunk start `o`.
 #[inline(always)]
 fn step(p: &[i16], o: usize, cpd: i16x16, p1: i16x16, mp2: i16x16) -> i16x16 {
-    let side = ld(p, o).min(ld(p, o + 2)).saturating_add(p1);
-    cpd.saturating_add(side.min(ld(p, o + 1).min(mp2)).saturating_sub(mp2))
+    step_v(ld(p, o), ld(p, o + 1), ld(p, o + 2), cpd, p1, mp2)
 }
 
 fn mp2(g: &Geometry, m: i16) -> i16x16 {
@@ -127,9 +134,13 @@ impl<'a> Stripe<'a> {
             let tp = &tprev[x * sl..x * sl + sl];
             let mut ml = i16x16::splat(MAX);
             let mut mt = i16x16::splat(MAX);
+            // The left path's previous slot is read at its store offsets and shifted in registers (see `down1`).
+            let (mut lprev, mut lcur) = (i16x16::splat(MAX), ld(lp, 1));
             for d in (0..nd).step_by(LANES) {
                 let cpd = ld(&self.c, x * nd + d);
-                let l = step(lp, d, cpd, p1, lm);
+                let lnext = if d + LANES < nd { ld(lp, d + LANES + 1) } else { i16x16::splat(MAX) };
+                let l = step_v(down1(lprev, lcur), lcur, up1(lcur, lnext), cpd, p1, lm);
+                (lprev, lcur) = (lcur, lnext);
                 st(ha, d + 1, l);
                 ml = ml.min(l);
                 let t = step(tp, d, cpd, p1, tm);
@@ -154,9 +165,12 @@ impl<'a> Stripe<'a> {
             let mut lane_min = i16x16::splat(MAX);
             let mut lane_pos = i16x16::splat(0);
             let tot = &mut self.hor[(x + 1) * sl + 1..(x + 1) * sl + 1 + nd];
+            let (mut rprev, mut rcur_v) = (i16x16::splat(MAX), ld(rp, 1));
             for d in (0..nd).step_by(LANES) {
                 let cpd = ld(&self.c, x * nd + d);
-                let r = step(rp, d, cpd, p1, rm);
+                let rnext = if d + LANES < nd { ld(rp, d + LANES + 1) } else { i16x16::splat(MAX) };
+                let r = step_v(down1(rprev, rcur_v), rcur_v, up1(rcur_v, rnext), cpd, p1, rm);
+                (rprev, rcur_v) = (rcur_v, rnext);
                 st(rcur, d + 1, r);
                 mr = mr.min(r);
                 let sv = r.saturating_add(ld(tot, d)).saturating_add(ld(tcur, x * sl + d + 1));
@@ -188,10 +202,22 @@ impl<'a> Stripe<'a> {
 }
 
 /// OpenCV's 3WAY argmin on 8-lane vectors: per lane the last chunk reaching the lane minimum, then the smallest
-/// index among lanes holding the global minimum. `lane_min`/`lane_pos` are the same per 16-lane lane.
+/// index among lanes holding the global minimum. `lane_min`/`lane_pos` are the same per 16-lane lane (`lane_pos`
+/// the chunk start of the last chunk reaching `lane_min`). The 8-lane lane `l` is our lanes `l` and `l + 8`.
+#[inline(always)]
 fn eight_lane_argmin(lane_min: i16x16, lane_pos: i16x16) -> (i16, i16) {
-    let mn: [i16; LANES] = lane_min.into();
-    let ps: [i16; LANES] = lane_pos.into();
+    let idx = lane_pos + lane_index();
+    let m8 = lane_min.min(swap_halves(lane_min));
+    let cand = lane_min.simd_eq(m8).select(idx, i16x16::splat(-1));
+    let last = cand.max(swap_halves(cand));
+    let m = m8.reduce_min();
+    let best = m8.simd_eq(i16x16::splat(m)).select(last, i16x16::splat(MAX)).reduce_min();
+    (m, best)
+}
+
+/// Scalar form of [`eight_lane_argmin`] (tests).
+#[cfg(test)]
+pub(crate) fn eight_lane_argmin_scalar(mn: [i16; LANES], ps: [i16; LANES]) -> (i16, i16) {
     let m8: [i16; 8] = std::array::from_fn(|l| mn[l].min(mn[l + 8]));
     let last: [i16; 8] = std::array::from_fn(|l| {
         let da = ps[l] + l as i16;
@@ -205,6 +231,11 @@ fn eight_lane_argmin(lane_min: i16x16, lane_pos: i16x16) -> (i16, i16) {
     let m = *m8.iter().min().unwrap_or(&MAX);
     let best = (0..8).filter(|&l| m8[l] == m).map(|l| last[l]).min().unwrap_or(0);
     (m, best)
+}
+
+#[cfg(test)]
+pub(crate) fn eight_lane_argmin_v(mn: [i16; LANES], ps: [i16; LANES]) -> (i16, i16) {
+    eight_lane_argmin(i16x16::from(mn), i16x16::from(ps))
 }
 
 pub(crate) fn compute(g: &Geometry, block_size: i32, left: ImageView<'_, u8>, right: ImageView<'_, u8>) -> Image<i16> {
