@@ -30,6 +30,26 @@ pub(crate) fn st(s: &mut [i16], o: usize, v: i16x16) {
     s[o..o + LANES].copy_from_slice(&a);
 }
 
+/// Unchecked load of the 16 lanes at `p` (the path loops, whose bounds are asserted once per row).
+///
+/// # Safety
+/// `p..p + 16` must be readable `i16`s.
+#[inline(always)]
+pub(crate) unsafe fn ldp(p: *const i16) -> i16x16 {
+    // SAFETY: the caller guarantees the 16 elements are readable; unaligned reads are allowed.
+    i16x16::from(unsafe { p.cast::<[i16; LANES]>().read_unaligned() })
+}
+
+/// Unchecked store of 16 lanes at `p`.
+///
+/// # Safety
+/// `p..p + 16` must be writable `i16`s not borrowed elsewhere.
+#[inline(always)]
+pub(crate) unsafe fn stp(p: *mut i16, v: i16x16) {
+    // SAFETY: the caller guarantees the 16 elements are writable and unaliased.
+    unsafe { p.cast::<[i16; LANES]>().write_unaligned(v.into()) }
+}
+
 /// `[prev[15], cur[0], …, cur[14]]`: the chunk of a cost row one disparity down (`L[d − 1]`).
 ///
 /// Path values of the previous pixel are read back at exactly the offsets they were stored at and shifted in

@@ -13,7 +13,7 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{LANES, RowCost, down1, lane_index, ld, st, swap_halves, up1};
+use super::cost::{LANES, RowCost, down1, lane_index, ld, ldp, st, stp, swap_halves, up1};
 use super::sgbm5::{add_scaled, lr_check, subpixel};
 
 const MAX: i16 = i16::MAX;
@@ -23,12 +23,6 @@ const MAX: i16 = i16::MAX;
 fn step_v(lm: i16x16, l0: i16x16, lp: i16x16, cpd: i16x16, p1: i16x16, mp2: i16x16) -> i16x16 {
     let side = lm.min(lp).saturating_add(p1);
     cpd.saturating_add(side.min(l0.min(mp2)).saturating_sub(mp2))
-}
-
-/// [`step_v`] reading a previous slot (guards at 0 and D + 1) at the chunk start `o`.
-#[inline(always)]
-fn step(p: &[i16], o: usize, cpd: i16x16, p1: i16x16, mp2: i16x16) -> i16x16 {
-    step_v(ld(p, o), ld(p, o + 1), ld(p, o + 2), cpd, p1, mp2)
 }
 
 fn mp2(g: &Geometry, m: i16) -> i16x16 {
@@ -124,28 +118,38 @@ impl<'a> Stripe<'a> {
         } else {
             (&ta[0], &mut tb[0], &tma[0], &mut tmb[0])
         };
-        // Forward: left and top.
+        let c = &self.c[..w1 * nd];
+        let hor = &mut self.hor[..(w1 + 1) * sl];
+        let (tprev, tcur) = (&tprev[..w1 * sl], &mut tcur[..w1 * sl]);
+        let (tmprev, tmcur) = (&tmprev[..w1], &mut tmcur[..w1]);
+        let (cp, hp, tpp, tcp) = (c.as_ptr(), hor.as_mut_ptr(), tprev.as_ptr(), tcur.as_mut_ptr());
+        let max = i16x16::splat(MAX);
+        // Forward: left and top. The left path's previous slot is read at its store offsets and shifted in
+        // registers (see `down1`); the top path's comes from the previous row and is read directly.
         let mut lmin = 0i16;
         for x in 0..w1 {
             let lm = mp2(g, lmin);
             let tm = mp2(g, tmprev[x]);
-            let (hb, ha) = self.hor.split_at_mut((x + 1) * sl);
-            let lp = &hb[x * sl..];
-            let tp = &tprev[x * sl..x * sl + sl];
-            let mut ml = i16x16::splat(MAX);
-            let mut mt = i16x16::splat(MAX);
-            // The left path's previous slot is read at its store offsets and shifted in registers (see `down1`).
-            let (mut lprev, mut lcur) = (i16x16::splat(MAX), ld(lp, 1));
-            for d in (0..nd).step_by(LANES) {
-                let cpd = ld(&self.c, x * nd + d);
-                let lnext = if d + LANES < nd { ld(lp, d + LANES + 1) } else { i16x16::splat(MAX) };
-                let l = step_v(down1(lprev, lcur), lcur, up1(lcur, lnext), cpd, p1, lm);
-                (lprev, lcur) = (lcur, lnext);
-                st(ha, d + 1, l);
-                ml = ml.min(l);
-                let t = step(tp, d, cpd, p1, tm);
-                st(tcur, x * sl + d + 1, t);
-                mt = mt.min(t);
+            let mut ml = max;
+            let mut mt = max;
+            // SAFETY: slots are `sl = nd + 2` wide and every access below stays inside its slot: chunk loads at
+            // d, d + 1, d + 2 (d + 16 <= nd) end by d + 18 <= sl, the look-ahead at d + 17 only when d + 32 <= nd;
+            // hor has w1 + 1 slots (read x, write x + 1), tprev/tcur w1 slots, c w1 rows of nd (sliced above).
+            unsafe {
+                let (lp, lo) = (hp.add(x * sl).cast_const(), hp.add((x + 1) * sl));
+                let (tp, to, cx) = (tpp.add(x * sl), tcp.add(x * sl), cp.add(x * nd));
+                let (mut lprev, mut lcur) = (max, ldp(lp.add(1)));
+                for d in (0..nd).step_by(LANES) {
+                    let cpd = ldp(cx.add(d));
+                    let lnext = if d + LANES < nd { ldp(lp.add(d + LANES + 1)) } else { max };
+                    let l = step_v(down1(lprev, lcur), lcur, up1(lcur, lnext), cpd, p1, lm);
+                    (lprev, lcur) = (lcur, lnext);
+                    stp(lo.add(d + 1), l);
+                    ml = ml.min(l);
+                    let t = step_v(ldp(tp.add(d)), ldp(tp.add(d + 1)), ldp(tp.add(d + 2)), cpd, p1, tm);
+                    stp(to.add(d + 1), t);
+                    mt = mt.min(t);
+                }
             }
             lmin = ml.reduce_min();
             tmcur[x] = mt.reduce_min();
@@ -156,31 +160,36 @@ impl<'a> Stripe<'a> {
                 *v = 0;
             }
         }
+        let (ra, rb) = self.right.split_at_mut(1);
+        let (rap, rbp) = (ra[0][..sl].as_mut_ptr(), rb[0][..sl].as_mut_ptr());
         let mut rmin = 0i16;
         for x in (0..w1).rev() {
             let rm = mp2(g, rmin);
-            let (ra, rb) = self.right.split_at_mut(1);
-            let (rp, rcur) = if x % 2 == 0 { (&rb[0], &mut ra[0]) } else { (&ra[0], &mut rb[0]) };
-            let mut mr = i16x16::splat(MAX);
-            let mut lane_min = i16x16::splat(MAX);
+            let (rp, rcur) = if x % 2 == 0 { (rbp.cast_const(), rap) } else { (rap.cast_const(), rbp) };
+            let mut mr = max;
+            let mut lane_min = max;
             let mut lane_pos = i16x16::splat(0);
-            let tot = &mut self.hor[(x + 1) * sl + 1..(x + 1) * sl + 1 + nd];
-            let (mut rprev, mut rcur_v) = (i16x16::splat(MAX), ld(rp, 1));
-            for d in (0..nd).step_by(LANES) {
-                let cpd = ld(&self.c, x * nd + d);
-                let rnext = if d + LANES < nd { ld(rp, d + LANES + 1) } else { i16x16::splat(MAX) };
-                let r = step_v(down1(rprev, rcur_v), rcur_v, up1(rcur_v, rnext), cpd, p1, rm);
-                (rprev, rcur_v) = (rcur_v, rnext);
-                st(rcur, d + 1, r);
-                mr = mr.min(r);
-                let sv = r.saturating_add(ld(tot, d)).saturating_add(ld(tcur, x * sl + d + 1));
-                st(tot, d, sv);
-                lane_min = lane_min.min(sv);
-                lane_pos = lane_min.simd_eq(sv).select(i16x16::splat(d as i16), lane_pos);
+            // SAFETY: as in the forward loop; the two right slots are distinct `sl`-long buffers.
+            unsafe {
+                let (tot, tc, cx) = (hp.add((x + 1) * sl + 1), tcp.add(x * sl + 1), cp.add(x * nd));
+                let (mut rprev, mut rcur_v) = (max, ldp(rp.add(1)));
+                for d in (0..nd).step_by(LANES) {
+                    let cpd = ldp(cx.add(d));
+                    let rnext = if d + LANES < nd { ldp(rp.add(d + LANES + 1)) } else { max };
+                    let r = step_v(down1(rprev, rcur_v), rcur_v, up1(rcur_v, rnext), cpd, p1, rm);
+                    (rprev, rcur_v) = (rcur_v, rnext);
+                    stp(rcur.add(d + 1), r);
+                    mr = mr.min(r);
+                    let sv = r.saturating_add(ldp(tot.add(d))).saturating_add(ldp(tc.add(d)));
+                    stp(tot.add(d), sv);
+                    lane_min = lane_min.min(sv);
+                    lane_pos = lane_min.simd_eq(sv).select(i16x16::splat(d as i16), lane_pos);
+                }
             }
             rmin = mr.reduce_min();
             let (min_cost, best) = eight_lane_argmin(lane_min, lane_pos);
-            let tot = &self.hor[(x + 1) * sl + 1..(x + 1) * sl + 1 + nd];
+            // SAFETY: slot x + 1 of hor, past its guard: nd elements inside the slice (no other borrow of hor).
+            let tot = unsafe { std::slice::from_raw_parts(hp.add((x + 1) * sl + 1).cast_const(), nd) };
             if g.uniqueness > 0 {
                 let thresh = (100 * min_cost as i32) / (100 - g.uniqueness);
                 let t16 = (thresh + 1) as i16;
