@@ -185,27 +185,35 @@ impl RowCost {
         }
         prefilter(left, y, g.ftzero, &mut self.sob, &mut self.raw);
         let zero = i16x16::splat(0);
+        // Reversed right index of column x − minD − d is base(x) + d; over x in [min_x1, max_x1) and d < nd it
+        // stays in [0, w) because min_x1 >= minD + nd and max_x1 <= w + min(minD, 0).
+        let base = |x: usize| w as i64 - 1 - x as i64 + g.min_d as i64;
+        assert!(base(g.min_x1) + nd as i64 <= w as i64 && base(g.max_x1 - 1) >= 0 && self.pix.len() >= g.width1 * nd);
+        let rv: [*const i16; 6] = std::array::from_fn(|k| self.rv[k][..w].as_ptr());
+        let pix = self.pix.as_mut_ptr();
         for x in g.min_x1..g.max_x1 {
             let (us, us0, us1) = bt_triple(&self.sob, x);
             let (ur, ur0, ur1) = bt_triple(&self.raw, x);
             let (us, us0, us1) = (i16x16::splat(us), i16x16::splat(us0), i16x16::splat(us1));
             let (ur, ur0, ur1) = (i16x16::splat(ur), i16x16::splat(ur0), i16x16::splat(ur1));
-            // Reversed right index of column x − minD − d is base + d.
-            let base = (w as i64 - 1 - x as i64 + g.min_d as i64) as usize;
+            let b = base(x) as usize;
             let out = (x - g.min_x1) * nd;
             for d in (0..nd).step_by(LANES) {
-                let o = base + d;
-                let bt = |u: i16x16, u0: i16x16, u1: i16x16, k: usize| {
-                    let v = ld(&self.rv[k], o);
-                    let v0 = ld(&self.rv[k + 1], o);
-                    let v1 = ld(&self.rv[k + 2], o);
-                    let c0 = (u - v1).max(v0 - u).max(zero);
-                    let c1 = (v - u1).max(u0 - v).max(zero);
-                    c0.min(c1)
-                };
-                let cs = bt(us, us0, us1, 0);
-                let cr = bt(ur, ur0, ur1, 3);
-                st(&mut self.pix, out + d, cs + (cr >> 2u32));
+                // SAFETY: b + d + 16 <= b + nd <= w (asserted above for the extreme x) for the six rows of length
+                // w, and out + d + 16 <= width1·nd <= pix.len().
+                unsafe {
+                    let bt = |u: i16x16, u0: i16x16, u1: i16x16, k: usize| {
+                        let v = ldp(rv[k].add(b + d));
+                        let v0 = ldp(rv[k + 1].add(b + d));
+                        let v1 = ldp(rv[k + 2].add(b + d));
+                        let c0 = (u - v1).max(v0 - u).max(zero);
+                        let c1 = (v - u1).max(u0 - v).max(zero);
+                        c0.min(c1)
+                    };
+                    let cs = bt(us, us0, us1, 0);
+                    let cr = bt(ur, ur0, ur1, 3);
+                    stp(pix.add(out + d), cs + (cr >> 2u32));
+                }
             }
         }
     }
@@ -223,21 +231,24 @@ impl RowCost {
         let nd = g.nd;
         let w1 = g.width1;
         let sw2 = g.sw2;
-        let pix = &self.pix;
+        let (pix, out) = (&self.pix[..w1 * nd], &mut out[..w1 * nd]);
+        let (pp, op) = (pix.as_ptr(), out.as_mut_ptr());
+        // One chunk of disparities at a time along the row, the running sum kept in a register.
         // Exact in i16: at most 127 · (2·63 + 63) < 32767.
         for d in (0..nd).step_by(LANES) {
-            let mut acc = ld(pix, d) * i16x16::splat(sw2 as i16 + 1);
-            for j in 1..=sw2 {
-                acc += ld(pix, j.min(w1 - 1) * nd + d);
-            }
-            st(out, d, acc);
-        }
-        for x in 1..w1 {
-            let add = (x + sw2).min(w1 - 1) * nd;
-            let sub = x.saturating_sub(sw2 + 1) * nd;
-            for d in (0..nd).step_by(LANES) {
-                let v = ld(out, (x - 1) * nd + d) + ld(pix, add + d) - ld(pix, sub + d);
-                st(out, x * nd + d, v);
+            // SAFETY: every row index used is below w1 (clamped), so each access is inside the w1·nd slices.
+            unsafe {
+                let mut acc = ldp(pp.add(d)) * i16x16::splat(sw2 as i16 + 1);
+                for j in 1..=sw2 {
+                    acc += ldp(pp.add(j.min(w1 - 1) * nd + d));
+                }
+                stp(op.add(d), acc);
+                for x in 1..w1 {
+                    let add = (x + sw2).min(w1 - 1) * nd;
+                    let sub = x.saturating_sub(sw2 + 1) * nd;
+                    acc = acc + ldp(pp.add(add + d)) - ldp(pp.add(sub + d));
+                    stp(op.add(x * nd + d), acc);
+                }
             }
         }
     }
