@@ -120,6 +120,18 @@ pub(crate) fn lane_index() -> i16x16 {
     i16x16::from([0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15])
 }
 
+/// Rows `a` (mutable) and `b` (shared) of `len` elements from one buffer; `a != b`.
+pub(crate) fn two_rows(buf: &mut [i16], a: usize, b: usize, len: usize) -> (&mut [i16], &[i16]) {
+    assert!(a != b);
+    if a < b {
+        let (lo, hi) = buf.split_at_mut(b);
+        (&mut lo[a..a + len], &hi[..len])
+    } else {
+        let (lo, hi) = buf.split_at_mut(a);
+        (&mut hi[..len], &lo[b..b + len])
+    }
+}
+
 /// Scratch rows for [`RowCost::hsum_row`].
 pub(crate) struct RowCost {
     sob: Vec<i16>,
@@ -227,27 +239,47 @@ impl RowCost {
         y: usize,
         out: &mut [i16],
     ) {
+        self.hsum_row_with(g, left, right, y, out, |_, _| {});
+    }
+
+    /// [`RowCost::hsum_row`], also handing each stored chunk to `each(i, sums)` (`i` its offset in `out`, a
+    /// multiple of 16 with `i + 16 <= width1·nd`), so callers fold the vertical sums into the same pass.
+    pub fn hsum_row_with(
+        &mut self,
+        g: &Geometry,
+        left: ImageView<'_, u8>,
+        right: ImageView<'_, u8>,
+        y: usize,
+        out: &mut [i16],
+        mut each: impl FnMut(usize, i16x16),
+    ) {
         self.pixel_cost(g, left, right, y);
         let nd = g.nd;
         let w1 = g.width1;
         let sw2 = g.sw2;
         let (pix, out) = (&self.pix[..w1 * nd], &mut out[..w1 * nd]);
         let (pp, op) = (pix.as_ptr(), out.as_mut_ptr());
-        // One chunk of disparities at a time along the row, the running sum kept in a register.
         // Exact in i16: at most 127 · (2·63 + 63) < 32767.
+        // SAFETY (both loops): every row index used is below w1 (clamped), so each access is inside the w1·nd
+        // slices.
         for d in (0..nd).step_by(LANES) {
-            // SAFETY: every row index used is below w1 (clamped), so each access is inside the w1·nd slices.
             unsafe {
                 let mut acc = ldp(pp.add(d)) * i16x16::splat(sw2 as i16 + 1);
                 for j in 1..=sw2 {
                     acc += ldp(pp.add(j.min(w1 - 1) * nd + d));
                 }
                 stp(op.add(d), acc);
-                for x in 1..w1 {
-                    let add = (x + sw2).min(w1 - 1) * nd;
-                    let sub = x.saturating_sub(sw2 + 1) * nd;
-                    acc = acc + ldp(pp.add(add + d)) - ldp(pp.add(sub + d));
-                    stp(op.add(x * nd + d), acc);
+                each(d, acc);
+            }
+        }
+        for x in 1..w1 {
+            let add = (x + sw2).min(w1 - 1) * nd;
+            let sub = x.saturating_sub(sw2 + 1) * nd;
+            for d in (0..nd).step_by(LANES) {
+                unsafe {
+                    let v = ldp(op.add((x - 1) * nd + d)) + ldp(pp.add(add + d)) - ldp(pp.add(sub + d));
+                    stp(op.add(x * nd + d), v);
+                    each(x * nd + d, v);
                 }
             }
         }

@@ -13,7 +13,7 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{LANES, RowCost, down1, lane_index, ld, ldp, st, stp, swap_halves, up1};
+use super::cost::{LANES, RowCost, down1, lane_index, ld, ldp, st, stp, swap_halves, two_rows, up1};
 use super::sgbm5::{add_scaled, lr_check, subpixel};
 
 const MAX: i16 = i16::MAX;
@@ -92,12 +92,21 @@ impl<'a> Stripe<'a> {
             let k = y + g.sh2;
             let sub = hs((y as i64 - g.sh2 as i64 - 1).max(start as i64) as usize);
             let add = hs(k.min(h - 1));
+            // The add and sub rows are distinct rows of the ring (2·sh2 + 1 apart, the ring has 2·sh2 + 2).
+            let (addrow, subrow) = two_rows(&mut self.hsum, add, sub, wd);
+            let c = &mut self.c[..wd];
             if k < h {
-                self.rc.hsum_row(g, left, right, k, &mut self.hsum[add..add + wd]);
-            }
-            for i in (0..wd).step_by(LANES) {
-                let v = ld(&self.c, i).saturating_add(ld(&self.hsum, add + i)).saturating_sub(ld(&self.hsum, sub + i));
-                st(&mut self.c, i, v);
+                let (cp, sp) = (c.as_mut_ptr(), subrow.as_ptr());
+                // The vertical update folded into the horizontal pass (as OpenCV's 3WAY does).
+                self.rc.hsum_row_with(g, left, right, k, addrow, |i, v| {
+                    // SAFETY: hsum_row_with passes i + 16 <= width1·nd = wd, the length of c and subrow.
+                    unsafe { stp(cp.add(i), ldp(cp.add(i)).saturating_add(v).saturating_sub(ldp(sp.add(i)))) }
+                });
+            } else {
+                for i in (0..wd).step_by(LANES) {
+                    let v = ld(c, i).saturating_add(ld(addrow, i)).saturating_sub(ld(subrow, i));
+                    st(c, i, v);
+                }
             }
         }
     }
