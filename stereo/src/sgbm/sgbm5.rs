@@ -12,7 +12,7 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{LANES, RowCost, down1, lane_index, ld, st, up1};
+use super::cost::{LANES, RowCost, down1, lane_index, ld, ldp, st, stp, two_rows, up1};
 
 const MAX: i16 = i16::MAX;
 
@@ -152,15 +152,23 @@ pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_
             let sub = hs(y.saturating_sub(g.sh2 + 1));
             let add = hs(k.min(h - 1));
             if k < h {
-                rc.hsum_row(g, left, right, k, &mut hsum[add..add + wd]);
-                for d in (0..nd).step_by(LANES) {
-                    let v = ld(&c, d).saturating_add(ld(&hsum, add + d)).saturating_sub(ld(&hsum, sub + d));
-                    st(&mut c, d, v);
-                }
-                for i in (nd..wd).step_by(LANES) {
-                    let v = ld(&c, i).saturating_sub(ld(&hsum, sub + i)).saturating_add(ld(&hsum, add + i));
-                    st(&mut c, i, v);
-                }
+                // The vertical update folded into the horizontal pass, in OpenCV's order (column 0: + add − sub,
+                // the others: − sub + add). The add and sub rows are distinct rows of the ring (2·sh2 + 1 apart,
+                // the ring has 2·sh2 + 3).
+                let (addrow, subrow) = two_rows(&mut hsum, add, sub, wd);
+                let (cp, sp) = (c[..wd].as_mut_ptr(), subrow.as_ptr());
+                rc.hsum_row_with(g, left, right, k, addrow, |i, v| {
+                    // SAFETY: hsum_row_with passes i + 16 <= width1·nd = wd, the length of c and subrow.
+                    unsafe {
+                        let (cv, sv) = (ldp(cp.add(i)), ldp(sp.add(i)));
+                        let r = if i < nd {
+                            cv.saturating_add(v).saturating_sub(sv)
+                        } else {
+                            cv.saturating_sub(sv).saturating_add(v)
+                        };
+                        stp(cp.add(i), r);
+                    }
+                });
             } else {
                 for i in (0..wd).step_by(LANES) {
                     let v = ld(&c, i).saturating_sub(ld(&hsum, sub + i)).saturating_add(ld(&hsum, add + i));
