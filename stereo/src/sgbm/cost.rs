@@ -114,6 +114,35 @@ pub(crate) fn swap_halves(v: i16x16) -> i16x16 {
     }
 }
 
+/// The minimum lane of `v` broadcast to all lanes, without a round trip through a general register (the left and
+/// right paths carry it from pixel to pixel, so its latency is the paths' critical chain): `phminposuw` on the
+/// lanes biased to unsigned order.
+#[inline(always)]
+pub(crate) fn hmin_splat(v: i16x16) -> i16x16 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        use core::arch::x86_64::*;
+        // SAFETY: AVX2 (and so SSE4.1) is enabled for the whole build; the transmutes are as in `down1`.
+        unsafe {
+            let a: __m256i = core::mem::transmute(v);
+            let m = _mm_min_epi16(_mm256_castsi256_si128(a), _mm256_extracti128_si256::<1>(a));
+            let bias = _mm_set1_epi16(i16::MIN);
+            let p = _mm_xor_si128(_mm_minpos_epu16(_mm_xor_si128(m, bias)), bias);
+            core::mem::transmute(_mm256_broadcastw_epi16(p))
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    {
+        i16x16::splat(v.reduce_min())
+    }
+}
+
+/// Lane 0 of `v`.
+#[inline(always)]
+pub(crate) fn lane0(v: i16x16) -> i16 {
+    v.as_array()[0]
+}
+
 /// Lane indices 0..16.
 #[inline(always)]
 pub(crate) fn lane_index() -> i16x16 {

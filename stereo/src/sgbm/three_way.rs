@@ -13,7 +13,9 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{LANES, RowCost, down1, lane_index, ld, ldp, st, stp, swap_halves, two_rows, up1};
+use super::cost::{
+    LANES, RowCost, down1, hmin_splat, lane_index, lane0, ld, ldp, st, stp, swap_halves, two_rows, up1,
+};
 use super::sgbm5::{add_scaled, lr_check, subpixel};
 
 const MAX: i16 = i16::MAX;
@@ -135,9 +137,11 @@ impl<'a> Stripe<'a> {
         let max = i16x16::splat(MAX);
         // Forward: left and top. The left path's previous slot is read at its store offsets and shifted in
         // registers (see `down1`); the top path's comes from the previous row and is read directly.
-        let mut lmin = 0i16;
+        // P2 fits int16 (validated), so a saturating add is OpenCV's saturate_cast(min + P2).
+        let p2 = i16x16::splat(g.p2 as i16);
+        let mut lmin = i16x16::splat(0);
         for x in 0..w1 {
-            let lm = mp2(g, lmin);
+            let lm = lmin.saturating_add(p2);
             let tm = mp2(g, tmprev[x]);
             let mut ml = max;
             let mut mt = max;
@@ -160,8 +164,8 @@ impl<'a> Stripe<'a> {
                     mt = mt.min(t);
                 }
             }
-            lmin = ml.reduce_min();
-            tmcur[x] = mt.reduce_min();
+            lmin = hmin_splat(ml);
+            tmcur[x] = lane0(hmin_splat(mt));
         }
         // Backward: right path, totals, selection.
         for r in self.right.iter_mut() {
@@ -171,9 +175,9 @@ impl<'a> Stripe<'a> {
         }
         let (ra, rb) = self.right.split_at_mut(1);
         let (rap, rbp) = (ra[0][..sl].as_mut_ptr(), rb[0][..sl].as_mut_ptr());
-        let mut rmin = 0i16;
+        let mut rmin = i16x16::splat(0);
         for x in (0..w1).rev() {
-            let rm = mp2(g, rmin);
+            let rm = rmin.saturating_add(p2);
             let (rp, rcur) = if x % 2 == 0 { (rbp.cast_const(), rap) } else { (rap.cast_const(), rbp) };
             let mut mr = max;
             let mut lane_min = max;
@@ -195,7 +199,7 @@ impl<'a> Stripe<'a> {
                     lane_pos = lane_min.simd_eq(sv).select(i16x16::splat(d as i16), lane_pos);
                 }
             }
-            rmin = mr.reduce_min();
+            rmin = hmin_splat(mr);
             let (min_cost, best) = eight_lane_argmin(lane_min, lane_pos);
             // SAFETY: slot x + 1 of hor, past its guard: nd elements inside the slice (no other borrow of hor).
             let tot = unsafe { std::slice::from_raw_parts(hp.add((x + 1) * sl + 1).cast_const(), nd) };
