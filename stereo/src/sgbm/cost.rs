@@ -161,12 +161,17 @@ pub(crate) fn two_rows(buf: &mut [i16], a: usize, b: usize, len: usize) -> (&mut
     }
 }
 
+/// Whether the u8 pixel-cost loop is compiled in.
+const AVX2: bool = cfg!(all(target_arch = "x86_64", target_feature = "avx2"));
+
 /// Scratch rows for [`RowCost::hsum_row`].
 pub(crate) struct RowCost {
     sob: Vec<i16>,
     raw: Vec<i16>,
     /// Right image, reversed (index W − 1 − x): value, min and max of the half-pixel neighbourhood, per channel.
     rv: [Vec<i16>; 6],
+    /// The same six rows in u8 (all values are in 0..=255) for the AVX2 loop.
+    rv8: [Vec<u8>; 6],
     pix: Vec<i16>,
 }
 
@@ -206,6 +211,7 @@ impl RowCost {
             sob: vec![0; w],
             raw: vec![0; w],
             rv: std::array::from_fn(|_| vec![0; w]),
+            rv8: std::array::from_fn(|_| vec![0; w]),
             pix: vec![0; g.width1 * g.nd],
         }
     }
@@ -213,18 +219,37 @@ impl RowCost {
     /// Pixel costs of row `y` for every column of the disparity range, `width1 × nd`, in `self.pix`.
     fn pixel_cost(&mut self, g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_, u8>, y: usize) {
         let w = g.width;
-        let nd = g.nd;
         prefilter(right, y, g.ftzero, &mut self.sob, &mut self.raw);
         for (c, chan) in [&self.sob, &self.raw].into_iter().enumerate() {
             for x in 0..w {
                 let (v, v0, v1) = bt_triple(chan, x);
                 let r = w - 1 - x;
-                self.rv[3 * c][r] = v;
-                self.rv[3 * c + 1][r] = v0;
-                self.rv[3 * c + 2][r] = v1;
+                if AVX2 {
+                    self.rv8[3 * c][r] = v as u8;
+                    self.rv8[3 * c + 1][r] = v0 as u8;
+                    self.rv8[3 * c + 2][r] = v1 as u8;
+                } else {
+                    self.rv[3 * c][r] = v;
+                    self.rv[3 * c + 1][r] = v0;
+                    self.rv[3 * c + 2][r] = v1;
+                }
             }
         }
         prefilter(left, y, g.ftzero, &mut self.sob, &mut self.raw);
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+        {
+            self.pixel_cost_u8(g);
+        }
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+        {
+            self.pixel_cost_i16(g);
+        }
+    }
+
+    /// The pixel-cost loop in i16 lanes (builds without AVX2).
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
+    fn pixel_cost_i16(&mut self, g: &Geometry) {
+        let (w, nd) = (g.width, g.nd);
         let zero = i16x16::splat(0);
         // Reversed right index of column x − minD − d is base(x) + d; over x in [min_x1, max_x1) and d < nd it
         // stays in [0, w) because min_x1 >= minD + nd and max_x1 <= w + min(minD, 0).
@@ -254,6 +279,65 @@ impl RowCost {
                     let cs = bt(us, us0, us1, 0);
                     let cr = bt(ur, ur0, ur1, 3);
                     stp(pix.add(out + d), cs + (cr >> 2u32));
+                }
+            }
+        }
+    }
+
+    /// The pixel-cost loop on 32 u8 lanes, as OpenCV's `calcPixelCostBT` computes it in 8 bits: every channel
+    /// value is in 0..=255 (the prefiltered one in 0..=2·ftzero <= 126), so `max(0, a − b, c − a)` is
+    /// `max(a ⊖ b, c ⊖ a)` with unsigned saturating subtraction, and the cost `BT_sob + BT_raw >> 2 <= 126 + 63`
+    /// fits u8; it is widened to i16 when stored. Same integers as the i16 loop.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    fn pixel_cost_u8(&mut self, g: &Geometry) {
+        use core::arch::x86_64::*;
+        let (w, nd) = (g.width, g.nd);
+        let base = |x: usize| w as i64 - 1 - x as i64 + g.min_d as i64;
+        assert!(base(g.min_x1) + nd as i64 <= w as i64 && base(g.max_x1 - 1) >= 0 && self.pix.len() >= g.width1 * nd);
+        let rv: [*const u8; 6] = std::array::from_fn(|k| self.rv8[k][..w].as_ptr());
+        let pix = self.pix.as_mut_ptr();
+        for x in g.min_x1..g.max_x1 {
+            let (us, us0, us1) = bt_triple(&self.sob, x);
+            let (ur, ur0, ur1) = bt_triple(&self.raw, x);
+            let b = base(x) as usize;
+            // SAFETY: AVX2 is enabled for the whole build (the cfg above). Loads read rv[k][b + d .. b + d + 32]
+            // (or + 16) with b + d + 32 <= b + nd <= w (asserted for the extreme x); stores write
+            // pix[out + d .. out + d + 32] with out + nd <= width1·nd <= pix.len().
+            unsafe {
+                let out = pix.add((x - g.min_x1) * nd);
+                let sp = |v: i16| _mm256_set1_epi8(v as u8 as i8);
+                let (us, us0, us1, ur, ur0, ur1) = (sp(us), sp(us0), sp(us1), sp(ur), sp(ur0), sp(ur1));
+                let mask = _mm256_set1_epi8(0x3f);
+                let ld8 = |k: usize, o: usize| _mm256_loadu_si256(rv[k].add(o).cast());
+                let bt = |u: __m256i, u0: __m256i, u1: __m256i, k: usize, o: usize| {
+                    let (v, v0, v1) = (ld8(k, o), ld8(k + 1, o), ld8(k + 2, o));
+                    let c0 = _mm256_max_epu8(_mm256_subs_epu8(u, v1), _mm256_subs_epu8(v0, u));
+                    let c1 = _mm256_max_epu8(_mm256_subs_epu8(v, u1), _mm256_subs_epu8(u0, v));
+                    _mm256_min_epu8(c0, c1)
+                };
+                let mut d = 0;
+                while d + 32 <= nd {
+                    let cs = bt(us, us0, us1, 0, b + d);
+                    let cr = bt(ur, ur0, ur1, 3, b + d);
+                    let c = _mm256_add_epi8(cs, _mm256_and_si256(_mm256_srli_epi16::<2>(cr), mask));
+                    _mm256_storeu_si256(out.add(d).cast(), _mm256_cvtepu8_epi16(_mm256_castsi256_si128(c)));
+                    _mm256_storeu_si256(out.add(d + 16).cast(), _mm256_cvtepu8_epi16(_mm256_extracti128_si256::<1>(c)));
+                    d += 32;
+                }
+                if d < nd {
+                    // The last 16 disparities (nd is a multiple of 16), same operations on 128 bits.
+                    let h = _mm256_castsi256_si128;
+                    let ld16 = |k: usize| _mm_loadu_si128(rv[k].add(b + d).cast());
+                    let bt16 = |u: __m128i, u0: __m128i, u1: __m128i, k: usize| {
+                        let (v, v0, v1) = (ld16(k), ld16(k + 1), ld16(k + 2));
+                        let c0 = _mm_max_epu8(_mm_subs_epu8(u, v1), _mm_subs_epu8(v0, u));
+                        let c1 = _mm_max_epu8(_mm_subs_epu8(v, u1), _mm_subs_epu8(u0, v));
+                        _mm_min_epu8(c0, c1)
+                    };
+                    let cs = bt16(h(us), h(us0), h(us1), 0);
+                    let cr = bt16(h(ur), h(ur0), h(ur1), 3);
+                    let c = _mm_add_epi8(cs, _mm_and_si128(_mm_srli_epi16::<2>(cr), h(mask)));
+                    _mm256_storeu_si256(out.add(d).cast(), _mm256_cvtepu8_epi16(c));
                 }
             }
         }

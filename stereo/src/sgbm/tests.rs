@@ -14,8 +14,11 @@ fn pair(w: usize, h: usize, shift: usize) -> (Image<u8>, Image<u8>) {
 
 #[test]
 fn pixel_cost_matches_scalar() {
-    for (min_d, w) in [(0, 53), (-7, 40), (5, 61), (-40, 50)] {
-        let p = StereoSgbm { min_disparity: min_d, num_disparities: 32, block_size: 3, ..Default::default() };
+    // nd 16 and 48 exercise the u8 loop's 16-lane tail, 32 and 64 its whole 32-lane groups.
+    for (min_d, w, nd) in
+        [(0, 53, 32), (-7, 40, 32), (5, 61, 32), (-40, 50, 32), (0, 40, 16), (-3, 70, 48), (2, 90, 64)]
+    {
+        let p = StereoSgbm { min_disparity: min_d, num_disparities: nd, block_size: 3, ..Default::default() };
         let (l, r) = pair(w, 5, 3);
         let g = p.geometry(w, 5).unwrap();
         let mut rc = RowCost::new(&g);

@@ -13,9 +13,7 @@ use peregrine_kernels::{Image, ImageView};
 use wide::i16x16;
 
 use super::Geometry;
-use super::cost::{
-    LANES, RowCost, down1, hmin_splat, lane_index, lane0, ld, ldp, st, stp, swap_halves, two_rows, up1,
-};
+use super::cost::{LANES, RowCost, down1, hmin_splat, lane_index, lane0, ld, ldp, st, stp, swap_halves, two_rows, up1};
 use super::sgbm5::{add_scaled, lr_check, subpixel};
 
 const MAX: i16 = i16::MAX;
