@@ -134,3 +134,17 @@ fn vector_argmins_match_scalar() {
         assert_eq!(sgbm5::first_min(a, b), sgbm5::first_min_scalar(mn, ps), "{mn:?} {ps:?}");
     }
 }
+
+#[test]
+fn three_way_is_independent_of_thread_count() {
+    let (l, r) = pair(120, 37, 5);
+    let p = StereoSgbm { num_disparities: 32, block_size: 5, mode: SgbmMode::ThreeWay, ..Default::default() };
+    let run = |t: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        pool.install(|| p.compute(l.view(), r.view()).unwrap())
+    };
+    let one = run(1);
+    for t in [2, 3, 4] {
+        assert_eq!(run(t).as_slice(), one.as_slice(), "{t} threads");
+    }
+}

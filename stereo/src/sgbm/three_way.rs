@@ -10,6 +10,7 @@
 //! The stripes make the result depend on them (not on the thread count): we reproduce them exactly.
 
 use peregrine_kernels::{Image, ImageView};
+use rayon::prelude::*;
 use wide::i16x16;
 
 use super::Geometry;
@@ -258,43 +259,61 @@ pub(crate) fn eight_lane_argmin_v(mn: [i16; LANES], ps: [i16; LANES]) -> (i16, i
     eight_lane_argmin(i16x16::from(mn), i16x16::from(ps))
 }
 
-pub(crate) fn compute(g: &Geometry, block_size: i32, left: ImageView<'_, u8>, right: ImageView<'_, u8>) -> Image<i16> {
+/// Runs stripe `n` from scratch and writes its output rows `[n·sz, min((n + 1)·sz, H))` into `dst`.
+fn stripe_rows(
+    g: &Geometry,
+    n: i64,
+    sz: i64,
+    overlap: i64,
+    left: ImageView<'_, u8>,
+    right: ImageView<'_, u8>,
+    dst: &mut [i16],
+) {
     let (w, h) = (g.width, g.height);
     let inv = g.invalid();
+    let start = (n * sz - overlap).min(h as i64).max(0) as usize;
+    let end = ((n + 1) * sz).min(h as i64).max(0) as usize;
+    let dst_offset = if n == 0 { overlap } else { 0 };
+    // Output rows i of this stripe read buffer row overlap + i % sz, i.e. source row y below.
+    let first_i = (n * sz).min(h as i64) as usize;
+    let last_i = ((n + 1) * sz).min(h as i64) as usize;
+    let wanted = |i: usize| -> Option<usize> {
+        let y = start as i64 + overlap + (i as i64 - n * sz) - dst_offset;
+        (y >= start as i64 && y < end as i64).then_some(y as usize)
+    };
+    if first_i >= last_i || start >= end {
+        return;
+    }
+    let mut map = vec![usize::MAX; end - start];
+    for i in first_i..last_i {
+        if let Some(y) = wanted(i) {
+            map[y - start] = i;
+        }
+    }
+    let mut stripe = Stripe::new(g);
+    let mut row = vec![inv; w];
+    for y in start..end {
+        stripe.vertical(left, right, y, start);
+        row.fill(inv);
+        stripe.row(&mut row, (y - start) % 2);
+        if map[y - start] != usize::MAX {
+            let o = (map[y - start] - first_i) * w;
+            dst[o..o + w].copy_from_slice(&row);
+        }
+    }
+}
+
+/// The 4 stripes are independent (each restarts its sums and paths), so they run in parallel; each writes only
+/// its own output rows, so the result does not depend on the thread count.
+pub(crate) fn compute(g: &Geometry, block_size: i32, left: ImageView<'_, u8>, right: ImageView<'_, u8>) -> Image<i16> {
+    let (w, h) = (g.width, g.height);
     const NSTRIPES: usize = 4;
     let sz = (h as f64 / NSTRIPES as f64).ceil() as i64;
     let overlap = (block_size / 2 + 1) as i64 + (0.1 * sz as f64).ceil() as i64;
-    let mut out = Image::<i16>::filled(w, h, inv);
-    for n in 0..NSTRIPES as i64 {
-        let start = (n * sz - overlap).min(h as i64).max(0) as usize;
-        let end = ((n + 1) * sz).min(h as i64).max(0) as usize;
-        let dst_offset = if n == 0 { overlap } else { 0 };
-        // Output rows i of this stripe read buffer row overlap + i % sz, i.e. source row y below.
-        let first_i = (n * sz).min(h as i64) as usize;
-        let last_i = ((n + 1) * sz).min(h as i64) as usize;
-        let wanted = |i: usize| -> Option<usize> {
-            let y = start as i64 + overlap + (i as i64 - n * sz) - dst_offset;
-            (y >= start as i64 && y < end as i64).then_some(y as usize)
-        };
-        if first_i >= last_i || start >= end {
-            continue;
-        }
-        let mut map = vec![usize::MAX; end - start];
-        for i in first_i..last_i {
-            if let Some(y) = wanted(i) {
-                map[y - start] = i;
-            }
-        }
-        let mut stripe = Stripe::new(g);
-        let mut row = vec![inv; w];
-        for y in start..end {
-            stripe.vertical(left, right, y, start);
-            row.fill(inv);
-            stripe.row(&mut row, (y - start) % 2);
-            if map[y - start] != usize::MAX {
-                out.row_mut(map[y - start]).copy_from_slice(&row);
-            }
-        }
-    }
+    let mut out = Image::<i16>::filled(w, h, g.invalid());
+    // Chunk n holds output rows [n·sz, (n + 1)·sz): exactly stripe n's (at most NSTRIPES chunks).
+    out.as_mut_slice().par_chunks_mut(sz as usize * w).enumerate().for_each(|(n, dst)| {
+        stripe_rows(g, n as i64, sz, overlap, left, right, dst);
+    });
     out
 }
