@@ -16,14 +16,8 @@ use super::cost::{LANES, RowCost, down1, lane_index, ld, ldp, st, stp, two_rows,
 
 const MAX: i16 = i16::MAX;
 
-/// One path step for a vector of disparities: `C + min(Lp[d], Lp[d−1]+P1, Lp[d+1]+P1, delta) − delta`,
-/// saturating in OpenCV's order. `p` is the previous slot (guards at 0 and D + 1), `o` the chunk start.
-#[inline(always)]
-fn step(p: &[i16], o: usize, cpd: i16x16, p1: i16x16, delta: i16x16) -> i16x16 {
-    step_v(ld(p, o), ld(p, o + 1), ld(p, o + 2), cpd, p1, delta)
-}
-
-/// [`step`] from the previous pixel's `L[d − 1]`, `L[d]`, `L[d + 1]` chunks already in registers.
+/// One path step for a vector of disparities from the previous pixel's `L[d − 1]`, `L[d]`, `L[d + 1]` chunks:
+/// `C + min(Lp[d], Lp[d−1]+P1, Lp[d+1]+P1, delta) − delta`, saturating in OpenCV's order.
 #[inline(always)]
 fn step_v(lm: i16x16, l0: i16x16, lp: i16x16, cpd: i16x16, p1: i16x16, delta: i16x16) -> i16x16 {
     let m = l0.min(lm.saturating_add(p1)).min(lp.saturating_add(p1)).min(delta);
@@ -110,6 +104,66 @@ pub(crate) fn lr_check(g: &Geometry, row: &mut [i16], disp2: &[i16]) {
     }
 }
 
+/// The forward pass of one row (directions 0..3) into `cur` (path slots), `mcur` (their minima) and `s` (their
+/// sums), from the previous row's `prev`/`mprev`. A function of its own so that the distinct buffers reach LLVM
+/// as non-aliasing arguments while the loop body uses unchecked accesses.
+#[inline(never)]
+fn forward(g: &Geometry, cur: &mut [i16], prev: &[i16], mcur: &mut [i16], mprev: &[i16], c: &[i16], s: &mut [i16]) {
+    let (nd, w1) = (g.nd, g.width1);
+    let sl = nd + 2;
+    let sidx = |x: usize, dir: usize| x * 4 + dir;
+    let nslots = (w1 + 2) * 4;
+    assert!(cur.len() >= nslots * sl && prev.len() >= nslots * sl && mcur.len() >= nslots && mprev.len() >= nslots);
+    assert!(c.len() >= w1 * nd && s.len() >= w1 * nd);
+    let p1 = i16x16::splat(g.p1 as i16);
+    let max = i16x16::splat(MAX);
+    let (curp, prevp, cp, sp) = (cur.as_mut_ptr(), prev.as_ptr(), c.as_ptr(), s.as_mut_ptr());
+    for x in 0..w1 {
+        let xs = x + 1;
+        let pr = [sidx(xs - 1, 1), sidx(xs, 2), sidx(xs + 1, 3)];
+        let deltas = [
+            i16x16::splat((g.p2 + mcur[sidx(xs - 1, 0)] as i32) as i16),
+            i16x16::splat((g.p2 + mprev[pr[0]] as i32) as i16),
+            i16x16::splat((g.p2 + mprev[pr[1]] as i32) as i16),
+            i16x16::splat((g.p2 + mprev[pr[2]] as i32) as i16),
+        ];
+        let mut mins = [max; 4];
+        // SAFETY: every slot index used is below (w1 + 2)·4 = nslots (asserted lengths) and every access stays
+        // inside its `sl = nd + 2` slot (loads at d..d + 2 with d + 16 <= nd end by d + 18 <= sl; the look-ahead
+        // at d + 17 only when d + 32 <= nd); the slots written, (xs, 0..3), differ from the one read in `cur`,
+        // (xs − 1, 0); c and s hold w1 rows of nd.
+        unsafe {
+            let p0 = curp.add(sidx(xs - 1, 0) * sl).cast_const();
+            let o = curp.add(sidx(xs, 0) * sl + 1);
+            let (q1, q2, q3) = (prevp.add(pr[0] * sl), prevp.add(pr[1] * sl), prevp.add(pr[2] * sl));
+            let (cx, sx) = (cp.add(x * nd), sp.add(x * nd));
+            // Direction 0's previous slot is read at its store offsets and shifted in registers (see `down1`).
+            let (mut qprev, mut qcur) = (max, ldp(p0.add(1)));
+            for d in (0..nd).step_by(LANES) {
+                let cpd = ldp(cx.add(d));
+                let qnext = if d + LANES < nd { ldp(p0.add(d + LANES + 1)) } else { max };
+                let l0 = step_v(down1(qprev, qcur), qcur, up1(qcur, qnext), cpd, p1, deltas[0]);
+                (qprev, qcur) = (qcur, qnext);
+                let l1 = step_v(ldp(q1.add(d)), ldp(q1.add(d + 1)), ldp(q1.add(d + 2)), cpd, p1, deltas[1]);
+                let l2 = step_v(ldp(q2.add(d)), ldp(q2.add(d + 1)), ldp(q2.add(d + 2)), cpd, p1, deltas[2]);
+                let l3 = step_v(ldp(q3.add(d)), ldp(q3.add(d + 1)), ldp(q3.add(d + 2)), cpd, p1, deltas[3]);
+                stp(o.add(d), l0);
+                stp(o.add(sl + d), l1);
+                stp(o.add(2 * sl + d), l2);
+                stp(o.add(3 * sl + d), l3);
+                mins[0] = mins[0].min(l0);
+                mins[1] = mins[1].min(l1);
+                mins[2] = mins[2].min(l2);
+                mins[3] = mins[3].min(l3);
+                stp(sx.add(d), l0.saturating_add(l1).saturating_add(l2).saturating_add(l3));
+            }
+        }
+        for (k, m) in mins.iter().enumerate() {
+            mcur[sidx(xs, k)] = m.reduce_min();
+        }
+    }
+}
+
 pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_, u8>) -> Image<i16> {
     let (w, h, nd, w1) = (g.width, g.height, g.nd, g.width1);
     let sl = nd + 2;
@@ -186,48 +240,7 @@ pub(crate) fn compute(g: &Geometry, left: ImageView<'_, u8>, right: ImageView<'_
         };
 
         // Forward: directions 0..3.
-        for x in 0..w1 {
-            let xs = x + 1;
-            let pr = [sidx(xs - 1, 1), sidx(xs, 2), sidx(xs + 1, 3)];
-            let deltas = [
-                i16x16::splat((g.p2 + mcur[sidx(xs - 1, 0)] as i32) as i16),
-                i16x16::splat((g.p2 + mprev[pr[0]] as i32) as i16),
-                i16x16::splat((g.p2 + mprev[pr[1]] as i32) as i16),
-                i16x16::splat((g.p2 + mprev[pr[2]] as i32) as i16),
-            ];
-            let (before, after) = cur.split_at_mut(sidx(xs, 0) * sl);
-            let p0 = &before[sidx(xs - 1, 0) * sl..sidx(xs - 1, 0) * sl + sl];
-            let pp = [
-                &prev[pr[0] * sl..pr[0] * sl + sl],
-                &prev[pr[1] * sl..pr[1] * sl + sl],
-                &prev[pr[2] * sl..pr[2] * sl + sl],
-            ];
-            let mut mins = [i16x16::splat(MAX); 4];
-            // Direction 0's previous slot is read at its store offsets and shifted in registers (see `down1`).
-            let (mut qprev, mut qcur) = (i16x16::splat(MAX), ld(p0, 1));
-            for d in (0..nd).step_by(LANES) {
-                let cpd = ld(&c, x * nd + d);
-                let qnext = if d + LANES < nd { ld(p0, d + LANES + 1) } else { i16x16::splat(MAX) };
-                let l0 = step_v(down1(qprev, qcur), qcur, up1(qcur, qnext), cpd, p1, deltas[0]);
-                (qprev, qcur) = (qcur, qnext);
-                let l1 = step(pp[0], d, cpd, p1, deltas[1]);
-                let l2 = step(pp[1], d, cpd, p1, deltas[2]);
-                let l3 = step(pp[2], d, cpd, p1, deltas[3]);
-                st(after, d + 1, l0);
-                st(after, sl + d + 1, l1);
-                st(after, 2 * sl + d + 1, l2);
-                st(after, 3 * sl + d + 1, l3);
-                mins[0] = mins[0].min(l0);
-                mins[1] = mins[1].min(l1);
-                mins[2] = mins[2].min(l2);
-                mins[3] = mins[3].min(l3);
-                let sv = l0.saturating_add(l1).saturating_add(l2).saturating_add(l3);
-                st(&mut s, x * nd + d, sv);
-            }
-            for (k, m) in mins.iter().enumerate() {
-                mcur[sidx(xs, k)] = m.reduce_min();
-            }
-        }
+        forward(g, cur, prev, mcur, mprev, &c[..wd], &mut s[..wd]);
 
         // Backward: direction 4 (right to left), selection.
         disp2.fill(inv);
