@@ -115,9 +115,6 @@ impl<'a> Stripe<'a> {
     /// One row: aggregation and selection into `row` (already filled with the invalid value).
     fn row(&mut self, row: &mut [i16], parity: usize) {
         let g = self.g;
-        let (nd, w1) = (g.nd, g.width1);
-        let sl = nd + 2;
-        let p1 = i16x16::splat(g.p1 as i16);
         let inv = g.invalid();
         self.disp2.fill(inv);
         self.disp2cost.fill(MAX);
@@ -128,97 +125,120 @@ impl<'a> Stripe<'a> {
         } else {
             (&ta[0], &mut tb[0], &tma[0], &mut tmb[0])
         };
-        let c = &self.c[..w1 * nd];
-        let hor = &mut self.hor[..(w1 + 1) * sl];
-        let (tprev, tcur) = (&tprev[..w1 * sl], &mut tcur[..w1 * sl]);
-        let (tmprev, tmcur) = (&tmprev[..w1], &mut tmcur[..w1]);
-        let (cp, hp, tpp, tcp) = (c.as_ptr(), hor.as_mut_ptr(), tprev.as_ptr(), tcur.as_mut_ptr());
-        let max = i16x16::splat(MAX);
-        // Forward: left and top. The left path's previous slot is read at its store offsets and shifted in
-        // registers (see `down1`); the top path's comes from the previous row and is read directly.
-        // P2 fits int16 (validated), so a saturating add is OpenCV's saturate_cast(min + P2).
-        let p2 = i16x16::splat(g.p2 as i16);
-        let mut lmin = i16x16::splat(0);
-        for x in 0..w1 {
-            let lm = lmin.saturating_add(p2);
-            let tm = mp2(g, tmprev[x]);
-            let mut ml = max;
-            let mut mt = max;
-            // SAFETY: slots are `sl = nd + 2` wide and every access below stays inside its slot: chunk loads at
-            // d, d + 1, d + 2 (d + 16 <= nd) end by d + 18 <= sl, the look-ahead at d + 17 only when d + 32 <= nd;
-            // hor has w1 + 1 slots (read x, write x + 1), tprev/tcur w1 slots, c w1 rows of nd (sliced above).
-            unsafe {
-                let (lp, lo) = (hp.add(x * sl).cast_const(), hp.add((x + 1) * sl));
-                let (tp, to, cx) = (tpp.add(x * sl), tcp.add(x * sl), cp.add(x * nd));
-                let (mut lprev, mut lcur) = (max, ldp(lp.add(1)));
-                for d in (0..nd).step_by(LANES) {
-                    let cpd = ldp(cx.add(d));
-                    let lnext = if d + LANES < nd { ldp(lp.add(d + LANES + 1)) } else { max };
-                    let l = step_v(down1(lprev, lcur), lcur, up1(lcur, lnext), cpd, p1, lm);
-                    (lprev, lcur) = (lcur, lnext);
-                    stp(lo.add(d + 1), l);
-                    ml = ml.min(l);
-                    let t = step_v(ldp(tp.add(d)), ldp(tp.add(d + 1)), ldp(tp.add(d + 2)), cpd, p1, tm);
-                    stp(to.add(d + 1), t);
-                    mt = mt.min(t);
-                }
-            }
-            lmin = hmin_splat(ml);
-            tmcur[x] = lane0(hmin_splat(mt));
-        }
-        // Backward: right path, totals, selection.
-        for r in self.right.iter_mut() {
-            for v in &mut r[1..=nd] {
-                *v = 0;
-            }
-        }
-        let (ra, rb) = self.right.split_at_mut(1);
-        let (rap, rbp) = (ra[0][..sl].as_mut_ptr(), rb[0][..sl].as_mut_ptr());
-        let mut rmin = i16x16::splat(0);
-        for x in (0..w1).rev() {
-            let rm = rmin.saturating_add(p2);
-            let (rp, rcur) = if x % 2 == 0 { (rbp.cast_const(), rap) } else { (rap.cast_const(), rbp) };
-            let mut mr = max;
-            let mut lane_min = max;
-            let mut lane_pos = i16x16::splat(0);
-            // SAFETY: as in the forward loop; the two right slots are distinct `sl`-long buffers.
-            unsafe {
-                let (tot, tc, cx) = (hp.add((x + 1) * sl + 1), tcp.add(x * sl + 1), cp.add(x * nd));
-                let (mut rprev, mut rcur_v) = (max, ldp(rp.add(1)));
-                for d in (0..nd).step_by(LANES) {
-                    let cpd = ldp(cx.add(d));
-                    let rnext = if d + LANES < nd { ldp(rp.add(d + LANES + 1)) } else { max };
-                    let r = step_v(down1(rprev, rcur_v), rcur_v, up1(rcur_v, rnext), cpd, p1, rm);
-                    (rprev, rcur_v) = (rcur_v, rnext);
-                    stp(rcur.add(d + 1), r);
-                    mr = mr.min(r);
-                    let sv = r.saturating_add(ldp(tot.add(d))).saturating_add(ldp(tc.add(d)));
-                    stp(tot.add(d), sv);
-                    lane_min = lane_min.min(sv);
-                    lane_pos = lane_min.simd_eq(sv).select(i16x16::splat(d as i16), lane_pos);
-                }
-            }
-            rmin = hmin_splat(mr);
-            let (min_cost, best) = eight_lane_argmin(lane_min, lane_pos);
-            // SAFETY: slot x + 1 of hor, past its guard: nd elements inside the slice (no other borrow of hor).
-            let tot = unsafe { std::slice::from_raw_parts(hp.add((x + 1) * sl + 1).cast_const(), nd) };
-            if g.uniqueness > 0 {
-                let thresh = (100 * min_cost as i32) / (100 - g.uniqueness);
-                let t16 = (thresh + 1) as i16;
-                let (lo, hi) = (best as i32 - 1, best as i32 + 1);
-                if tot.iter().enumerate().any(|(d, &v)| v < t16 && ((d as i32) < lo || (d as i32) > hi)) {
-                    continue;
-                }
-            }
-            let d = best as i32;
-            let x2 = x as i32 + g.min_x1 as i32 - d - g.min_d;
-            if 0 <= x2 && (x2 as usize) < g.width && self.disp2cost[x2 as usize] > min_cost {
-                self.disp2cost[x2 as usize] = min_cost;
-                self.disp2[x2 as usize] = (d + g.min_d) as i16;
-            }
-            row[x + g.min_x1] = (subpixel(tot, d) + g.min_d * 16) as i16;
-        }
+        let [ra, rb] = &mut self.right;
+        let (disp2, disp2cost) = (&mut self.disp2[..], &mut self.disp2cost[..]);
+        aggregate(g, &self.c, &mut self.hor, tprev, tcur, tmprev, tmcur, ra, rb, disp2, disp2cost, row);
         lr_check(g, row, &self.disp2);
+    }
+}
+
+/// Both passes of one row into `row` (disparities before the left-right check) and `disp2`/`disp2cost`. A
+/// function of its own, called with the stripe's distinct buffers, so LLVM treats them as non-aliasing while the
+/// loops use unchecked accesses.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn aggregate(
+    g: &Geometry,
+    c: &[i16],
+    hor: &mut [i16],
+    tprev: &[i16],
+    tcur: &mut [i16],
+    tmprev: &[i16],
+    tmcur: &mut [i16],
+    ra: &mut [i16],
+    rb: &mut [i16],
+    disp2: &mut [i16],
+    disp2cost: &mut [i16],
+    row: &mut [i16],
+) {
+    let (nd, w1) = (g.nd, g.width1);
+    let sl = nd + 2;
+    let p1 = i16x16::splat(g.p1 as i16);
+    let c = &c[..w1 * nd];
+    let hor = &mut hor[..(w1 + 1) * sl];
+    let (tprev, tcur) = (&tprev[..w1 * sl], &mut tcur[..w1 * sl]);
+    let (tmprev, tmcur) = (&tmprev[..w1], &mut tmcur[..w1]);
+    let (cp, hp, tpp, tcp) = (c.as_ptr(), hor.as_mut_ptr(), tprev.as_ptr(), tcur.as_mut_ptr());
+    let max = i16x16::splat(MAX);
+    // Forward: left and top. The left path's previous slot is read at its store offsets and shifted in
+    // registers (see `down1`); the top path's comes from the previous row and is read directly.
+    // P2 fits int16 (validated), so a saturating add is OpenCV's saturate_cast(min + P2).
+    let p2 = i16x16::splat(g.p2 as i16);
+    let mut lmin = i16x16::splat(0);
+    for x in 0..w1 {
+        let lm = lmin.saturating_add(p2);
+        let tm = mp2(g, tmprev[x]);
+        let mut ml = max;
+        let mut mt = max;
+        // SAFETY: slots are `sl = nd + 2` wide and every access below stays inside its slot: chunk loads at
+        // d, d + 1, d + 2 (d + 16 <= nd) end by d + 18 <= sl, the look-ahead at d + 17 only when d + 32 <= nd;
+        // hor has w1 + 1 slots (read x, write x + 1), tprev/tcur w1 slots, c w1 rows of nd (sliced above).
+        unsafe {
+            let (lp, lo) = (hp.add(x * sl).cast_const(), hp.add((x + 1) * sl));
+            let (tp, to, cx) = (tpp.add(x * sl), tcp.add(x * sl), cp.add(x * nd));
+            let (mut lprev, mut lcur) = (max, ldp(lp.add(1)));
+            for d in (0..nd).step_by(LANES) {
+                let cpd = ldp(cx.add(d));
+                let lnext = if d + LANES < nd { ldp(lp.add(d + LANES + 1)) } else { max };
+                let l = step_v(down1(lprev, lcur), lcur, up1(lcur, lnext), cpd, p1, lm);
+                (lprev, lcur) = (lcur, lnext);
+                stp(lo.add(d + 1), l);
+                ml = ml.min(l);
+                let t = step_v(ldp(tp.add(d)), ldp(tp.add(d + 1)), ldp(tp.add(d + 2)), cpd, p1, tm);
+                stp(to.add(d + 1), t);
+                mt = mt.min(t);
+            }
+        }
+        lmin = hmin_splat(ml);
+        tmcur[x] = lane0(hmin_splat(mt));
+    }
+    // Backward: right path, totals, selection.
+    ra[1..=nd].fill(0);
+    rb[1..=nd].fill(0);
+    let (rap, rbp) = (ra[..sl].as_mut_ptr(), rb[..sl].as_mut_ptr());
+    let mut rmin = i16x16::splat(0);
+    for x in (0..w1).rev() {
+        let rm = rmin.saturating_add(p2);
+        let (rp, rcur) = if x % 2 == 0 { (rbp.cast_const(), rap) } else { (rap.cast_const(), rbp) };
+        let mut mr = max;
+        let mut lane_min = max;
+        let mut lane_pos = i16x16::splat(0);
+        // SAFETY: as in the forward loop; the two right slots are distinct `sl`-long buffers.
+        unsafe {
+            let (tot, tc, cx) = (hp.add((x + 1) * sl + 1), tcp.add(x * sl + 1), cp.add(x * nd));
+            let (mut rprev, mut rcur_v) = (max, ldp(rp.add(1)));
+            for d in (0..nd).step_by(LANES) {
+                let cpd = ldp(cx.add(d));
+                let rnext = if d + LANES < nd { ldp(rp.add(d + LANES + 1)) } else { max };
+                let r = step_v(down1(rprev, rcur_v), rcur_v, up1(rcur_v, rnext), cpd, p1, rm);
+                (rprev, rcur_v) = (rcur_v, rnext);
+                stp(rcur.add(d + 1), r);
+                mr = mr.min(r);
+                let sv = r.saturating_add(ldp(tot.add(d))).saturating_add(ldp(tc.add(d)));
+                stp(tot.add(d), sv);
+                lane_min = lane_min.min(sv);
+                lane_pos = lane_min.simd_eq(sv).select(i16x16::splat(d as i16), lane_pos);
+            }
+        }
+        rmin = hmin_splat(mr);
+        let (min_cost, best) = eight_lane_argmin(lane_min, lane_pos);
+        // SAFETY: slot x + 1 of hor, past its guard: nd elements inside the slice (no other borrow of hor).
+        let tot = unsafe { std::slice::from_raw_parts(hp.add((x + 1) * sl + 1).cast_const(), nd) };
+        if g.uniqueness > 0 {
+            let thresh = (100 * min_cost as i32) / (100 - g.uniqueness);
+            let t16 = (thresh + 1) as i16;
+            let (lo, hi) = (best as i32 - 1, best as i32 + 1);
+            if tot.iter().enumerate().any(|(d, &v)| v < t16 && ((d as i32) < lo || (d as i32) > hi)) {
+                continue;
+            }
+        }
+        let d = best as i32;
+        let x2 = x as i32 + g.min_x1 as i32 - d - g.min_d;
+        if 0 <= x2 && (x2 as usize) < g.width && disp2cost[x2 as usize] > min_cost {
+            disp2cost[x2 as usize] = min_cost;
+            disp2[x2 as usize] = (d + g.min_d) as i16;
+        }
+        row[x + g.min_x1] = (subpixel(tot, d) + g.min_d * 16) as i16;
     }
 }
 
