@@ -50,6 +50,22 @@ pub(crate) unsafe fn stp(p: *mut i16, v: i16x16) {
     unsafe { p.cast::<[i16; LANES]>().write_unaligned(v.into()) }
 }
 
+/// The lanes of `v` as an AVX2 register.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline(always)]
+fn to_m(v: i16x16) -> core::arch::x86_64::__m256i {
+    // SAFETY: both types are 32 bytes of plain integers; the transmute only reinterprets the lanes.
+    unsafe { core::mem::transmute::<i16x16, core::arch::x86_64::__m256i>(v) }
+}
+
+/// An AVX2 register as 16 i16 lanes.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline(always)]
+fn from_m(v: core::arch::x86_64::__m256i) -> i16x16 {
+    // SAFETY: as in `to_m`.
+    unsafe { core::mem::transmute::<core::arch::x86_64::__m256i, i16x16>(v) }
+}
+
 /// `[prev[15], cur[0], …, cur[14]]`: the chunk of a cost row one disparity down (`L[d − 1]`).
 ///
 /// Path values of the previous pixel are read back at exactly the offsets they were stored at and shifted in
@@ -60,12 +76,11 @@ pub(crate) fn down1(prev: i16x16, cur: i16x16) -> i16x16 {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
     {
         use core::arch::x86_64::*;
-        // SAFETY: AVX2 is enabled for the whole build (the cfg above); i16x16 and __m256i are both 32 bytes of
-        // plain integers, so the transmutes only reinterpret lanes.
+        // SAFETY: AVX2 is enabled for the whole build (the cfg above), which is all these intrinsics need.
         unsafe {
-            let (p, c): (__m256i, __m256i) = (core::mem::transmute(prev), core::mem::transmute(cur));
+            let (p, c) = (to_m(prev), to_m(cur));
             let t = _mm256_permute2x128_si256::<0x03>(c, p); // [prev.hi, cur.lo]
-            core::mem::transmute(_mm256_alignr_epi8::<14>(c, t))
+            from_m(_mm256_alignr_epi8::<14>(c, t))
         }
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
@@ -83,9 +98,9 @@ pub(crate) fn up1(cur: i16x16, next: i16x16) -> i16x16 {
         use core::arch::x86_64::*;
         // SAFETY: as in `down1`.
         unsafe {
-            let (c, n): (__m256i, __m256i) = (core::mem::transmute(cur), core::mem::transmute(next));
+            let (c, n) = (to_m(cur), to_m(next));
             let t = _mm256_permute2x128_si256::<0x21>(c, n); // [cur.hi, next.lo]
-            core::mem::transmute(_mm256_alignr_epi8::<2>(t, c))
+            from_m(_mm256_alignr_epi8::<2>(t, c))
         }
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
@@ -103,8 +118,8 @@ pub(crate) fn swap_halves(v: i16x16) -> i16x16 {
         use core::arch::x86_64::*;
         // SAFETY: as in `down1`.
         unsafe {
-            let a: __m256i = core::mem::transmute(v);
-            core::mem::transmute(_mm256_permute2x128_si256::<0x01>(a, a))
+            let a = to_m(v);
+            from_m(_mm256_permute2x128_si256::<0x01>(a, a))
         }
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
@@ -122,13 +137,13 @@ pub(crate) fn hmin_splat(v: i16x16) -> i16x16 {
     #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
     {
         use core::arch::x86_64::*;
-        // SAFETY: AVX2 (and so SSE4.1) is enabled for the whole build; the transmutes are as in `down1`.
+        // SAFETY: AVX2 (and so SSE4.1) is enabled for the whole build.
         unsafe {
-            let a: __m256i = core::mem::transmute(v);
+            let a = to_m(v);
             let m = _mm_min_epi16(_mm256_castsi256_si128(a), _mm256_extracti128_si256::<1>(a));
             let bias = _mm_set1_epi16(i16::MIN);
             let p = _mm_xor_si128(_mm_minpos_epu16(_mm_xor_si128(m, bias)), bias);
-            core::mem::transmute(_mm256_broadcastw_epi16(p))
+            from_m(_mm256_broadcastw_epi16(p))
         }
     }
     #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
@@ -373,9 +388,8 @@ impl RowCost {
         let (pix, out) = (&self.pix[..w1 * nd], &mut out[..w1 * nd]);
         let (pp, op) = (pix.as_ptr(), out.as_mut_ptr());
         // Exact in i16: at most 127 · (2·63 + 63) < 32767.
-        // SAFETY (both loops): every row index used is below w1 (clamped), so each access is inside the w1·nd
-        // slices.
         for d in (0..nd).step_by(LANES) {
+            // SAFETY: every row index used is below w1 (clamped), so each access is inside the w1·nd slices.
             unsafe {
                 let mut acc = ldp(pp.add(d)) * i16x16::splat(sw2 as i16 + 1);
                 for j in 1..=sw2 {
@@ -389,6 +403,7 @@ impl RowCost {
             let add = (x + sw2).min(w1 - 1) * nd;
             let sub = x.saturating_sub(sw2 + 1) * nd;
             for d in (0..nd).step_by(LANES) {
+                // SAFETY: as above (add, sub and x are rows below w1).
                 unsafe {
                     let v = ldp(op.add((x - 1) * nd + d)) + ldp(pp.add(add + d)) - ldp(pp.add(sub + d));
                     stp(op.add(x * nd + d), v);
