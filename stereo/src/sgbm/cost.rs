@@ -9,7 +9,9 @@
 //! pix(x, d)   = BT_sob(left x, right x − minD − d) + BT_raw(...) >> 2
 //! hsum(x, d)  = Σ_{|j| <= sw2} pix(clamp(x + j, 0, width1 − 1), d)
 //! ```
-//! Matches `calcPixelCostBT` and the horizontal sums of OpenCV's `stereosgbm.cpp` (exact: small integers).
+//! Matches `calcPixelCostBT` and the horizontal sums of OpenCV's `stereosgbm.cpp` (exact: small integers). On AVX2
+//! builds the BT cost runs on 32 u8 lanes (all values fit: channels <= 255, cost <= 126 + 63), as OpenCV computes
+//! it in 8 bits, and is widened to i16 when stored.
 
 use peregrine_kernels::ImageView;
 use wide::i16x16;

@@ -7,7 +7,8 @@
 //! per row: L = C + min(min(Lp[d−1], Lp[d+1]) + P1, min(Lp[d], m + P2)) − (m + P2)     (m + P2 saturated)
 //!          S = (R + L) + T;  argmin with OpenCV's 8-lane tie rule; uniqueness S < (100·min)/(100−ratio) + 1
 //! ```
-//! The stripes make the result depend on them (not on the thread count): we reproduce them exactly.
+//! The stripes make the result depend on them (not on the thread count): we reproduce them exactly, and since each
+//! stripe restarts from scratch and owns its output rows, they run in parallel (rayon) with identical results.
 
 use peregrine_kernels::{Image, ImageView};
 use rayon::prelude::*;
