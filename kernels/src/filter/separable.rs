@@ -27,7 +27,9 @@ const L: usize = 16;
 pub(crate) trait Slot: Send + Sized {
     /// Stores `v`.
     fn put(&mut self, v: f32);
-    /// The slots as a raw `f32` pointer (both types have the layout of `f32`), for vector stores only.
+    /// The slots as a raw `f32` pointer (both types have the layout of `f32`), for vector stores only (the
+    /// AVX-512 column pass; other builds never call it).
+    #[cfg_attr(not(target_feature = "avx512f"), allow(dead_code))]
     fn f32_ptr(s: &mut [Self]) -> *mut f32;
 }
 
