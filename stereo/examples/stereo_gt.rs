@@ -54,6 +54,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ("window 7", SparseParams { win_size: 7, ..d.clone() }),
             ("window 15", SparseParams { win_size: 15, ..d.clone() }),
         ]
+    } else if let Ok(spec) = std::env::var("STEREO_GT_SPARSE_VARIANTS") {
+        // "key=value,key=value;..." with keys edge (px or none), half, peak, claim, score, win, lr.
+        let mut v = Vec::new();
+        for item in spec.split(';').filter(|s| !s.is_empty()) {
+            let mut sp = d.clone();
+            for kv in item.split(',') {
+                let (k, val) = kv.split_once('=').ok_or("variant: key=value")?;
+                let f = || val.parse::<f32>();
+                match k {
+                    "edge" => sp.edge_max_diff = if val == "none" { None } else { Some(f()?) },
+                    "half" => sp.min_half_score = Some(f()?),
+                    "peak" => sp.max_peak_ratio = Some(f()?),
+                    "claim" => sp.max_claim_ratio = Some(f()?),
+                    "score" => sp.min_refined_score = f()?,
+                    "win" => sp.win_size = val.parse()?,
+                    "lr" => sp.lr_max_diff = val.parse()?,
+                    _ => return Err(format!("variant: unknown key {k}").into()),
+                }
+            }
+            v.push((&*Box::leak(item.to_string().into_boxed_str()), sp));
+        }
+        v
     } else {
         vec![("defaults", d)]
     };

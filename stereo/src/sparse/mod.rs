@@ -8,6 +8,12 @@
 //!     left–right: the right window at p − (d*, 0) searched back in the left image finds d* ± lr_max_diff, else reject
 //!     sub-pixel: 1-D Lucas–Kanade from d* (refine.rs): L ≈ a·R(· − d) + b, Gaussian weights σ = r/2, bilinear R
 //!         -> d, and the weighted ZNCC s at d; reject when it diverges or s < min_refined_score
+//!     optional second-peak tests (default off): reject when the best local maximum of the forward scores more
+//!         than 1 px from d* exceeds max_peak_ratio · c(d*), or that of the left–right back scores exceeds
+//!         max_claim_ratio · (back score at d*) (another left column claims the right window nearly as well)
+//!     half-window test (min_half_score = Some(h)): the weighted ZNCC at d of the left, right, top and bottom
+//!         halves of the window (centre line included, each re-centred): reject when one is < h (a half without
+//!         texture is not judged)
 //!     depth-edge check (edge_max_diff = Some(t)): the same search + refinement d(o) for windows centred at the 8
 //!         points p + o, o in (±r, 0), (0, ±r), ±(k, k), ±(k, −k) (k = round(r/√2)); a window answers when it fits,
 //!         is not flat, scores >= min_score and its refinement converges. For each opposite pair (o, −o):
@@ -21,7 +27,9 @@
 //! stronger-textured side (usually the occluding contour), while the point itself may lie on the other; windows
 //! shifted off the point see each side more than the centred one does, and one side of the pair jumps, so such
 //! points are rejected instead of returned with the wrong surface's disparity; the pair test lets slanted surfaces
-//! through.
+//! through. The half-window test catches what the shifted windows miss right at an occlusion boundary: the window
+//! as a whole still scores well (the dominant side matches), but the half lying on the other surface (or on
+//! pixels the right camera does not see) does not.
 //!
 //! Accuracy (the `stereo_gt` example, README; counted over the accepted points): Middlebury motorcycle, 831 GFTT
 //! corners with ground truth: 448 accepted (53.9 %), median error 0.085 px, 2.46 % off by > 1 px (the goal
@@ -57,6 +65,15 @@ pub struct SparseParams {
     /// shifted off it (second difference of an opposite pair, or difference when one side has no answer; see the
     /// module doc); `None` disables the check. Default `Some(1.0)`.
     pub edge_max_diff: Option<f32>,
+    /// Half-window test: smallest weighted ZNCC allowed, at the refined disparity, of each of the four half windows
+    /// (left, right, top, bottom; a textureless half is not judged); `None` disables it. Default `Some(0.8)`.
+    pub min_half_score: Option<f32>,
+    /// Second-peak test on the forward integer scores: reject when the best local maximum more than 1 px from the
+    /// winner exceeds this ratio of the winner's score; `None` disables it. Default `None`.
+    pub max_peak_ratio: Option<f32>,
+    /// Uniqueness along the row: the same test on the left–right check's back scores (the right window also
+    /// matches another left column nearly as well); `None` disables it. Default `None`.
+    pub max_claim_ratio: Option<f32>,
 }
 
 impl Default for SparseParams {
@@ -69,6 +86,9 @@ impl Default for SparseParams {
             lr_max_diff: 1,
             min_refined_score: 0.9,
             edge_max_diff: Some(1.0),
+            min_half_score: Some(0.8),
+            max_peak_ratio: None,
+            max_claim_ratio: None,
         }
     }
 }
@@ -108,6 +128,15 @@ fn check_params(p: &SparseParams) -> Result<()> {
         && !(t.is_finite() && t > 0.0)
     {
         return Err(invalid("edge_max_diff", t.to_string(), "must be finite and > 0"));
+    }
+    for (name, v) in
+        [("min_half_score", p.min_half_score), ("max_peak_ratio", p.max_peak_ratio), ("max_claim_ratio", p.max_claim_ratio)]
+    {
+        if let Some(t) = v
+            && !t.is_finite()
+        {
+            return Err(invalid(name, t.to_string(), "must be finite"));
+        }
     }
     Ok(())
 }
@@ -181,24 +210,25 @@ impl<'a> Matcher<'a> {
 
     /// Integer search + refinement at (x, y) without the left–right and edge checks: `(d, refined score, integer
     /// scores, integer winner)`.
-    fn disparity_at(&self, x: f64, y: f64, tpl: &mut Vec<f32>) -> Option<(f64, f64, Vec<f32>, i32)> {
+    fn disparity_at(&self, x: f64, y: f64, tpl: &mut Vec<f32>) -> Option<(refine::Refined, Vec<f32>, i32)> {
         let (xi, yi) = (x.round() as i64, y.round() as i64);
         let (d_int, scores) = search::best_integer(&self.left, &self.right, (xi, yi), self.r, self.range(), tpl)?;
         if scores[(d_int - self.p.min_disparity) as usize] < self.p.min_score {
             return None;
         }
-        let (d, s) = refine::refine(&self.left, &self.right, (x, y), f64::from(d_int), self.r, &self.wts)?;
-        Some((d, s, scores, d_int))
+        let rf = refine::refine(&self.left, &self.right, (x, y), f64::from(d_int), self.r, &self.wts)?;
+        Some((rf, scores, d_int))
     }
 
     fn match_one(&self, x: f64, y: f64) -> SparseMatch {
         let rejected = SparseMatch { disparity: None, confidence: 0.0 };
         let mut tpl = Vec::new();
-        let Some((d, s, scores, d_int)) = self.disparity_at(x, y, &mut tpl) else {
+        let Some((rf, scores, d_int)) = self.disparity_at(x, y, &mut tpl) else {
             return rejected;
         };
+        let (d, s) = (rf.d, rf.score);
         let (xi, yi) = (x.round() as i64, y.round() as i64);
-        if !search::left_right_ok(
+        let Some(back) = search::left_right_ok(
             &self.left,
             &self.right,
             (xi, yi),
@@ -207,10 +237,27 @@ impl<'a> Matcher<'a> {
             self.range(),
             self.p.lr_max_diff,
             &mut tpl,
-        ) {
+        ) else {
+            return rejected;
+        };
+        if s < f64::from(self.p.min_refined_score) {
             return rejected;
         }
-        if s < f64::from(self.p.min_refined_score) {
+        let bi = (d_int - self.p.min_disparity) as usize;
+        let best = scores[bi];
+        if let Some(t) = self.p.max_peak_ratio
+            && search::second_peak(&scores, bi) > t * best
+        {
+            return rejected;
+        }
+        if let Some(t) = self.p.max_claim_ratio
+            && search::second_peak(&back, bi) > t * back[bi]
+        {
+            return rejected;
+        }
+        if let Some(t) = self.p.min_half_score
+            && rf.halves.iter().any(|&h| h < f64::from(t))
+        {
             return rejected;
         }
         if let Some(t) = self.p.edge_max_diff {
@@ -220,7 +267,7 @@ impl<'a> Matcher<'a> {
             let shifted: Vec<Option<f64>> = self
                 .offsets
                 .iter()
-                .map(|&(ox, oy)| self.disparity_at(x + ox as f64, y + oy as f64, &mut tpl).map(|v| v.0))
+                .map(|&(ox, oy)| self.disparity_at(x + ox as f64, y + oy as f64, &mut tpl).map(|v| v.0.d))
                 .collect();
             for pair in shifted.chunks(2) {
                 let bad = match (pair[0], pair[1]) {
@@ -233,8 +280,6 @@ impl<'a> Matcher<'a> {
                 }
             }
         }
-        let bi = (d_int - self.p.min_disparity) as usize;
-        let best = scores[bi];
         let second = scores
             .iter()
             .enumerate()

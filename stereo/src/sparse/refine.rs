@@ -75,8 +75,8 @@ fn centre(v: &mut [f64], w: &[f64]) {
     }
 }
 
-/// Refines the disparity of the left point (x, y) (sub-pixel) from the integer `d0`; returns `(d, score)` with the
-/// weighted ZNCC `score` at the final `d`, or `None` when a window leaves its image, has no texture, correlates
+/// Refines the disparity of the left point (x, y) (sub-pixel) from the integer `d0`; returns the disparity, the
+/// weighted ZNCC at the final `d` and that of the four half windows, or `None` when a window leaves its image, has no texture, correlates
 /// negatively, or the iteration diverges or does not converge.
 pub(super) fn refine(
     left: &ImageView<'_, u8>,
@@ -85,7 +85,7 @@ pub(super) fn refine(
     d0: f64,
     r: usize,
     wts: &[f64],
-) -> Option<(f64, f64)> {
+) -> Option<Refined> {
     let (w, h) = left.size();
     let rf = r as f64;
     if x - rf < 0.0 || y - rf < 0.0 || x + rf > (w - 1) as f64 || y + rf > (h - 1) as f64 {
@@ -167,5 +167,50 @@ pub(super) fn refine(
         lr += k * l * r;
         rr += k * r * r;
     }
-    (rr > 1e-9).then(|| (d, lr / (ll * rr).sqrt()))
+    if rr <= 1e-9 {
+        return None;
+    }
+    // Half windows: columns i <= 0, i >= 0, rows j <= 0, j >= 0 (relative to the centre).
+    let halves = [
+        half_zncc(&lw, &rw, wts, side, |i, _| i <= r),
+        half_zncc(&lw, &rw, wts, side, |i, _| i >= r),
+        half_zncc(&lw, &rw, wts, side, |_, j| j <= r),
+        half_zncc(&lw, &rw, wts, side, |_, j| j >= r),
+    ];
+    Some(Refined { d, score: lr / (ll * rr).sqrt(), halves })
+}
+
+/// The result of [`refine`].
+pub(super) struct Refined {
+    /// Refined disparity.
+    pub d: f64,
+    /// Weighted ZNCC of the whole window at `d`.
+    pub score: f64,
+    /// Weighted ZNCC at `d` of the left, right, top and bottom half windows (centre line included); NaN for a
+    /// half without texture in either image.
+    pub halves: [f64; 4],
+}
+
+/// Weighted ZNCC over the window samples (column i, row j) that `keep` selects, each side re-centred on its own
+/// weighted mean; NaN when either side is flat there.
+fn half_zncc(l: &[f64], r: &[f64], w: &[f64], side: usize, keep: impl Fn(usize, usize) -> bool) -> f64 {
+    let (mut sw, mut sl, mut sr, mut sll, mut srr, mut slr) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for j in 0..side {
+        for i in 0..side {
+            if !keep(i, j) {
+                continue;
+            }
+            let k = j * side + i;
+            let (a, b, q) = (l[k], r[k], w[k]);
+            sw += q;
+            sl += q * a;
+            sr += q * b;
+            sll += q * a * a;
+            srr += q * b * b;
+            slr += q * a * b;
+        }
+    }
+    let (ml, mr) = (sl / sw, sr / sw);
+    let (cll, crr, clr) = (sll / sw - ml * ml, srr / sw - mr * mr, slr / sw - ml * mr);
+    if cll <= 1e-6 || crr <= 1e-6 { f64::NAN } else { clr / (cll * crr).sqrt() }
 }

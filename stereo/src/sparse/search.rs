@@ -121,7 +121,8 @@ pub(super) fn best_integer(
     argmax(&scores).map(|i| (range.0 + i as i32, scores))
 }
 
-/// Left–right check: the right window at (x − d, y) searched back in the left image must find d within `max_diff`.
+/// Left–right check: the right window at (x − d, y) searched back in the left image must find d within `max_diff`;
+/// returns the back scores over lo..=hi when it does.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn left_right_ok(
     left: &ImageView<'_, u8>,
@@ -132,12 +133,28 @@ pub(super) fn left_right_ok(
     range: (i32, i32),
     max_diff: i32,
     tpl: &mut Vec<f32>,
-) -> bool {
+) -> Option<Vec<f32>> {
     let xr = x - i64::from(d);
     // The forward scan only scored right windows that fit, so this one fits.
     if !window(right, xr as usize, y as usize, r, tpl) {
-        return false;
+        return None;
     }
     let back = scan(left, tpl, xr, y as usize, r, range, -1);
-    argmax(&back).is_some_and(|j| (range.0 + j as i32 - d).abs() <= max_diff)
+    argmax(&back).is_some_and(|j| (range.0 + j as i32 - d).abs() <= max_diff).then_some(back)
+}
+
+/// The largest local maximum of `v` more than one step away from index `bi` (`NEG_INFINITY` when none): the
+/// runner-up peak of a score curve, not a shoulder of the winning one.
+pub(super) fn second_peak(v: &[f32], bi: usize) -> f32 {
+    let mut best = f32::NEG_INFINITY;
+    for (j, &s) in v.iter().enumerate() {
+        if j.abs_diff(bi) <= 1 || !s.is_finite() {
+            continue;
+        }
+        let below = |k: Option<usize>| k.and_then(|k| v.get(k)).is_none_or(|&t| t <= s);
+        if below(j.checked_sub(1)) && below(Some(j + 1)) {
+            best = best.max(s);
+        }
+    }
+    best
 }

@@ -149,16 +149,21 @@ fn rejects_points_on_a_depth_edge() {
     let m = match_points(l.view(), r.view(), &[[40.0, 20.0], [110.0, 20.0]], &p).unwrap();
     assert!((m[0].disparity.unwrap() - 16.0).abs() <= 0.02, "{m:?}");
     assert!((m[1].disparity.unwrap() - 6.0).abs() <= 0.02, "{m:?}");
-    // Next to the edge, windows straddle two disparities. Without the edge check some far points get the near
-    // surface's disparity; with it, every point returned is within 1 px of its own surface.
+    // Next to the edge, windows straddle two disparities. Without the edge check and the half-window test some far
+    // points get the near surface's disparity; with them, every point returned is within 1 px of its own surface.
     let near_edge: Vec<[f32; 2]> = (66..=76).map(|x| [x as f32, 20.0]).collect();
     let wrong = |p: &SparseParams| {
         let m = match_points(l.view(), r.view(), &near_edge, p).unwrap();
         eprintln!("{m:?}");
         near_edge.iter().zip(&m).filter(|(pt, mm)| mm.disparity.is_some_and(|d| (d - truth(pt[0])).abs() > 1.0)).count()
     };
-    let loose = SparseParams { edge_max_diff: None, ..p.clone() };
-    assert!(wrong(&loose) > 0, "the case does not exercise the check");
+    let loose = SparseParams { edge_max_diff: None, min_half_score: None, ..p.clone() };
+    assert!(wrong(&loose) > 0, "the case does not exercise the checks");
+    let half_only = SparseParams { edge_max_diff: None, ..p.clone() };
+    let edge_only = SparseParams { min_half_score: None, ..p.clone() };
+    // Each check alone already removes them here (measured: 1 wrong point without either, 0 with each).
+    assert_eq!(wrong(&half_only), 0, "half-window test alone");
+    assert_eq!(wrong(&edge_only), 0, "depth-edge check alone");
     assert_eq!(wrong(&p), 0);
 }
 
@@ -200,6 +205,9 @@ fn bad_input_is_an_error() {
         SparseParams { min_refined_score: f32::INFINITY, ..d.clone() },
         SparseParams { edge_max_diff: Some(0.0), ..d.clone() },
         SparseParams { edge_max_diff: Some(f32::NAN), ..d.clone() },
+        SparseParams { min_half_score: Some(f32::NAN), ..d.clone() },
+        SparseParams { max_peak_ratio: Some(f32::INFINITY), ..d.clone() },
+        SparseParams { max_claim_ratio: Some(f32::NEG_INFINITY), ..d.clone() },
     ] {
         assert!(match_points(l.view(), r.view(), &[[30.0, 15.0]], &bad).is_err(), "{bad:?}");
     }
