@@ -6,7 +6,9 @@
 //! ```
 //! Dense: among pixels with finite GT and a valid disparity, the share off by > 1 px and > 2 px. Sparse: GFTT
 //! corners (cv2.goodFeaturesToTrack(1000, 0.01, 7)) with finite GT at the rounded pixel; median |error| and the
-//! share off by > 1 px among the points the matcher accepted.
+//! share off by > 1 px among the points the matcher accepted. `STEREO_GT_SPARSE_SWEEP=1` adds a fixed list of
+//! sparse variants, `STEREO_GT_SPARSE_VARIANTS='edge=2,half=0.9;peak=0.9'` runs the given ones instead, and
+//! `STEREO_GT_SPARSE_DUMP=PREFIX` writes one file per variant with a line per point.
 
 use peregrine_kernels::Image;
 use peregrine_kernels::io;
@@ -42,6 +44,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let variants: Vec<(&str, SparseParams)> = if std::env::var_os("STEREO_GT_SPARSE_SWEEP").is_some() {
         vec![
             ("defaults", d.clone()),
+            ("no half-window test", SparseParams { min_half_score: None, ..d.clone() }),
+            ("half-window test 0.9", SparseParams { min_half_score: Some(0.9), ..d.clone() }),
             ("no edge check", SparseParams { edge_max_diff: None, ..d.clone() }),
             ("edge check 0.5 px", SparseParams { edge_max_diff: Some(0.5), ..d.clone() }),
             ("edge check 2 px", SparseParams { edge_max_diff: Some(2.0), ..d.clone() }),
@@ -55,7 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ("window 15", SparseParams { win_size: 15, ..d.clone() }),
         ]
     } else if let Ok(spec) = std::env::var("STEREO_GT_SPARSE_VARIANTS") {
-        // "key=value,key=value;..." with keys edge (px or none), half, peak, claim, score, win, lr.
+        // "key=value,key=value;..." with keys edge (px or none), half (or none), peak, claim, score, win, lr.
         let mut v = Vec::new();
         for item in spec.split(';').filter(|s| !s.is_empty()) {
             let mut sp = d.clone();
@@ -64,7 +68,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let f = || val.parse::<f32>();
                 match k {
                     "edge" => sp.edge_max_diff = if val == "none" { None } else { Some(f()?) },
-                    "half" => sp.min_half_score = Some(f()?),
+                    "half" => sp.min_half_score = if val == "none" { None } else { Some(f()?) },
                     "peak" => sp.max_peak_ratio = Some(f()?),
                     "claim" => sp.max_claim_ratio = Some(f()?),
                     "score" => sp.min_refined_score = f()?,

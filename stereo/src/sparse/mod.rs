@@ -32,9 +32,10 @@
 //! pixels the right camera does not see) does not.
 //!
 //! Accuracy (the `stereo_gt` example, README; counted over the accepted points): Middlebury motorcycle, 831 GFTT
-//! corners with ground truth: 448 accepted (53.9 %), median error 0.085 px, 2.46 % off by > 1 px (the goal
-//! is ≤ 0.1 px and ≤ 2 %: the median is met, the outlier share is not); synthetic pair with exact disparity:
-//! 785 of 1000 (78.5 %), 0.023 px, 0.25 %. Unit-test bounds: 0.02 px on exact sub-pixel shifts (tests.rs).
+//! corners with ground truth: 442 accepted (53.2 %), median error 0.084 px, 1.58 % off by > 1 px, 0.45 % by > 2 px
+//! (the goal is ≤ 0.1 px and ≤ 2 %: both met; without the half-window test 448, 0.085 px, 2.46 %);
+//! synthetic pair with exact disparity: 784 of 1000 (78.4 %), 0.023 px, 0.13 %. Unit-test bounds: 0.02 px on
+//! exact sub-pixel shifts (tests.rs).
 
 mod refine;
 mod search;
