@@ -130,9 +130,11 @@ fn check_params(p: &SparseParams) -> Result<()> {
     {
         return Err(invalid("edge_max_diff", t.to_string(), "must be finite and > 0"));
     }
-    for (name, v) in
-        [("min_half_score", p.min_half_score), ("max_peak_ratio", p.max_peak_ratio), ("max_claim_ratio", p.max_claim_ratio)]
-    {
+    for (name, v) in [
+        ("min_half_score", p.min_half_score),
+        ("max_peak_ratio", p.max_peak_ratio),
+        ("max_claim_ratio", p.max_claim_ratio),
+    ] {
         if let Some(t) = v
             && !t.is_finite()
         {
