@@ -10,6 +10,8 @@
 //!         until |δ| < 1e-3 px or 20 steps; fail when d leaves d0 ± 1.5, the window leaves the image, or no
 //!         convergence
 //! score   weighted ZNCC of L and R(· − d) at the final d
+//! halves  the same weighted ZNCC over the left, right, top and bottom half windows (centre line included), each
+//!         re-centred on its own weighted means (NaN for a half without texture)
 //! ```
 //! Solving for (d, a, b) jointly oscillates where the window cannot be fitted exactly (a slanted surface, a
 //! rough texture): the gain absorbs part of the misalignment at each step. With a and b at their optimum for the
