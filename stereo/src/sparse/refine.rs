@@ -26,19 +26,11 @@ const STEP_TOL: f64 = 1e-3;
 /// Gauss–Newton steps at most.
 const MAX_STEPS: usize = 20;
 
-/// Bilinear sample of `img` at (u, v); the caller guarantees 0 ≤ u ≤ w − 1 and 0 ≤ v ≤ h − 1.
+/// Bilinear sample of `img` at (u, v); the caller guarantees 0 ≤ u ≤ w − 1 and 0 ≤ v ≤ h − 1 (the value part of
+/// [`bilinear_dx`], whose clamped right column makes u = w − 1 valid for the value).
 #[inline]
 fn bilinear(img: &ImageView<'_, u8>, u: f64, v: f64) -> f64 {
-    let (x0, y0) = (u.floor(), v.floor());
-    let (fx, fy) = (u - x0, v - y0);
-    let (x0, y0) = (x0 as usize, y0 as usize);
-    let x1 = (x0 + 1).min(img.width() - 1);
-    let y1 = (y0 + 1).min(img.height() - 1);
-    let r0 = img.row(y0);
-    let r1 = img.row(y1);
-    let top = f64::from(r0[x0]) + fx * (f64::from(r0[x1]) - f64::from(r0[x0]));
-    let bot = f64::from(r1[x0]) + fx * (f64::from(r1[x1]) - f64::from(r1[x0]));
-    top + fy * (bot - top)
+    bilinear_dx(img, u, v).0
 }
 
 /// Bilinear sample of `img` at (u, v) and its exact derivative along x (that of the interpolant, constant between
