@@ -496,7 +496,7 @@ fn pick_two_pass(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
 /// Images of at least this many pixels take the one-pass [`pair_taps`]; smaller ones too when the vertical taps
 /// are adds (|k| ≤ 2), else the two-pass kernels. Measured (medians of interleaved runs, native build): at
 /// 1920×1080, where input and output (3 bytes a pixel) stream through L3, one pass is 13 % faster for Sobel and
-/// Scharr; at 640×480 (cache resident) one pass equals the two-pass Sobel but is 4–9 % slower for Scharr, whose
+/// Scharr; at 640×480 (cache resident) one pass equals the two-pass Sobel but is 7–9 % slower for Scharr, whose
 /// vertical taps are multiplies that one pass repeats per horizontal shift. The cut sits where 3 bytes a pixel
 /// pass this machine's 2 MB L2 with margin.
 const ONE_PASS_MIN_PIXELS: usize = 1 << 20;
@@ -518,35 +518,33 @@ pub(crate) fn filter_u8_i16(
     let one_pass = w * h >= ONE_PASS_MIN_PIXELS || ky.iter().all(|k| k.abs() <= 2);
     if let (None, Some(pair), true) = (post, pick(ky, kx), one_pass) {
         let e = Edge::new(kx, ky, border, vconst, delta, w);
-        return vfirst::run_pairs(src, ky.len(), border, cval, |_: &mut (), lines: &[&[u8]], o0, o1| {
-            pair(&e, lines, o0, o1)
-        });
+        return vfirst::run_pairs(src, ky.len(), border, cval, |lines: &[&[u8]], o0, o1| pair(&e, lines, o0, o1));
     }
     if let (None, Some((vp, hp))) = (post, pick_two_pass(ky, kx)) {
-        let done = w / L * L;
-        return vfirst::run_pairs(
+        return vfirst::run_pairs_two_pass(
             src,
             ky.len(),
+            lo,
+            hi,
             border,
             cval,
-            |t: &mut [Vec<i16>; 2],
-             lines: &[&[u8]],
-             o0: &mut [MaybeUninit<i16>],
-             o1: Option<&mut [MaybeUninit<i16>]>| {
-                let [t0, t1] = t;
-                t0.resize(w + lo + hi, 0);
-                t1.resize(w + lo + hi, 0);
-                let two = o1.is_some();
-                vp(lines, &mut t0[lo..lo + done], two.then_some(&mut t1[lo..lo + done]));
-                for (t, o, l) in std::iter::once((t0, o0, lines)).chain(o1.map(|o| (t1, o, &lines[1..]))) {
-                    for x in done..w {
-                        t[lo + x] = fold(ky, sy, 0, |j| i16::from(l[j][x]));
+            vconst,
+            |lines: &[&[u8]], o0: &mut [i16], mut o1: Option<&mut [i16]>| {
+                let n = o0.len();
+                let done = n / L * L;
+                vp(lines, &mut o0[..done], o1.as_deref_mut().map(|o| &mut o[..done]));
+                for x in done..n {
+                    o0[x] = fold(ky, sy, 0, |j| i16::from(lines[j][x]));
+                    if let Some(o1) = o1.as_deref_mut() {
+                        o1[x] = fold(ky, sy, 0, |j| i16::from(lines[j + 1][x]));
                     }
-                    vfirst::border_cols(t, w, lo, hi, border, vconst);
-                    hp(delta, t, &mut o[..done]);
-                    for x in done..w {
-                        o[x] = MaybeUninit::new(fold(kx, sx, delta, |i| t[x + i]));
-                    }
+                }
+            },
+            |t: &[i16], out: &mut [MaybeUninit<i16>]| {
+                let done = out.len() / L * L;
+                hp(delta, t, &mut out[..done]);
+                for x in done..out.len() {
+                    out[x] = MaybeUninit::new(fold(kx, sx, delta, |i| t[x + i]));
                 }
             },
         );

@@ -116,7 +116,7 @@ where
 
 /// Fills the `lo` + `hi` border columns of a vertical-pass row `tmp` (`tmp.len() == w + lo + hi`).
 #[inline(always)]
-pub(crate) fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize, border: Border, vconst: B) {
+fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize, border: Border, vconst: B) {
     for i in 0..lo {
         tmp[i] = border.index(i as isize - lo as isize, w).map_or(vconst, |s| tmp[lo + s]);
     }
@@ -125,16 +125,14 @@ pub(crate) fn border_cols<B: Copy>(tmp: &mut [B], w: usize, lo: usize, hi: usize
     }
 }
 
-/// Two output rows a step, each pair from the source lines directly: `pair(scratch, lines, out0, out1)` (`scratch`:
-/// one `P::default()` per band) writes every
+/// Two output rows a step, each pair from the source lines directly: `pair(lines, out0, out1)` writes every
 /// element of `out0` from `lines[..ky_len]` and, when `out1` is given, of `out1` from `lines[1..]` (the last row of
 /// an odd band comes alone, `lines` then holds `ky_len` lines). The pair shares the loads of its common lines.
-pub(crate) fn run_pairs<S, U, P, F>(src: ImageView<'_, S>, ky_len: usize, border: Border, cval: S, pair: F) -> Image<U>
+pub(crate) fn run_pairs<S, U, F>(src: ImageView<'_, S>, ky_len: usize, border: Border, cval: S, pair: F) -> Image<U>
 where
     S: Pixel,
     U: Pixel,
-    P: Default,
-    F: Fn(&mut P, &[&[S]], &mut [MaybeUninit<U>], Option<&mut [MaybeUninit<U>]>) + Sync + Send,
+    F: Fn(&[&[S]], &mut [MaybeUninit<U>], Option<&mut [MaybeUninit<U>]>) + Sync + Send,
 {
     let (w, h) = src.size();
     let anchor = (ky_len / 2) as isize;
@@ -145,7 +143,6 @@ where
     let mut v: Vec<U> = Vec::with_capacity(n);
     par::row_bands(&mut v.spare_capacity_mut()[..n], w, |rows, band| {
         let mut lines: Vec<&[S]> = Vec::with_capacity(ky_len + 1);
-        let mut scratch = P::default();
         let y0 = rows.start;
         for y in rows.clone().step_by(2) {
             let two = y + 1 < rows.end;
@@ -153,12 +150,75 @@ where
             lines.extend((0..ky_len + usize::from(two)).map(|j| line(y as isize + j as isize - anchor)));
             let r = (y - y0) * w;
             let (o0, o1) = band[r..].split_at_mut(w);
-            pair(&mut scratch, &lines, o0, two.then(|| &mut o1[..w]));
+            pair(&lines, o0, two.then(|| &mut o1[..w]));
         }
     });
     if n > 0 {
         // SAFETY: as in `build_rows_uninit`: `row_bands` hands out every row 0..height once, the loop above visits
         // every row of its band (pairs `y`, `y + 1`, the last row alone when the band is odd), and `pair` writes
+        // every element of each row it is given (the callers' contract, checked by their tests against the oracles).
+        unsafe { v.set_len(n) };
+    }
+    Image::from_vec(w, h, v).expect("buffer holds width × height elements")
+}
+
+/// Like [`run`], two output rows a step so that their vertical passes share source loads: the two-pass form of
+/// [`run_pairs`], kept for cache-resident images (see `deriv_vf::ONE_PASS_MIN_PIXELS`; as a `run_pairs` closure
+/// with per-band scratch it measured 7 % slower on the 640×480 Scharr).
+///
+/// * `vpass2(lines, out0, out1)`: from the `ky_len + 1` source lines, `out0[x]` from `lines[..ky_len]` and, when
+///   `out1` is given, `out1[x]` from `lines[1..]` (the last row of an odd band comes alone, `lines` then holds
+///   `ky_len` lines).
+/// * `hpass` as in [`run`].
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_pairs_two_pass<S, B, U, V, H>(
+    src: ImageView<'_, S>,
+    ky_len: usize,
+    lo: usize,
+    hi: usize,
+    border: Border,
+    cval: S,
+    vconst: B,
+    vpass2: V,
+    hpass: H,
+) -> Image<U>
+where
+    S: Pixel,
+    B: Copy + Default + Send + Sync,
+    U: Pixel,
+    V: Fn(&[&[S]], &mut [B], Option<&mut [B]>) + Sync + Send,
+    H: Fn(&[B], &mut [MaybeUninit<U>]) + Sync + Send,
+{
+    let (w, h) = src.size();
+    let anchor = (ky_len / 2) as isize;
+    let crow = vec![cval; w];
+    let crow = &crow[..];
+    let line = |p: isize| border.index(p, h).map_or(crow, |r| src.row(r));
+    let n = w * h;
+    let mut v: Vec<U> = Vec::with_capacity(n);
+    par::row_bands(&mut v.spare_capacity_mut()[..n], w, |rows, band| {
+        let mut t0 = vec![B::default(); w + lo + hi];
+        let mut t1 = vec![B::default(); w + lo + hi];
+        let mut lines: Vec<&[S]> = Vec::with_capacity(ky_len + 1);
+        let y0 = rows.start;
+        for y in rows.clone().step_by(2) {
+            let two = y + 1 < rows.end;
+            lines.clear();
+            lines.extend((0..ky_len + usize::from(two)).map(|j| line(y as isize + j as isize - anchor)));
+            let (a, b) = (&mut t0[lo..lo + w], &mut t1[lo..lo + w]);
+            vpass2(&lines, a, two.then_some(b));
+            let r = (y - y0) * w;
+            border_cols(&mut t0, w, lo, hi, border, vconst);
+            hpass(&t0, &mut band[r..r + w]);
+            if two {
+                border_cols(&mut t1, w, lo, hi, border, vconst);
+                hpass(&t1, &mut band[r + w..r + 2 * w]);
+            }
+        }
+    });
+    if n > 0 {
+        // SAFETY: as in `build_rows_uninit`: `row_bands` hands out every row 0..height once, the loop above visits
+        // every row of its band (pairs `y`, `y + 1`, the last row alone when the band is odd), and `hpass` writes
         // every element of each row it is given (the callers' contract, checked by their tests against the oracles).
         unsafe { v.set_len(n) };
     }
