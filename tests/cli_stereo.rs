@@ -13,13 +13,14 @@ fn fixture(name: &str) -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/inputs").join(name).display().to_string()
 }
 
-fn tmp() -> PathBuf {
-    cli_support::tmp("cli-stereo", "t")
+/// A fresh scratch folder per test (`cli_support::tmp` empties it, so tests running in parallel need their own).
+fn tmp(name: &str) -> PathBuf {
+    cli_support::tmp("cli-stereo", name)
 }
 
 #[test]
 fn dense_matchers_write_opencv_maps() {
-    let d = tmp();
+    let d = tmp("dense_matchers_write_opencv_maps");
     let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
     for (algo, block) in [("bm", "15"), ("sgbm", "5"), ("sgbm-3way", "5")] {
         let out = d.join(format!("{algo}.npy")).display().to_string();
@@ -55,7 +56,7 @@ fn dense_matchers_write_opencv_maps() {
 #[test]
 fn sparse_mode_prints_one_row_per_point() {
     // Corners of the real pair; a point outside the image gets no disparity (null), never an error.
-    let d = tmp();
+    let d = tmp("sparse_mode_prints_one_row_per_point");
     let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
     let pts = d.join("pts.json");
     let corners = run(&["corners", &l, "--max-corners", "60"]);
@@ -81,7 +82,7 @@ fn sparse_mode_prints_one_row_per_point() {
 #[test]
 fn bad_stereo_parameters_are_one_line() {
     let (l, r) = (fixture("moto_pair_left_256x192.png"), fixture("moto_pair_right_256x192.png"));
-    let out = tmp().join("x.npy").display().to_string();
+    let out = tmp("bad_stereo_parameters_are_one_line").join("x.npy").display().to_string();
     for args in [
         vec!["--num-disparities", "20"],
         vec!["--block-size", "4"],
