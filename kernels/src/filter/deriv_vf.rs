@@ -472,6 +472,34 @@ fn vpass2_taps<K: Taps, const N: usize>(lines: &[&[u8]], o0: &mut [i16], o1: Opt
     }
 }
 
+/// [`vpass2_taps`] for `[A, B, A]` with the products as multiplies (`vpmullw`): the constants are hidden from the
+/// optimizer, which would otherwise expand `3·v` and `10·v` into shift-and-add chains (five vector ops a row where
+/// the multiplies take two) on the two ports that also widen the loads.
+#[inline(never)]
+fn vpass2_sym3_mul<const A: i16, const B: i16>(lines: &[&[u8]], o0: &mut [i16], o1: Option<&mut [i16]>) {
+    let n = o0.len();
+    let (ka, kb) = (std::hint::black_box(i16x32::splat(A)), std::hint::black_box(i16x32::splat(B)));
+    let a: [&[u8]; 3] = std::array::from_fn(|j| &lines[j][..n]);
+    match o1 {
+        Some(o1) => {
+            let d = &lines[3][..n];
+            let o1 = &mut o1[..n];
+            for (c, (p, q)) in o0.chunks_exact_mut(L).zip(o1.chunks_exact_mut(L)).enumerate() {
+                let x = c * L;
+                let (r0, r1, r2, r3) = (ld8(a[0], x), ld8(a[1], x), ld8(a[2], x), ld8(d, x));
+                p.copy_from_slice(&((r0 + r2) * ka + r1 * kb).to_array());
+                q.copy_from_slice(&((r1 + r3) * ka + r2 * kb).to_array());
+            }
+        }
+        None => {
+            for (c, p) in o0.chunks_exact_mut(L).enumerate() {
+                let x = c * L;
+                p.copy_from_slice(&((ld8(a[0], x) + ld8(a[2], x)) * ka + ld8(a[1], x) * kb).to_array());
+            }
+        }
+    }
+}
+
 /// The two-pass kernels (vertical pass of a row pair into intermediate rows, then the horizontal pass of each)
 /// when both kernels are among the constant Sobel/Scharr taps.
 fn pick_two_pass(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
@@ -490,7 +518,11 @@ fn pick_two_pass(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
             f
         }};
     }
-    Some((taps_fn!(ky, vpass2_taps, VPass2), taps_fn!(kx, hpass_taps, HPass)))
+    let v: VPass2 = match ky {
+        [3, 10, 3] => vpass2_sym3_mul::<3, 10>,
+        _ => taps_fn!(ky, vpass2_taps, VPass2),
+    };
+    Some((v, taps_fn!(kx, hpass_taps, HPass)))
 }
 
 /// Images of at least this many pixels take the one-pass [`pair_taps`]; smaller ones too when the vertical taps

@@ -258,37 +258,67 @@ pub(crate) fn col_pass<O: Slot>(
     pass(level, k, sym, delta, &|j| rows.get(j), out);
 }
 
-/// The scalar row pass of a few border outputs: `pad[i] = r[at[i]]` (`cval` where `at[i]` is `None`), then the
-/// scalar oracle over `pad` (`at.len() == out.len() + k.len() − 1`), called directly so its line accessor inlines.
+/// The `lo` left and `hi` right border outputs of a row pass over the source row `r` (`w = r.len() >= L + lo + hi`),
+/// one vector each: a stack window of `L + lo + hi` padded values (`left[i]` / `right[i]` give the source column of
+/// position `i − lo` / `w + i`, `None` = `cval`) goes through the same folded pass as the interior, and the outputs
+/// that lie in the border are kept. The vector pass equals the scalar oracle bit for bit, so these are the values
+/// the scalar engine computes. Kernels longer than [`MAX_FAST_BORDER`] taps take the scalar path.
 #[inline]
 fn border_outputs(
     k: &[f32],
     sym: Symmetry,
-    at: &[Option<usize>],
+    left: &[Option<usize>],
+    right: &[Option<usize>],
     r: &[f32],
     cval: f32,
-    pad: &mut Vec<f32>,
-    out: &mut [f32],
+    buf: &mut [f32],
 ) {
-    engine::specialize!(border_outputs_n, k, sym, at, r, cval, pad, out)
+    engine::specialize!(border_outputs_n, k, sym, left, right, r, cval, buf)
 }
+
+/// Longest kernel whose border outputs use the stack window of [`border_outputs`].
+const MAX_FAST_BORDER: usize = 33;
 
 /// [`border_outputs`] with the kernel length a constant when `N > 0` (the tap loops unroll).
 #[inline(always)]
 fn border_outputs_n<const N: usize>(
     k: &[f32],
     sym: Symmetry,
-    at: &[Option<usize>],
+    left: &[Option<usize>],
+    right: &[Option<usize>],
     r: &[f32],
     cval: f32,
-    pad: &mut Vec<f32>,
-    out: &mut [f32],
+    buf: &mut [f32],
 ) {
     let k = engine::fixed::<_, N>(k);
-    pad.clear();
-    pad.extend(at.iter().map(|a| a.map_or(cval, |i| r[i])));
-    let (pad, n) = (&pad[..], out.len());
-    pass_scalar(k, sym, 0.0, &|i| &pad[i..i + n], out, 0);
+    let (n, w) = (k.len(), r.len());
+    let (lo, hi) = (n / 2, n - 1 - n / 2);
+    debug_assert!(left.len() == lo && right.len() == hi && buf.len() == w && w >= L + lo + hi);
+    let at = |a: &Option<usize>| a.map_or(cval, |i| r[i]);
+    if n > MAX_FAST_BORDER {
+        // Scalar outputs over a padded copy of the few positions they read.
+        let pad: Vec<f32> = left.iter().map(at).chain(r[..lo + hi].iter().copied()).collect();
+        pass_scalar(k, sym, 0.0, &|i| &pad[i..i + lo], &mut buf[..lo], 0);
+        let pad: Vec<f32> = r[w - hi - lo..].iter().copied().chain(right.iter().map(at)).collect();
+        pass_scalar(k, sym, 0.0, &|i| &pad[i..i + hi], &mut buf[w - hi..], 0);
+        return;
+    }
+    let mut pad = [0f32; L + MAX_FAST_BORDER - 1];
+    let mut out = [0f32; L];
+    // Outputs 0..L from positions −lo..L+hi.
+    for (p, a) in pad.iter_mut().zip(left) {
+        *p = at(a);
+    }
+    pad[lo..lo + L + hi].copy_from_slice(&r[..L + hi]);
+    engine::with_lines(n, |i| &pad[i..i + L], |lines| pass_wide_n::<N>(k, sym, 0.0, lines, &mut out));
+    buf[..lo].copy_from_slice(&out[..lo]);
+    // Outputs w−L..w from positions w−L−lo..w+hi.
+    pad[..L + lo].copy_from_slice(&r[w - L - lo..]);
+    for (p, a) in pad[L + lo..].iter_mut().zip(right) {
+        *p = at(a);
+    }
+    engine::with_lines(n, |i| &pad[i..i + L], |lines| pass_wide_n::<N>(k, sym, 0.0, lines, &mut out));
+    buf[w - hi..].copy_from_slice(&out[L - hi..]);
 }
 
 /// Per-band scratch of the f32 engine.
@@ -353,12 +383,12 @@ fn filter_f32_wide<'a, T: Pixel>(
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value() as f32;
     let in_place = w >= kx.len() + L;
-    // Where the small padded windows of the lo + hi border outputs read (positions −lo..lo+hi and
-    // w−hi−lo..w+hi; `None` = the constant): the same for every row, so computed once.
+    // The source columns of the border positions −lo..0 and w..w+hi (`None` = the constant): the same for every
+    // row, so computed once.
     let (left, right): (Vec<Option<usize>>, Vec<Option<usize>>) = if in_place {
         (
-            (0..2 * lo + hi).map(|i| border.index(i as isize - lo as isize, w)).collect(),
-            (0..lo + 2 * hi).map(|i| border.index((w - hi - lo + i) as isize, w)).collect(),
+            (0..lo).map(|i| border.index(i as isize - lo as isize, w)).collect(),
+            (0..hi).map(|i| border.index((w + i) as isize, w)).collect(),
         )
     } else {
         (Vec::new(), Vec::new())
@@ -366,8 +396,7 @@ fn filter_f32_wide<'a, T: Pixel>(
     let row = |s: &mut Scratch, y: Option<usize>, buf: &mut [f32]| match y.and_then(&f32_row) {
         Some(r) if in_place => {
             row_pass(SimdLevel::Wide, kx, sx, r, &mut buf[lo..w - hi]);
-            border_outputs(kx, sx, &left, r, cval, &mut s.pad, &mut buf[..lo]);
-            border_outputs(kx, sx, &right, r, cval, &mut s.pad, &mut buf[w - hi..]);
+            border_outputs(kx, sx, &left, &right, r, cval, buf);
         }
         _ => {
             engine::pad_row(&mut s.pad, y.map(|y| src.row(y)), w, lo, hi, border, cval, |v: T| v.to_f32());
@@ -421,13 +450,18 @@ mod tests {
     #[test]
     fn wide_engine_equals_scalar_oracle() {
         // Tolerance: exact (same f32 operations per output in both engines). Widths 1..=3·16+3 and a few wide
-        // ones, heights 1..=5, a strided offset view, every border, 1-, 3-, 4- and 5-tap kernels; the in-place
-        // f32 source path and the converted (u8) path; 3 threads equal 1 thread.
-        let kernels: [(&[f32], &[f32]); 4] = [
+        // ones, heights 1..=5, a strided offset view, every border, 1-, 3-, 4-, 5-, 13- and 37-tap kernels (the
+        // last two: the generic stack-window border outputs and the scalar ones beyond `MAX_FAST_BORDER`); the
+        // in-place f32 source path and the converted (u8) path; 3 threads equal 1 thread.
+        let k13: Vec<f32> = (0..13).map(|i| 1.0 / (1.0 + (i as f32 - 6.0).abs())).collect();
+        let k37: Vec<f32> = (0..37).map(|i| 0.3 / (1.0 + (i as f32 - 18.0).powi(2))).collect();
+        let kernels: [(&[f32], &[f32]); 6] = [
             (&[0.0625, 0.25, 0.375, 0.25, 0.0625], &[0.0625, 0.25, 0.375, 0.25, 0.0625]),
             (&[-1.0, 0.0, 1.0], &[0.25, 0.5, 0.25]),
             (&[0.1, 0.7, -0.3, 0.2], &[1.0]),
             (&[1.0], &[0.05, 0.2, 0.5, 0.2, 0.05]),
+            (&k13, &[0.25, 0.5, 0.25]),
+            (&k37, &[1.0]),
         ];
         let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(0.7)];
         let widths: Vec<usize> = (1..=3 * L + 3).chain([100, 129]).collect();
