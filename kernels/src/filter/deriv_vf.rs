@@ -186,17 +186,25 @@ fn hpass_taps<K: Taps, const N: usize>(delta: i16, t: &[i16], out: &mut [MaybeUn
 fn hpass_taps_d<K: Taps, const N: usize, const D: bool>(delta: i16, t: &[i16], out: &mut [MaybeUninit<i16>]) {
     let dv = i16x32::splat(delta);
     let n = out.len();
+    if n < L {
+        return;
+    }
     let taps: [&[i16]; N] = std::array::from_fn(|i| &t[i..i + n]);
-    for (c, o) in out.chunks_exact_mut(L).enumerate() {
-        let mut s = K::apply(|i| ld16(taps[i], c * L));
+    // Vector starts: 0, then the run aligned to the output's cache lines, then one vector ending at `n`
+    // (overlaps recompute equal values). Aligned stores never split a line.
+    let end = n - L;
+    let head = ((64 - out.as_ptr() as usize % 64) % 64) / 2;
+    let mut x = 0;
+    loop {
+        let mut s = K::apply(|i| ld16(taps[i], x));
         if D {
             s += dv;
         }
-        // One vector store (`copy_from_slice` or `array::map` here became calls to memcpy / map).
-        let o: &mut [MaybeUninit<i16>; L] = o.try_into().expect("32 lanes");
-        for (d, v) in o.iter_mut().zip(s.to_array()) {
-            d.write(v);
+        put_vec(out, x, s);
+        if x == end {
+            break;
         }
+        x = if x < head { head } else { x + L }.min(end);
     }
 }
 
