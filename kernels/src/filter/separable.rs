@@ -186,7 +186,11 @@ mod z512 {
         let n_out = out.len();
         assert!(k.len() == N && lines.len() == N && n_out >= L && lines.iter().all(|l| l.len() >= n_out));
         let c = N / 2;
-        let p: [*const f32; N] = std::array::from_fn(|i| lines[i].as_ptr());
+        // The line pointers one scalar load each: the optimizer otherwise gathers them with one masked vector load
+        // from the slice array the caller has just stored field by field, a load that store forwarding cannot
+        // serve, and every pass call stalled on it (measured: ~1/4 of a 160×120 f32 Gaussian).
+        // SAFETY: `lines[i]` is a valid, aligned, initialised `&[f32]`; a volatile read of it is a plain read.
+        let p: [*const f32; N] = std::array::from_fn(|i| unsafe { std::ptr::read_volatile(&lines[i]) }.as_ptr());
         let dst = Slot::f32_ptr(out);
         // SAFETY: AVX-512F is enabled for the whole build (the cfg above).
         let (kv, vinit): ([__m512; N], __m512) =
