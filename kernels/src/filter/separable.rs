@@ -454,17 +454,19 @@ mod tests {
     #[test]
     fn wide_engine_equals_scalar_oracle() {
         // Tolerance: exact (same f32 operations per output in both engines). Widths 1..=3·16+3 and a few wide
-        // ones, heights 1..=5, a strided offset view, every border, 1-, 3-, 4-, 5-, 13- and 37-tap kernels (the
-        // last two: the generic stack-window border outputs and the scalar ones beyond `MAX_FAST_BORDER`); the
+        // ones, heights 1..=5, a strided offset view, every border, 1-, 3-, 4-, 5-, 13-, 21- and 37-tap kernels
+        // (border outputs from the stack window up to `MAX_FAST_BORDER` taps, from scalar code beyond); the
         // in-place f32 source path and the converted (u8) path; 3 threads equal 1 thread.
         let k13: Vec<f32> = (0..13).map(|i| 1.0 / (1.0 + (i as f32 - 6.0).abs())).collect();
+        let k21: Vec<f32> = (0..21).map(|i| 0.5 / (1.0 + (i as f32 - 10.0).abs())).collect();
         let k37: Vec<f32> = (0..37).map(|i| 0.3 / (1.0 + (i as f32 - 18.0).powi(2))).collect();
-        let kernels: [(&[f32], &[f32]); 6] = [
+        let kernels: [(&[f32], &[f32]); 7] = [
             (&[0.0625, 0.25, 0.375, 0.25, 0.0625], &[0.0625, 0.25, 0.375, 0.25, 0.0625]),
             (&[-1.0, 0.0, 1.0], &[0.25, 0.5, 0.25]),
             (&[0.1, 0.7, -0.3, 0.2], &[1.0]),
             (&[1.0], &[0.05, 0.2, 0.5, 0.2, 0.05]),
             (&k13, &[0.25, 0.5, 0.25]),
+            (&k21, &[1.0]),
             (&k37, &[1.0]),
         ];
         let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(0.7)];
