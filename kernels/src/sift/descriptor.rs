@@ -30,10 +30,10 @@ const SCL_FCTR: f32 = 3.0;
 const MAG_THR: f32 = 0.2;
 const INT_DESCR_FCTR: f32 = 512.0;
 
-/// Scratch buffers reused between keypoints of one thread (also by the orientation histogram in `extrema.rs`,
-/// which uses the gradient, weight, orientation and magnitude buffers).
+/// The per-sample buffers of one descriptor window (also used by the orientation histogram in `extrema.rs`, which
+/// uses the gradient, weight, orientation and magnitude buffers).
 #[derive(Default)]
-pub(crate) struct Scratch {
+pub(crate) struct Samples {
     pub(super) x: Vec<f32>,
     pub(super) y: Vec<f32>,
     pub(super) rbin: Vec<f32>,
@@ -43,7 +43,7 @@ pub(crate) struct Scratch {
     pub(super) mag: Vec<f32>,
 }
 
-impl Scratch {
+impl Samples {
     /// Makes every buffer at least `n` long (never shrinks, never clears: callers overwrite what they read).
     pub(super) fn ensure(&mut self, n: usize) {
         for v in [&mut self.x, &mut self.y, &mut self.rbin, &mut self.cbin, &mut self.w, &mut self.ori, &mut self.mag] {
@@ -54,17 +54,135 @@ impl Scratch {
     }
 }
 
-/// Columns `j` of the window row whose real-valued rotated coordinate `a·j + b` lies in (−2.5, 2.5), widened by
-/// one column each side so that the f32 evaluation (error ≪ 1e-3 column) cannot fall outside; `None` when `|a|` is
-/// too small for the bound to be reliable (then the whole row is tested).
-fn bin_interval(a: f32, b: f32) -> Option<(i64, i64)> {
-    let (a, b) = (a as f64, b as f64);
-    if a.abs() < 1e-3 {
-        return None;
+/// Scratch buffers reused between keypoints of one thread: one sample set per descriptor of a pair (see
+/// [`calc_descriptors`]); the orientation histogram uses the first.
+#[derive(Default)]
+pub(crate) struct Scratch {
+    pub(super) a: Samples,
+    b: Samples,
+}
+
+/// One descriptor to compute: the pyramid image and the keypoint in that image's coordinates.
+#[derive(Clone, Copy)]
+pub(crate) struct Window<'a> {
+    /// The Gaussian-pyramid image of the keypoint's octave and layer.
+    pub img: &'a Image<f32>,
+    /// Keypoint position in `img`'s pixels.
+    pub x: f32,
+    /// Keypoint position in `img`'s pixels.
+    pub y: f32,
+    /// `360 − angle` (degrees), 0 for 360.
+    pub ori: f32,
+    /// `size·scale/2`: the keypoint scale in `img`'s pixels.
+    pub scl: f32,
+}
+
+/// One of the two rotated-coordinate bin tests of a window row, `a·j + b ∈ (−2.5, 2.5)` for column `j`.
+#[derive(Clone, Copy)]
+struct Bracket {
+    /// `1/a`, or 0 when `|a|` is too small for the bound to be reliable (then the whole row is tested).
+    inv: f64,
+}
+
+impl Bracket {
+    fn new(a: f32) -> Self {
+        let a = a as f64;
+        Self { inv: if a.abs() < 1e-3 { 0.0 } else { 1.0 / a } }
     }
-    let (u, v) = ((-2.5 - b) / a, (2.5 - b) / a);
-    let (lo, hi) = if u < v { (u, v) } else { (v, u) };
-    Some((lo.floor() as i64 - 1, hi.ceil() as i64 + 1))
+
+    /// The columns whose real-valued `a·j + b` lies in (−2.5, 2.5), widened by one column each side so that the
+    /// f32 evaluation (error ≪ 1e-3 column) cannot fall outside; `None` without a reliable bound.
+    #[inline]
+    fn cols(self, b: f32) -> Option<(i64, i64)> {
+        if self.inv == 0.0 {
+            return None;
+        }
+        let b = b as f64;
+        let (u, v) = ((-2.5 - b) * self.inv, (2.5 - b) * self.inv);
+        let (lo, hi) = if u < v { (u, v) } else { (v, u) };
+        Some((lo.floor() as i64 - 1, hi.ceil() as i64 + 1))
+    }
+}
+
+/// Where a window lies in its image: centre pixel, radius, and the rotation divided by the histogram width.
+struct Geometry {
+    ptx: i64,
+    pty: i64,
+    radius: i64,
+    cos_t: f32,
+    sin_t: f32,
+}
+
+impl Geometry {
+    fn new(win: &Window<'_>) -> Self {
+        let (cols, rows) = win.img.size();
+        let (ptx, pty) = (round_f32(win.x) as i64, round_f32(win.y) as i64);
+        let angle_rad = win.ori * (std::f64::consts::PI / 180.0) as f32;
+        let hist_width = SCL_FCTR * win.scl;
+        let radius = round_f32(hist_width * std::f32::consts::SQRT_2 * (D + 1) as f32 * 0.5) as i64;
+        let diag = ((cols as f64) * (cols as f64) + (rows as f64) * (rows as f64)).sqrt() as i64;
+        let (cos_t, sin_t) = (angle_rad.cos() / hist_width, angle_rad.sin() / hist_width);
+        Self { ptx, pty, radius: radius.min(diag), cos_t, sin_t }
+    }
+
+    /// The bracket of window row `i`'s accepted columns (before the image bounds): both bin tests' brackets.
+    #[inline]
+    fn row_cols(&self, i: i64, brackets: [Bracket; 2]) -> (i64, i64) {
+        let fi = i as f32;
+        let (fs, fc) = (fi * self.sin_t, fi * self.cos_t);
+        let (mut lo, mut hi) = (-self.radius, self.radius);
+        for (br, b) in brackets.into_iter().zip([fc, -fs]) {
+            if let Some((l, h)) = br.cols(b) {
+                lo = lo.max(l);
+                hi = hi.min(h);
+            }
+        }
+        (lo, hi)
+    }
+}
+
+/// Asks the cache for the image lines the window scan of `win` will read (each window row's bracketed run and the
+/// rows above and below it), so that they arrive while the previous pair of descriptors is being computed.
+fn prefetch(win: &Window<'_>) {
+    let g = Geometry::new(win);
+    let (cols, rows) = win.img.size();
+    let data = win.img.as_slice();
+    let brackets = [Bracket::new(g.sin_t), Bracket::new(g.cos_t)];
+    let (ilo, ihi) = ((-g.radius).max(1 - g.pty), g.radius.min(rows as i64 - 2 - g.pty));
+    let (jlo0, jhi0) = ((-g.radius).max(1 - g.ptx), g.radius.min(cols as i64 - 2 - g.ptx));
+    if ilo > ihi || jlo0 > jhi0 {
+        return;
+    }
+    for i in ilo..=ihi {
+        let (lo, hi) = g.row_cols(i, brackets);
+        let (lo, hi) = (lo.max(jlo0) - 1, hi.min(jhi0) + 1);
+        if lo > hi {
+            continue;
+        }
+        for r in [i - 1, i, i + 1] {
+            let row = (g.pty + r) as usize * cols;
+            let (a, b) = (row + (g.ptx + lo) as usize, row + (g.ptx + hi) as usize);
+            let mut k = a;
+            while k <= b {
+                prefetch_line(&data[k]);
+                k += 16;
+            }
+            prefetch_line(&data[b]);
+        }
+    }
+}
+
+/// A cache prefetch hint for the line holding `v` (no effect on results; nothing off x86-64).
+#[inline(always)]
+fn prefetch_line(v: &f32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: a prefetch is only a hint and cannot fault; the pointer comes from a reference.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((v as *const f32).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = v;
 }
 
 /// The window scan of `calcSIFTDescriptor`: for each sample inside the histogram and the image (raster order),
@@ -85,7 +203,7 @@ fn gather(
     radius: i64,
     cos_t: f32,
     sin_t: f32,
-    s: &mut Scratch,
+    s: &mut Samples,
 ) -> usize {
     let half = (D / 2) as f32;
     let exp_scale = -1.0 / (D as f32 * D as f32 * 0.5);
@@ -99,7 +217,12 @@ fn gather(
         return 0;
     }
     let cap = ((ihi - ilo + 1) * (jhi0 - jlo0 + 1)) as usize;
-    s.ensure(cap.div_ceil(LANES) * LANES);
+    // A row's last 16-sample block may write up to 15 values past the samples.
+    s.ensure(cap.div_ceil(LANES) * LANES + LANES);
+    use wide::f32x16;
+    let iota = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
+    let (vcos, vsin, vhalf, vh, vexp) =
+        (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(half), f32x16::splat(0.5), f32x16::splat(exp_scale));
     let accept = |fj: f32, fs: f32, fc: f32| {
         let c_rot = fj * cos_t - fs;
         let r_rot = fj * sin_t + fc;
@@ -107,13 +230,15 @@ fn gather(
         let cbin = c_rot + half - 0.5;
         rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32
     };
+    let brackets = [Bracket::new(sin_t), Bracket::new(cos_t)];
     let mut n = 0;
     for i in ilo..=ihi {
         let fi = i as f32;
         let (fs, fc) = (fi * sin_t, fi * cos_t);
+        let (vfs, vfc) = (f32x16::splat(fs), f32x16::splat(fc));
         let (mut lo, mut hi) = (jlo0, jhi0);
-        for (a, b) in [(sin_t, fc), (cos_t, -fs)] {
-            if let Some((l, h)) = bin_interval(a, b) {
+        for (br, b) in brackets.into_iter().zip([fc, -fs]) {
+            if let Some((l, h)) = br.cols(b) {
                 lo = lo.max(l);
                 hi = hi.min(h);
             }
@@ -129,108 +254,138 @@ fn gather(
         }
         let len = (hi - lo + 1) as usize;
         let k0 = (pty + i) as usize * cols + (ptx + lo) as usize;
-        let mid = &data[k0 - 1..k0 + len + 1];
-        let up = &data[k0 - cols..k0 - cols + len];
-        let down = &data[k0 + cols..k0 + cols + len];
-        let out = n..n + len;
-        let (x, y) = (&mut s.x[out.clone()], &mut s.y[out.clone()]);
-        for t in 0..len {
-            x[t] = mid[t + 2] - mid[t];
-            y[t] = up[t] - down[t];
-        }
-        let (rb, cb, w) = (&mut s.rbin[out.clone()], &mut s.cbin[out.clone()], &mut s.w[out]);
-        for t in 0..len {
-            let fj = (lo + t as i64) as f32;
-            let c_rot = fj * cos_t - fs;
-            let r_rot = fj * sin_t + fc;
-            rb[t] = r_rot + half - 0.5;
-            cb[t] = c_rot + half - 0.5;
-            w[t] = (c_rot * c_rot + r_rot * r_rot) * exp_scale;
+        // 16 samples at a time; a block may run past the row's run (its extra lanes are overwritten by the next
+        // row or left as padding), except near the end of the image, where the reads would leave it.
+        for t0 in (0..len).step_by(LANES) {
+            let (k, o) = (k0 + t0, n + t0);
+            if k + cols + LANES <= data.len() {
+                let ld = |a: usize| f32x16::from(<[f32; LANES]>::try_from(&data[a..a + LANES]).unwrap_or([0.0; LANES]));
+                let x = ld(k + 1) - ld(k - 1);
+                let y = ld(k - cols) - ld(k + cols);
+                s.x[o..o + LANES].copy_from_slice(&x.to_array());
+                s.y[o..o + LANES].copy_from_slice(&y.to_array());
+            } else {
+                for t in 0..LANES.min(len - t0) {
+                    s.x[o + t] = data[k + t + 1] - data[k + t - 1];
+                    s.y[o + t] = data[k + t - cols] - data[k + t + cols];
+                }
+            }
+            let fj = f32x16::splat((lo + t0 as i64) as f32) + iota;
+            let c_rot = fj * vcos - vfs;
+            let r_rot = fj * vsin + vfc;
+            s.rbin[o..o + LANES].copy_from_slice(&(r_rot + vhalf - vh).to_array());
+            s.cbin[o..o + LANES].copy_from_slice(&(c_rot + vhalf - vh).to_array());
+            s.w[o..o + LANES].copy_from_slice(&((c_rot * c_rot + r_rot * r_rot) * vexp).to_array());
         }
         n += len;
     }
     n
 }
 
-/// `calcSIFTDescriptor(img, (px, py), ori, scl)` into `dst` (128 floats).
-pub(crate) fn calc_descriptor(
-    img: &Image<f32>,
-    px: f32,
-    py: f32,
-    ori: f32,
-    scl: f32,
-    s: &mut Scratch,
-    dst: &mut [f32],
-) {
-    let (cols, rows) = img.size();
-    let data = img.as_slice();
-    let (ptx, pty) = (round_f32(px) as i64, round_f32(py) as i64);
-    let angle_rad = ori * (std::f64::consts::PI / 180.0) as f32;
-    let mut cos_t = angle_rad.cos();
-    let mut sin_t = angle_rad.sin();
-    let bins_per_rad = N as f32 / 360.0;
-    let hist_width = SCL_FCTR * scl;
-    let mut radius = round_f32(hist_width * std::f32::consts::SQRT_2 * (D + 1) as f32 * 0.5) as i64;
-    let diag = ((cols as f64) * (cols as f64) + (rows as f64) * (rows as f64)).sqrt() as i64;
-    radius = radius.min(diag);
-    cos_t /= hist_width;
-    sin_t /= hist_width;
+/// Length of the histogram with its border cells and the orientation wrap bins.
+const HL: usize = (D + 2) * (D + 2) * (N + 2);
+/// Offsets of a sample's 8 trilinear votes from its base bin: (row, column, orientation) corners in OpenCV's order.
+const OFF: [usize; 8] =
+    [0, 1, N + 2, N + 3, (D + 2) * (N + 2), (D + 2) * (N + 2) + 1, (D + 3) * (N + 2), (D + 3) * (N + 2) + 1];
+/// Largest base bin whose 8 votes stay inside the histogram (real samples have base ≤ 287).
+const MAX_BASE: usize = HL - 1 - OFF[7];
 
+/// The window scan and the gradient pass of `calcSIFTDescriptor` for `win` into `s`; returns the sample count.
+fn prepare(win: &Window<'_>, s: &mut Samples) -> usize {
+    let (cols, rows) = win.img.size();
+    let data = win.img.as_slice();
+    let Geometry { ptx, pty, radius, cos_t, sin_t } = Geometry::new(win);
     let len = gather(data, cols, rows, ptx, pty, radius, cos_t, sin_t, s);
     let padded = len.div_ceil(LANES) * LANES;
     // The padding lanes hold stale values; their results are never read.
     grad_ori_mag(&s.x[..padded], &s.y[..padded], &s.w[..padded], &mut s.ori[..padded], &mut s.mag[..padded]);
+    len
+}
 
-    const HL: usize = (D + 2) * (D + 2) * (N + 2);
-    let mut hist = [0f32; HL];
-    // The trilinear weights of 16 samples at a time in SIMD (the same f32 operations as OpenCV's scalar loop, so
-    // the same values), then the votes in sample order, so every bin sums its votes in OpenCV's order.
+/// The trilinear votes of samples `k0..k0 + 16` of `s` (`len` samples, keypoint orientation `ori`): `wts[v][t]`
+/// goes to bin `base[t] + OFF[v]`. Lanes at or past `len` get weight +0.0 and base 0, which leave every bin as it
+/// is (`x + 0.0 == x` for the bins' values, which are never −0.0).
+///
+/// The same f32 operations as OpenCV's scalar loop, so the same values, 16 samples at a time.
+#[inline]
+fn votes(s: &Samples, k0: usize, len: usize, ori: f32, wts: &mut [[f32; LANES]; 8], base: &mut [usize; LANES]) {
     use wide::f32x16;
-    let ld = |v: &[f32], k: usize| -> f32x16 {
-        let a: [f32; LANES] = v[k..k + LANES].try_into().unwrap_or([0.0; LANES]);
+    if k0 >= len {
+        *wts = [[0.0; LANES]; 8];
+        *base = [0; LANES];
+        return;
+    }
+    let ld = |v: &[f32]| -> f32x16 {
+        let a: [f32; LANES] = v[k0..k0 + LANES].try_into().unwrap_or([0.0; LANES]);
         f32x16::from(a)
     };
-    let (vori, vbpr) = (f32x16::splat(ori), f32x16::splat(bins_per_rad));
-    for k0 in (0..len).step_by(LANES) {
-        let mag = ld(&s.mag, k0);
-        let (rbin, cbin) = (ld(&s.rbin, k0), ld(&s.cbin, k0));
-        let obin = (ld(&s.ori, k0) - vori) * vbpr;
-        let (r0, c0, o0) = (rbin.floor(), cbin.floor(), obin.floor());
-        let (rbin, cbin, obin) = (rbin - r0, cbin - c0, obin - o0);
-        // Integer-valued f32 from here (exact): wrap the orientation bin, then the flat bin index.
-        let n8 = f32x16::splat(N as f32);
-        let o0 = o0.simd_lt(f32x16::ZERO).select(o0 + n8, o0);
-        let o0 = o0.simd_ge(n8).select(o0 - n8, o0);
-        let one = f32x16::ONE;
-        let idx = ((r0 + one) * f32x16::splat((D + 2) as f32) + (c0 + one)) * f32x16::splat((N + 2) as f32) + o0;
-        let v_r1 = mag * rbin;
-        let v_r0 = mag - v_r1;
-        let v_rc11 = v_r1 * cbin;
-        let v_rc10 = v_r1 - v_rc11;
-        let v_rc01 = v_r0 * cbin;
-        let v_rc00 = v_r0 - v_rc01;
-        let v_rco111 = v_rc11 * obin;
-        let v_rco110 = v_rc11 - v_rco111;
-        let v_rco101 = v_rc10 * obin;
-        let v_rco100 = v_rc10 - v_rco101;
-        let v_rco011 = v_rc01 * obin;
-        let v_rco010 = v_rc01 - v_rco011;
-        let v_rco001 = v_rc00 * obin;
-        let v_rco000 = v_rc00 - v_rco001;
-        let wts =
-            [v_rco000, v_rco001, v_rco010, v_rco011, v_rco100, v_rco101, v_rco110, v_rco111].map(|v| v.to_array());
-        let idx = idx.trunc_int().to_array();
-        const OFF: [usize; 8] =
-            [0, 1, N + 2, N + 3, (D + 2) * (N + 2), (D + 2) * (N + 2) + 1, (D + 3) * (N + 2), (D + 3) * (N + 2) + 1];
-        for t in 0..(len - k0).min(LANES) {
-            // In range for real samples: −1 < rbin, cbin < D and 0 ≤ o0 < N.
-            let base = idx[t] as usize;
-            for (w, off) in wts.iter().zip(OFF) {
-                hist[base + off] += w[t];
+    let bins_per_rad = N as f32 / 360.0;
+    let mag = ld(&s.mag);
+    let (rbin, cbin) = (ld(&s.rbin), ld(&s.cbin));
+    let obin = (ld(&s.ori) - f32x16::splat(ori)) * f32x16::splat(bins_per_rad);
+    let (r0, c0, o0) = (rbin.floor(), cbin.floor(), obin.floor());
+    let (rbin, cbin, obin) = (rbin - r0, cbin - c0, obin - o0);
+    // Integer-valued f32 from here (exact): wrap the orientation bin, then the flat bin index.
+    let n8 = f32x16::splat(N as f32);
+    let o0 = o0.simd_lt(f32x16::ZERO).select(o0 + n8, o0);
+    let o0 = o0.simd_ge(n8).select(o0 - n8, o0);
+    let one = f32x16::ONE;
+    let idx = ((r0 + one) * f32x16::splat((D + 2) as f32) + (c0 + one)) * f32x16::splat((N + 2) as f32) + o0;
+    let lane = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
+    let valid = lane.simd_lt(f32x16::splat((len - k0) as f32));
+    let idx = valid.select(idx, f32x16::ZERO);
+    let v_r1 = mag * rbin;
+    let v_r0 = mag - v_r1;
+    let v_rc11 = v_r1 * cbin;
+    let v_rc10 = v_r1 - v_rc11;
+    let v_rc01 = v_r0 * cbin;
+    let v_rc00 = v_r0 - v_rc01;
+    let v_rco111 = v_rc11 * obin;
+    let v_rco110 = v_rc11 - v_rco111;
+    let v_rco101 = v_rc10 * obin;
+    let v_rco100 = v_rc10 - v_rco101;
+    let v_rco011 = v_rc01 * obin;
+    let v_rco010 = v_rc01 - v_rco011;
+    let v_rco001 = v_rc00 * obin;
+    let v_rco000 = v_rc00 - v_rco001;
+    // The lanes past `len` (stale values, maybe not finite) vote +0.0.
+    let all = [v_rco000, v_rco001, v_rco010, v_rco011, v_rco100, v_rco101, v_rco110, v_rco111];
+    for (dst, v) in wts.iter_mut().zip(all) {
+        *dst = valid.select(v, f32x16::ZERO).to_array();
+    }
+    let idx = idx.trunc_int().to_array();
+    for (b, i) in base.iter_mut().zip(idx) {
+        *b = i.max(0) as usize;
+    }
+}
+
+/// Accumulates the trilinear votes of `K` windows into their histograms, interleaving the windows sample by
+/// sample: each histogram still sums every bin's votes in its own sample order (OpenCV's order), and the `K`
+/// independent read-modify-write chains overlap in the CPU where one window's consecutive votes to the same bin
+/// would wait on each other.
+fn accumulate<const K: usize>(sets: [&Samples; K], lens: [usize; K], oris: [f32; K], hist: &mut [[f32; HL]; K]) {
+    let mut wts = [[[0f32; LANES]; 8]; K];
+    let mut base = [[0usize; LANES]; K];
+    let n = lens.iter().copied().max().unwrap_or(0);
+    for k0 in (0..n).step_by(LANES) {
+        for k in 0..K {
+            votes(sets[k], k0, lens[k], oris[k], &mut wts[k], &mut base[k]);
+        }
+        for t in 0..LANES {
+            for k in 0..K {
+                // Real samples have base ≤ 287 (−1 < rbin, cbin < D and 0 ≤ o0 < N); the clamp only bounds what
+                // the compiler must check.
+                let b = base[k][t].min(MAX_BASE);
+                for (v, off) in OFF.iter().enumerate() {
+                    hist[k][b + off] += wts[k][v][t];
+                }
             }
         }
     }
+}
 
+/// Folds the orientation wrap and normalises `hist` into the 128 values of `dst`.
+fn finish(hist: &mut [f32; HL], dst: &mut [f32]) {
     let raw = &mut dst[..DESCRIPTOR_SIZE];
     for i in 0..D {
         for j in 0..D {
@@ -254,6 +409,36 @@ pub(crate) fn calc_descriptor(
     let scale = INT_DESCR_FCTR / nrm2.sqrt().max(f32::EPSILON);
     for v in raw.iter_mut() {
         *v = round_f32(*v * scale).clamp(0, 255) as f32;
+    }
+}
+
+/// `calcSIFTDescriptor` of every window of `wins` into the matching 128-float row of `dst`
+/// (`dst.len() ≥ 128·wins.len()`), two windows at a time (see [`accumulate`]).
+pub(crate) fn calc_descriptors(wins: &[Window<'_>], s: &mut Scratch, dst: &mut [f32]) {
+    for (p, (pair, out)) in wins.chunks(2).zip(dst.chunks_mut(2 * DESCRIPTOR_SIZE)).enumerate() {
+        if p == 0 {
+            pair.iter().for_each(prefetch);
+        }
+        wins.iter().skip(2 * p + 2).take(2).for_each(prefetch);
+        match pair {
+            [a, b] => {
+                let la = prepare(a, &mut s.a);
+                let lb = prepare(b, &mut s.b);
+                let mut hist = [[0f32; HL]; 2];
+                accumulate([&s.a, &s.b], [la, lb], [a.ori, b.ori], &mut hist);
+                let (da, db) = out.split_at_mut(DESCRIPTOR_SIZE);
+                let [ha, hb] = &mut hist;
+                finish(ha, da);
+                finish(hb, db);
+            }
+            [a] => {
+                let la = prepare(a, &mut s.a);
+                let mut hist = [[0f32; HL]; 1];
+                accumulate([&s.a], [la], [a.ori], &mut hist);
+                finish(&mut hist[0], out);
+            }
+            _ => {}
+        }
     }
 }
 
@@ -310,7 +495,7 @@ mod tests {
     fn gather_equals_per_pixel_scan() {
         let (cols, rows) = (61usize, 47usize);
         let data: Vec<f32> = (0..cols * rows).map(|i| ((i * 7919) % 251) as f32 * 0.37).collect();
-        let mut s = Scratch::default();
+        let mut s = Samples::default();
         let mut seed = 12345u64;
         let mut next = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -417,13 +602,23 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 33) as f32 / (1u64 << 31) as f32
         };
-        let mut dst = vec![0f32; DESCRIPTOR_SIZE];
-        for n in 0..300 {
-            let ori = if n < 4 { n as f32 * 90.0 } else { next() * 360.0 };
-            let (px, py, scl) = (next() * 110.0 - 6.0, next() * 96.0 - 6.0, 0.5 + next() * 5.0);
-            calc_descriptor(&img, px, py, ori, scl, &mut s, &mut dst);
-            let want = descriptor_scalar(&img, px, py, ori, scl);
-            assert_eq!(dst, want, "case {n}: ({px}, {py}) ori {ori} scl {scl}");
+        // Groups of 1, 2 and 3 windows (a pair and a single), of different sizes, some off the image (no samples).
+        let mut n = 0;
+        for group in (0..150).map(|g| 1 + g % 3) {
+            let wins: Vec<Window<'_>> = (0..group)
+                .map(|_| {
+                    let ori = if n < 4 { n as f32 * 90.0 } else { next() * 360.0 };
+                    n += 1;
+                    let (x, y, scl) = (next() * 130.0 - 16.0, next() * 116.0 - 16.0, 0.5 + next() * 5.0);
+                    Window { img: &img, x, y, ori, scl }
+                })
+                .collect();
+            let mut dst = vec![f32::NAN; DESCRIPTOR_SIZE * group];
+            calc_descriptors(&wins, &mut s, &mut dst);
+            for (w, got) in wins.iter().zip(dst.chunks(DESCRIPTOR_SIZE)) {
+                let want = descriptor_scalar(&img, w.x, w.y, w.ori, w.scl);
+                assert_eq!(got, &want[..], "({}, {}) ori {} scl {}", w.x, w.y, w.ori, w.scl);
+            }
         }
     }
 }

@@ -325,6 +325,7 @@ fn orientation_hist(
     hist: &mut [f32; 36],
     s: &mut Scratch,
 ) -> f32 {
+    let s = &mut s.a;
     const N: usize = ORI_HIST_BINS;
     let (w, h) = img.size();
     let data = img.as_slice();

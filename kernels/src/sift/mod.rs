@@ -284,23 +284,20 @@ impl Sift {
         let mut sorted = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
         let chunks = sorted.par_chunks_mut(DESCRIPTOR_SIZE * CHUNK).zip(order.par_chunks(CHUNK));
         chunks.for_each_init(descriptor::Scratch::default, |scratch, (chunk, ids)| {
-            for (dst, &(img, _, id)) in chunk.chunks_mut(DESCRIPTOR_SIZE).zip(ids) {
-                let k = &kps[id as usize];
-                let (_, _, scale) = k.unpack_octave();
-                let mut angle = 360.0 - k.angle;
-                if (angle - 360.0).abs() < f32::EPSILON {
-                    angle = 0.0;
-                }
-                descriptor::calc_descriptor(
-                    &gauss[img],
-                    k.x * scale,
-                    k.y * scale,
-                    angle,
-                    k.size * scale * 0.5,
-                    scratch,
-                    dst,
-                );
-            }
+            let wins: Vec<descriptor::Window<'_>> = ids
+                .iter()
+                .map(|&(img, _, id)| {
+                    let k = &kps[id as usize];
+                    let (_, _, scale) = k.unpack_octave();
+                    let mut angle = 360.0 - k.angle;
+                    if (angle - 360.0).abs() < f32::EPSILON {
+                        angle = 0.0;
+                    }
+                    let (x, y, scl) = (k.x * scale, k.y * scale, k.size * scale * 0.5);
+                    descriptor::Window { img: &gauss[img], x, y, ori: angle, scl }
+                })
+                .collect();
+            descriptor::calc_descriptors(&wins, scratch, chunk);
         });
         let mut data = vec![0f32; kps.len() * DESCRIPTOR_SIZE];
         for (src, &(_, _, id)) in sorted.chunks_exact(DESCRIPTOR_SIZE).zip(&order) {
