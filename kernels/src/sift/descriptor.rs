@@ -31,7 +31,8 @@ const MAG_THR: f32 = 0.2;
 const INT_DESCR_FCTR: f32 = 512.0;
 
 /// The per-sample buffers of one descriptor window (also used by the orientation histogram in `extrema.rs`, which
-/// uses the gradient, weight, orientation and magnitude buffers).
+/// uses the gradient and weight buffers). After [`grad_ori_mag`], `x` holds the orientations and `y` the weighted
+/// magnitudes.
 #[derive(Default)]
 pub(crate) struct Samples {
     pub(super) x: Vec<f32>,
@@ -39,14 +40,12 @@ pub(crate) struct Samples {
     pub(super) rbin: Vec<f32>,
     pub(super) cbin: Vec<f32>,
     pub(super) w: Vec<f32>,
-    pub(super) ori: Vec<f32>,
-    pub(super) mag: Vec<f32>,
 }
 
 impl Samples {
     /// Makes every buffer at least `n` long (never shrinks, never clears: callers overwrite what they read).
     pub(super) fn ensure(&mut self, n: usize) {
-        for v in [&mut self.x, &mut self.y, &mut self.rbin, &mut self.cbin, &mut self.w, &mut self.ori, &mut self.mag] {
+        for v in [&mut self.x, &mut self.y, &mut self.rbin, &mut self.cbin, &mut self.w] {
             if v.len() < n {
                 v.resize(n, 0.0);
             }
@@ -54,13 +53,22 @@ impl Samples {
     }
 }
 
-/// Scratch buffers reused between keypoints of one thread: one sample set per descriptor of a pair (see
+/// Scratch buffers reused between keypoints of one thread: one sample set per descriptor of a group (see
 /// [`calc_descriptors`]); the orientation histogram uses the first.
 #[derive(Default)]
 pub(crate) struct Scratch {
-    pub(super) a: Samples,
-    b: Samples,
+    sets: [Samples; GROUP],
 }
+
+impl Scratch {
+    /// The first sample set (the orientation histogram's).
+    pub(super) fn first(&mut self) -> &mut Samples {
+        &mut self.sets[0]
+    }
+}
+
+/// Descriptors computed together, their votes interleaved (see [`accumulate`]).
+const GROUP: usize = 4;
 
 /// One descriptor to compute: the pyramid image and the keypoint in that image's coordinates.
 #[derive(Clone, Copy)]
@@ -223,13 +231,7 @@ fn gather(
     let iota = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
     let (vcos, vsin, vhalf, vh, vexp) =
         (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(half), f32x16::splat(0.5), f32x16::splat(exp_scale));
-    let accept = |fj: f32, fs: f32, fc: f32| {
-        let c_rot = fj * cos_t - fs;
-        let r_rot = fj * sin_t + fc;
-        let rbin = r_rot + half - 0.5;
-        let cbin = c_rot + half - 0.5;
-        rbin > -1.0 && rbin < D as f32 && cbin > -1.0 && cbin < D as f32
-    };
+    let (vm1, vd) = (f32x16::splat(-1.0), f32x16::splat(D as f32));
     let brackets = [Bracket::new(sin_t), Bracket::new(cos_t)];
     let mut n = 0;
     for i in ilo..=ihi {
@@ -243,12 +245,27 @@ fn gather(
                 hi = hi.min(h);
             }
         }
-        while lo <= hi && !accept(lo as f32, fs, fc) {
-            lo += 1;
+        // The exact f32 bin tests on the bracket, 16 columns at a time; the accepted columns are one run.
+        let (mut first, mut last) = (i64::MAX, i64::MIN);
+        let mut j0 = lo;
+        while j0 <= hi {
+            let fj = f32x16::splat(j0 as f32) + iota;
+            let c_rot = fj * vcos - vfs;
+            let r_rot = fj * vsin + vfc;
+            let rbin = r_rot + vhalf - vh;
+            let cbin = c_rot + vhalf - vh;
+            let ok = rbin.simd_gt(vm1) & rbin.simd_lt(vd) & cbin.simd_gt(vm1) & cbin.simd_lt(vd);
+            let mut bits = ok.to_bitmask();
+            if hi - j0 + 1 < LANES as i64 {
+                bits &= (1u32 << (hi - j0 + 1)) - 1;
+            }
+            if bits != 0 {
+                first = first.min(j0 + bits.trailing_zeros() as i64);
+                last = j0 + 31 - bits.leading_zeros() as i64;
+            }
+            j0 += LANES as i64;
         }
-        while hi >= lo && !accept(hi as f32, fs, fc) {
-            hi -= 1;
-        }
+        let (lo, hi) = (first, last);
         if lo > hi {
             continue;
         }
@@ -298,7 +315,7 @@ fn prepare(win: &Window<'_>, s: &mut Samples) -> usize {
     let len = gather(data, cols, rows, ptx, pty, radius, cos_t, sin_t, s);
     let padded = len.div_ceil(LANES) * LANES;
     // The padding lanes hold stale values; their results are never read.
-    grad_ori_mag(&s.x[..padded], &s.y[..padded], &s.w[..padded], &mut s.ori[..padded], &mut s.mag[..padded]);
+    grad_ori_mag(&mut s.x[..padded], &mut s.y[..padded], &s.w[..padded]);
     len
 }
 
@@ -320,9 +337,9 @@ fn votes(s: &Samples, k0: usize, len: usize, ori: f32, wts: &mut [[f32; LANES]; 
         f32x16::from(a)
     };
     let bins_per_rad = N as f32 / 360.0;
-    let mag = ld(&s.mag);
+    let mag = ld(&s.y);
     let (rbin, cbin) = (ld(&s.rbin), ld(&s.cbin));
-    let obin = (ld(&s.ori) - f32x16::splat(ori)) * f32x16::splat(bins_per_rad);
+    let obin = (ld(&s.x) - f32x16::splat(ori)) * f32x16::splat(bins_per_rad);
     let (r0, c0, o0) = (rbin.floor(), cbin.floor(), obin.floor());
     let (rbin, cbin, obin) = (rbin - r0, cbin - c0, obin - o0);
     // Integer-valued f32 from here (exact): wrap the orientation bin, then the flat bin index.
@@ -413,32 +430,35 @@ fn finish(hist: &mut [f32; HL], dst: &mut [f32]) {
 }
 
 /// `calcSIFTDescriptor` of every window of `wins` into the matching 128-float row of `dst`
-/// (`dst.len() ≥ 128·wins.len()`), two windows at a time (see [`accumulate`]).
+/// (`dst.len() ≥ 128·wins.len()`), [`GROUP`] windows at a time (see [`accumulate`]).
 pub(crate) fn calc_descriptors(wins: &[Window<'_>], s: &mut Scratch, dst: &mut [f32]) {
-    for (p, (pair, out)) in wins.chunks(2).zip(dst.chunks_mut(2 * DESCRIPTOR_SIZE)).enumerate() {
+    for (p, (grp, out)) in wins.chunks(GROUP).zip(dst.chunks_mut(GROUP * DESCRIPTOR_SIZE)).enumerate() {
         if p == 0 {
-            pair.iter().for_each(prefetch);
+            grp.iter().for_each(prefetch);
         }
-        wins.iter().skip(2 * p + 2).take(2).for_each(prefetch);
-        match pair {
-            [a, b] => {
-                let la = prepare(a, &mut s.a);
-                let lb = prepare(b, &mut s.b);
-                let mut hist = [[0f32; HL]; 2];
-                accumulate([&s.a, &s.b], [la, lb], [a.ori, b.ori], &mut hist);
-                let (da, db) = out.split_at_mut(DESCRIPTOR_SIZE);
-                let [ha, hb] = &mut hist;
-                finish(ha, da);
-                finish(hb, db);
-            }
-            [a] => {
-                let la = prepare(a, &mut s.a);
-                let mut hist = [[0f32; HL]; 1];
-                accumulate([&s.a], [la], [a.ori], &mut hist);
-                finish(&mut hist[0], out);
-            }
-            _ => {}
+        wins.iter().skip(GROUP * (p + 1)).take(GROUP).for_each(prefetch);
+        match grp.len() {
+            1 => group::<1>(grp, &mut s.sets, out),
+            2 => group::<2>(grp, &mut s.sets, out),
+            3 => group::<3>(grp, &mut s.sets, out),
+            _ => group::<4>(grp, &mut s.sets, out),
         }
+    }
+}
+
+/// The descriptors of the `K` windows of `wins` (`K ≤ GROUP`) into `out`.
+fn group<const K: usize>(wins: &[Window<'_>], sets: &mut [Samples; GROUP], out: &mut [f32]) {
+    let mut lens = [0; K];
+    let mut oris = [0f32; K];
+    for k in 0..K {
+        lens[k] = prepare(&wins[k], &mut sets[k]);
+        oris[k] = wins[k].ori;
+    }
+    let mut hist = [[0f32; HL]; K];
+    let refs: [&Samples; K] = std::array::from_fn(|k| &sets[k]);
+    accumulate(refs, lens, oris, &mut hist);
+    for (h, d) in hist.iter_mut().zip(out.chunks_mut(DESCRIPTOR_SIZE)) {
+        finish(h, d);
     }
 }
 
@@ -539,8 +559,8 @@ mod tests {
         for v in [&mut x, &mut y, &mut w] {
             v.resize(padded, 0.0);
         }
-        let (mut o, mut m) = (vec![0f32; padded], vec![0f32; padded]);
-        grad_ori_mag(&x, &y, &w, &mut o, &mut m);
+        grad_ori_mag(&mut x, &mut y, &w);
+        let (o, m) = (x, y);
         let mut hist = [0f32; (D + 2) * (D + 2) * (N + 2)];
         for k in 0..len {
             let (mut rbin, mut cbin) = (rb[k], cb[k]);
@@ -602,9 +622,10 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 33) as f32 / (1u64 << 31) as f32
         };
-        // Groups of 1, 2 and 3 windows (a pair and a single), of different sizes, some off the image (no samples).
+        // Groups of 1 to GROUP + 2 windows (a full group and a partial one), of different sizes, some off the image
+        // (no samples).
         let mut n = 0;
-        for group in (0..150).map(|g| 1 + g % 3) {
+        for group in (0..150).map(|g| 1 + g % (GROUP + 2)) {
             let wins: Vec<Window<'_>> = (0..group)
                 .map(|_| {
                     let ori = if n < 4 { n as f32 * 90.0 } else { next() * 360.0 };
@@ -620,5 +641,52 @@ mod tests {
                 assert_eq!(got, &want[..], "({}, {}) ori {} scl {}", w.x, w.y, w.ori, w.scl);
             }
         }
+    }
+}
+
+/// Speed probe of the descriptor stage (not a correctness test): `cargo test --release -p peregrine-kernels --lib
+/// descriptor_speed -- --ignored --nocapture` prints the best time per descriptor over repeated passes.
+#[cfg(test)]
+mod speed {
+    use super::*;
+
+    #[test]
+    #[ignore]
+    fn descriptor_speed() {
+        let (cols, rows) = (1280usize, 960usize);
+        let img = Image::from_fn(cols, rows, |x, y| {
+            let (x, y) = (x as f32, y as f32);
+            (x * 0.071).sin() * (y * 0.043).cos() * 60.0 + (x * 0.013 + y * 0.029).sin() * 40.0 + 128.0
+        });
+        let mut seed = 5u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 33) as f32 / (1u64 << 31) as f32
+        };
+        let mut wins: Vec<Window<'_>> = (0..2400)
+            .map(|_| Window {
+                img: &img,
+                x: 10.0 + next() * (cols as f32 - 20.0),
+                y: 10.0 + next() * (rows as f32 - 20.0),
+                ori: next() * 360.0,
+                scl: 1.6 * 2f32.powf(next()),
+            })
+            .collect();
+        wins.sort_by(|a, b| a.y.total_cmp(&b.y));
+        let mut s = Scratch::default();
+        let mut dst = vec![0f32; 16 * DESCRIPTOR_SIZE];
+        let mut best = f64::INFINITY;
+        for _ in 0..40 {
+            let t = std::time::Instant::now();
+            for c in wins.chunks(16) {
+                calc_descriptors(c, &mut s, &mut dst);
+            }
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        println!(
+            "descriptor_speed: {:.3} us per descriptor (best of 40 passes over {})",
+            best * 1e6 / 2400.0,
+            wins.len()
+        );
     }
 }

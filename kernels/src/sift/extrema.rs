@@ -325,7 +325,7 @@ fn orientation_hist(
     hist: &mut [f32; 36],
     s: &mut Scratch,
 ) -> f32 {
-    let s = &mut s.a;
+    let s = s.first();
     const N: usize = ORI_HIST_BINS;
     let (w, h) = img.size();
     let data = img.as_slice();
@@ -361,8 +361,8 @@ fn orientation_hist(
     }
     let padded = len.div_ceil(LANES) * LANES;
     // The padding lanes hold stale values; their results are never read.
-    grad_ori_mag(&s.x[..padded], &s.y[..padded], &s.w[..padded], &mut s.ori[..padded], &mut s.mag[..padded]);
-    for (&o, &m) in s.ori[..len].iter().zip(&s.mag[..len]) {
+    grad_ori_mag(&mut s.x[..padded], &mut s.y[..padded], &s.w[..padded]);
+    for (&o, &m) in s.x[..len].iter().zip(&s.y[..len]) {
         let mut bin = round_f32(nd360 * o);
         if bin >= N as i32 {
             bin -= N as i32;
