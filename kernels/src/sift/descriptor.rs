@@ -370,7 +370,8 @@ fn votes(s: &Samples, k0: usize, len: usize, ori: f32, wts: &mut [[f32; LANES]; 
     for (dst, v) in wts.iter_mut().zip(all) {
         *dst = valid.select(v, f32x16::ZERO).to_array();
     }
-    let idx = idx.trunc_int().to_array();
+    // Exact small integers (the invalid lanes are 0), so the plain conversion is exact.
+    let idx = idx.fast_trunc_int().to_array();
     for (b, i) in base.iter_mut().zip(idx) {
         *b = i.max(0) as usize;
     }
