@@ -3,7 +3,7 @@
 //! ```text
 //! base  = GaussianBlur(resize_linear_2x(f32(img)), σ_d)             octave −1 (the 2× image)
 //! n_oct = cvRound(log2(min(2w, 2h)) − 2) + 1
-//! g     = Gaussian pyramid (L+3 layers per octave), dog = differences      (pyramid.rs)
+//! g     = Gaussian pyramid (L+3 layers per octave), dog = differences      (pyramid.rs, blur.rs)
 //! kps   = extrema of dog, refined, tested, oriented                       (extrema.rs)
 //! kps   = sort + remove duplicates; retain_best(nfeatures) if nfeatures > 0  (keypoint.rs)
 //! kps   = map to input pixels (pt/2, size/2, octave −1 → 255); mask filter
@@ -21,6 +21,7 @@
 //! refused with an error. Input must be single-channel u8 (convert colour with `color::rgb_to_grey` first, as
 //! OpenCV's BGR→grey). Keypoints and descriptors do not depend on the number of threads.
 
+mod blur;
 mod descriptor;
 mod extrema;
 mod keypoint;
@@ -166,7 +167,14 @@ impl Sift {
     }
 
     /// Builds the Gaussian pyramid from octave −1 (the 2× image) with `octaves` octaves (0 = OpenCV's count).
-    fn pyramid(&self, img: ImageView<'_, u8>, octaves: usize) -> Result<(Vec<Image<f32>>, usize)> {
+    /// With `with_dog`, the DoG pyramid as well.
+    #[allow(clippy::type_complexity)]
+    fn pyramid(
+        &self,
+        img: ImageView<'_, u8>,
+        octaves: usize,
+        with_dog: bool,
+    ) -> Result<(Vec<Image<f32>>, Vec<Image<f32>>, usize)> {
         let base = pyramid::initial_image(img, self.params.sigma as f32)?;
         let n = if octaves > 0 {
             octaves
@@ -175,7 +183,8 @@ impl Sift {
             (mathf::round_f64(m.ln() / 2f64.ln() - 2.0) + 1).max(1) as usize
         };
         let layers = self.params.n_octave_layers as usize;
-        Ok((pyramid::gaussian_pyramid(base, n, layers, self.params.sigma)?, n))
+        let (gauss, dog) = pyramid::gaussian_pyramid(base, n, layers, self.params.sigma, with_dog)?;
+        Ok((gauss, dog, n))
     }
 
     fn detect_in(
@@ -185,8 +194,7 @@ impl Sift {
     ) -> Result<(Vec<KeyPoint>, Vec<Image<f32>>)> {
         self.check_input(img, mask)?;
         let layers = self.params.n_octave_layers as usize;
-        let (gauss, octaves) = self.pyramid(img, 0)?;
-        let dog = pyramid::dog_pyramid(&gauss, octaves, layers)?;
+        let (gauss, dog, octaves) = self.pyramid(img, 0, true)?;
         let p = extrema::ScanParams {
             layers,
             contrast_threshold: self.params.contrast_threshold as f32,
@@ -258,7 +266,7 @@ impl Sift {
         // builds the 2x pyramid, so descriptors equal those of `detect_and_compute` (documented difference).
         let first = -1;
         let octaves = (max_oct - first + 1) as usize;
-        let (gauss, _) = self.pyramid(img, octaves)?;
+        let (gauss, _, _) = self.pyramid(img, octaves, false)?;
         self.descriptors(&gauss, keypoints, first)
     }
 

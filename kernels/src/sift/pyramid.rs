@@ -5,7 +5,7 @@
 //! sig[0]    = σ;  sig[i] = sqrt((k^i σ)² − (k^(i−1) σ)²), k = 2^(1/L)                                (f64 maths)
 //! g[o][0]   = o == 0 ? base : resize_nearest(g[o−1][L], (w/2, h/2))
 //! g[o][i]   = GaussianBlur(g[o][i−1], sig[i])            f32, ksize = cvRound(8σ+1)|1, reflect-101
-//! dog[o][i] = g[o][i+1] − g[o][i]                         i in 0..L+2
+//! dog[o][i] = g[o][i+1] − g[o][i]                         i in 0..L+2, written by the blur of g[o][i+1]
 //! ```
 //! Matches `createInitialImage`, `buildGaussianPyramid` and `buildDoGPyramid` of OpenCV's `sift.dispatch.cpp`
 //! (the float path, `DoG_TYPE_SHORT 0`). The linear 2× upscale reproduces `cv::resize(INTER_LINEAR)` on f32
@@ -14,9 +14,8 @@
 //! `cv::resize(INTER_NEAREST)`: `sx = min(floor(x · (1 / (dw/sw))), sw − 1)` in f64, which is not always `2x`
 //! when a side is odd.
 
-use crate::Border;
+use super::blur;
 use crate::error::Result;
-use crate::filter::gaussian_blur;
 use crate::image::{Image, ImageView};
 use crate::par;
 
@@ -99,43 +98,37 @@ pub(crate) fn initial_image(src: ImageView<'_, u8>, sigma: f32) -> Result<Image<
     // OpenCV computes this in f32: sqrtf(max(σ² − 0.5²·4, 0.01f)).
     let sig_diff = (sigma * sigma - 0.5 * 0.5 * 4.0).max(0.01).sqrt();
     let up = upscale_linear_2x(src);
-    gaussian_blur(up.view(), (0, 0), sig_diff as f64, sig_diff as f64, Border::Reflect101)
+    Ok(blur::blur(&up, sig_diff as f64, false)?.0)
 }
 
-/// The Gaussian pyramid: `octaves × (layers + 3)` images, octave-major.
-pub(crate) fn gaussian_pyramid(base: Image<f32>, octaves: usize, layers: usize, sigma: f64) -> Result<Vec<Image<f32>>> {
+/// The Gaussian pyramid, `octaves × (layers + 3)` images octave-major, and with `with_dog` the DoG pyramid,
+/// `octaves × (layers + 2)` differences of consecutive layers (each written by the blur of its upper layer).
+pub(crate) fn gaussian_pyramid(
+    base: Image<f32>,
+    octaves: usize,
+    layers: usize,
+    sigma: f64,
+    with_dog: bool,
+) -> Result<(Vec<Image<f32>>, Vec<Image<f32>>)> {
     let sig = layer_sigmas(sigma, layers);
     let per = layers + 3;
     let mut pyr: Vec<Image<f32>> = Vec::with_capacity(octaves * per);
+    let mut dog: Vec<Image<f32>> = Vec::with_capacity(if with_dog { octaves * (layers + 2) } else { 0 });
     pyr.push(base);
     for o in 0..octaves {
         for (i, &s) in sig.iter().enumerate() {
             if o == 0 && i == 0 {
                 continue;
             }
-            let next = if i == 0 {
-                downsample_nearest(&pyr[(o - 1) * per + layers])?
+            if i == 0 {
+                let next = downsample_nearest(&pyr[(o - 1) * per + layers])?;
+                pyr.push(next);
             } else {
-                gaussian_blur(pyr[o * per + i - 1].view(), (0, 0), s, s, Border::Reflect101)?
-            };
-            pyr.push(next);
+                let (next, d) = blur::blur(&pyr[o * per + i - 1], s, with_dog)?;
+                pyr.push(next);
+                dog.extend(d);
+            }
         }
     }
-    Ok(pyr)
-}
-
-/// The DoG pyramid: `octaves × (layers + 2)` differences of consecutive Gaussian layers.
-pub(crate) fn dog_pyramid(gauss: &[Image<f32>], octaves: usize, layers: usize) -> Result<Vec<Image<f32>>> {
-    use rayon::prelude::*;
-    let per = layers + 3;
-    (0..octaves * (layers + 2))
-        .into_par_iter()
-        .map(|a| {
-            let (o, i) = (a / (layers + 2), a % (layers + 2));
-            let g0 = &gauss[o * per + i];
-            let g1 = &gauss[o * per + i + 1];
-            let d: Vec<f32> = g1.as_slice().iter().zip(g0.as_slice()).map(|(&b, &a)| b - a).collect();
-            Image::from_vec(g0.width(), g0.height(), d)
-        })
-        .collect()
+    Ok((pyr, dog))
 }

@@ -1,0 +1,396 @@
+//! The SIFT-private Gaussian blur: `GaussianBlur(src, (0, 0), σ, σ, BORDER_REFLECT_101)` on f32, tiled in column
+//! strips so that the ring of row-pass rows stays in L1, optionally writing the DoG `out − src` in the same pass.
+//!
+//! ```text
+//! k      = f32(getGaussianKernel(cvRound(8σ+1)|1, σ))          (1 tap along a side of length 1, as OpenCV)
+//! for each band of rows (in parallel), for each strip of S columns (S·|k| floats fit L1):
+//!     for y in band:
+//!         ring rows p = y−c..y+c:  H_p[x] = k[c]·s[c] + 0 + Σ_i k[c+i]·(s[c+i] + s[c−i]),  s = reflect101(src row p)
+//!         out[y][x] = k[c]·H[c] + 0 + Σ_i k[c+i]·(H[c+i] + H[c−i]);   dog[y][x] = out[y][x] − src[y][x]
+//! ```
+//!
+//! The multiplies and adds are those of the crate's f32 separable engine (`filter::gaussian_blur`), in the same
+//! order and without FMA, so the output equals `gaussian_blur` bit for bit (tested), and through it OpenCV within
+//! the engine's tolerance (a few f32 ulp of Σ|k|·|x|). The difference is the memory schedule: the general engine
+//! keeps |k| full-width rows in its ring (up to 25 × 5 KB at 1280 columns, beyond L1), here a strip of S columns
+//! keeps the ring in L1; the output is never zero-filled; and the DoG is produced while the blurred row is in
+//! registers instead of in a separate pass over two layers. Results do not depend on the band layout (every
+//! output is the same expression of the input), hence not on the thread count.
+
+use std::mem::MaybeUninit;
+
+use rayon::prelude::*;
+use wide::f32x16;
+
+use crate::Border;
+use crate::error::Result;
+use crate::filter::{gaussian_kernel, gaussian_ksize_for_sigma};
+use crate::image::Image;
+use crate::{Depth, par};
+
+const L: usize = 16;
+/// Floats of ring per strip: |k| rows of S columns (32 KB of the 48 KB L1 of the machines this is tuned on).
+const RING_FLOATS: usize = 1 << 17;
+
+/// The f32 kernels (x, y) of `GaussianBlur(src, (0, 0), σ, σ)` for a `w × h` f32 image.
+pub(crate) fn kernels(w: usize, h: usize, sigma: f64) -> Result<(Vec<f32>, Vec<f32>)> {
+    let n = gaussian_ksize_for_sigma(sigma, Depth::F32);
+    let k: Vec<f32> = gaussian_kernel(n, sigma)?.iter().map(|&v| v as f32).collect();
+    let one = || vec![1.0f32];
+    let kx = if w == 1 { one() } else { k.clone() };
+    let ky = if h == 1 { one() } else { k };
+    Ok((kx, ky))
+}
+
+/// Blurs `src` with σ; with `dog`, also returns `blurred − src`.
+pub(crate) fn blur(src: &Image<f32>, sigma: f64, dog: bool) -> Result<(Image<f32>, Option<Image<f32>>)> {
+    let (w, h) = src.size();
+    let (kx, ky) = kernels(w, h, sigma)?;
+    Ok(blur_with(src, &kx, &ky, dog))
+}
+
+/// [`blur`] with given odd symmetric kernels.
+pub(crate) fn blur_with(src: &Image<f32>, kx: &[f32], ky: &[f32], dog: bool) -> (Image<f32>, Option<Image<f32>>) {
+    let (w, h) = src.size();
+    let n = w * h;
+    let mut out: Vec<f32> = Vec::with_capacity(n);
+    let mut dv: Vec<f32> = Vec::with_capacity(if dog { n } else { 0 });
+    if n > 0 {
+        let o = &mut out.spare_capacity_mut()[..n];
+        let d = if dog { Some(&mut dv.spare_capacity_mut()[..n]) } else { None };
+        run_bands(src, kx, ky, o, d);
+        // SAFETY: `run_bands` writes every element of `o` (and of `d`): each band covers its rows, each strip its
+        // columns, and the vector passes write every column of a strip (the last vector overlapping).
+        unsafe {
+            out.set_len(n);
+            if dog {
+                dv.set_len(n);
+            }
+        }
+    }
+    let img = Image::from_vec(w, h, out).expect("w × h elements");
+    let d = dog.then(|| Image::from_vec(w, h, dv).expect("w × h elements"));
+    (img, d)
+}
+
+type Out<'a> = &'a mut [MaybeUninit<f32>];
+
+fn run_bands(src: &Image<f32>, kx: &[f32], ky: &[f32], out: Out<'_>, dog: Option<Out<'_>>) {
+    let (w, h) = src.size();
+    let threads = par::threads();
+    if threads <= 1 || w * h < 32 * 1024 {
+        band(src, kx, ky, 0, out, dog);
+        return;
+    }
+    // Two bands per thread; each band recomputes |k| − 1 ring rows, so bands are kept ≥ 2|k| rows.
+    let rows = h.div_ceil(threads * 2).max(2 * ky.len()).min(h);
+    let chunk = rows * w;
+    match dog {
+        Some(d) => out
+            .par_chunks_mut(chunk)
+            .zip(d.par_chunks_mut(chunk))
+            .enumerate()
+            .for_each(|(i, (o, d))| band(src, kx, ky, i * rows, o, Some(d))),
+        None => out.par_chunks_mut(chunk).enumerate().for_each(|(i, o)| band(src, kx, ky, i * rows, o, None)),
+    }
+}
+
+/// Rows `y0 .. y0 + out.len() / w` of the blur (and DoG), strip by strip.
+fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut dog: Option<Out<'_>>) {
+    let (w, h) = src.size();
+    let y1 = y0 + out.len() / w;
+    let (cx, cy) = (kx.len() / 2, ky.len() / 2);
+    let nk = ky.len();
+    let strip = (RING_FLOATS / nk / L * L).max(4 * L);
+    // Fewer, wider strips when the last would be narrow.
+    let nstrips = w.div_ceil(strip).max(1);
+    let strip = w.div_ceil(nstrips);
+    let mut ring = vec![0f32; 2 * nk * strip];
+    let mut pad = vec![0f32; strip + 2 * cx];
+    let mut tags: Vec<Option<isize>> = vec![None; nk];
+    let data = src.as_slice();
+    for x0 in (0..w).step_by(strip) {
+        let x1 = (x0 + strip).min(w);
+        let sw = x1 - x0;
+        tags.iter_mut().for_each(|t| *t = None);
+        for y in y0..y1 {
+            let p0 = y as isize - cy as isize;
+            for j in 0..nk {
+                let p = p0 + j as isize;
+                let slot = p.rem_euclid(nk as isize) as usize;
+                if tags[slot] == Some(p) {
+                    continue;
+                }
+                tags[slot] = Some(p);
+                let r = Border::Reflect101.index(p, h).expect("reflect-101 always maps inside");
+                let row = &data[r * w..(r + 1) * w];
+                let (lo, hi) = ring.split_at_mut((slot + nk) * strip);
+                let (ra, rb) = (&mut lo[slot * strip..slot * strip + sw], &mut hi[..sw]);
+                // Columns [ia, ib) read the source row in place; the few within cx of an image edge go through a
+                // reflect-101 padded copy.
+                let ia = x0.max(cx).min(x1);
+                let ib = x1.min(w.saturating_sub(cx)).max(ia);
+                if ia < ib {
+                    let mut sink = Ring { a: &mut ra[ia - x0..ib - x0], b: &mut rb[ia - x0..ib - x0] };
+                    hpass(kx, &row[ia - cx..ib + cx], ib - ia, &mut sink);
+                }
+                for (a, b) in [(x0, ia), (ib, x1)] {
+                    if a == b {
+                        continue;
+                    }
+                    let (start, end) = (a as isize - cx as isize, (b + cx) as isize);
+                    let (ca, cb) = (start.max(0), end.min(w as isize));
+                    let pad = &mut pad[..b - a + 2 * cx];
+                    pad[(ca - start) as usize..(cb - start) as usize].copy_from_slice(&row[ca as usize..cb as usize]);
+                    for q in (start..ca).chain(cb..end) {
+                        let c = Border::Reflect101.index(q, w).expect("reflect-101 always maps inside");
+                        pad[(q - start) as usize] = row[c];
+                    }
+                    let mut sink = Ring { a: &mut ra[a - x0..b - x0], b: &mut rb[a - x0..b - x0] };
+                    hpass(kx, pad, b - a, &mut sink);
+                }
+            }
+            let orow = &mut out[(y - y0) * w + x0..(y - y0) * w + x1];
+            let srow = &data[y * w + x0..y * w + x1];
+            let first = (p0.rem_euclid(nk as isize)) as usize;
+            let rows = &ring[first * strip..];
+            match dog.as_deref_mut() {
+                Some(d) => {
+                    let drow = &mut d[(y - y0) * w + x0..(y - y0) * w + x1];
+                    vpass(ky, rows, strip, sw, &mut WithDog { out: orow, dog: drow, src: srow });
+                }
+                None => vpass(ky, rows, strip, sw, &mut Plain(orow)),
+            }
+        }
+    }
+}
+
+/// Where a pass puts its outputs: 16 at `x..x + 16` (`vec`) or one at `x` (`one`).
+trait Sink {
+    fn vec(&mut self, x: usize, v: f32x16);
+    fn one(&mut self, x: usize, v: f32);
+}
+
+#[inline(always)]
+fn load(s: &[f32], x: usize) -> f32x16 {
+    assert!(x + L <= s.len());
+    // SAFETY: x + 16 <= s.len() (asserted); f32x16 has the size of [f32; 16] and is read unaligned.
+    unsafe { std::ptr::read_unaligned(s.as_ptr().add(x).cast::<f32x16>()) }
+}
+
+#[inline(always)]
+fn put16(s: &mut [MaybeUninit<f32>], x: usize, v: f32x16) {
+    assert!(x + L <= s.len());
+    // SAFETY: x + 16 <= s.len() (asserted); the slots have the layout of f32; written unaligned.
+    unsafe { std::ptr::write_unaligned(s.as_mut_ptr().add(x).cast::<f32x16>(), v) }
+}
+
+/// A ring row, stored twice (`a` and `b`, `|k|` rows apart) so that any `|k|` consecutive ring rows are
+/// contiguous.
+struct Ring<'a> {
+    a: &'a mut [f32],
+    b: &'a mut [f32],
+}
+/// An output row.
+struct Plain<'a>(&'a mut [MaybeUninit<f32>]);
+/// An output row and its DoG row `out − src`.
+struct WithDog<'a> {
+    out: &'a mut [MaybeUninit<f32>],
+    dog: &'a mut [MaybeUninit<f32>],
+    src: &'a [f32],
+}
+
+impl Sink for Ring<'_> {
+    #[inline(always)]
+    fn vec(&mut self, x: usize, v: f32x16) {
+        for r in [&mut *self.a, &mut *self.b] {
+            assert!(x + L <= r.len());
+            // SAFETY: x + 16 <= r.len() (asserted), written unaligned.
+            unsafe { std::ptr::write_unaligned(r.as_mut_ptr().add(x).cast::<f32x16>(), v) }
+        }
+    }
+    #[inline(always)]
+    fn one(&mut self, x: usize, v: f32) {
+        self.a[x] = v;
+        self.b[x] = v;
+    }
+}
+
+impl Sink for Plain<'_> {
+    #[inline(always)]
+    fn vec(&mut self, x: usize, v: f32x16) {
+        put16(self.0, x, v);
+    }
+    #[inline(always)]
+    fn one(&mut self, x: usize, v: f32) {
+        self.0[x] = MaybeUninit::new(v);
+    }
+}
+
+impl Sink for WithDog<'_> {
+    #[inline(always)]
+    fn vec(&mut self, x: usize, v: f32x16) {
+        put16(self.out, x, v);
+        put16(self.dog, x, v - load(self.src, x));
+    }
+    #[inline(always)]
+    fn one(&mut self, x: usize, v: f32) {
+        self.out[x] = MaybeUninit::new(v);
+        self.dog[x] = MaybeUninit::new(v - self.src[x]);
+    }
+}
+
+/// The horizontal pass: `sink(x, k[c]·s[x+c] + 0 + Σ_{i=1..c} k[c+i]·(s[x+c+i] + s[x+c−i]))` for x < n, where
+/// `s = line` (`line.len() >= n + |k| − 1`).
+#[inline(always)]
+fn hpass(k: &[f32], line: &[f32], n: usize, sink: &mut impl Sink) {
+    assert!(line.len() + 1 >= n + k.len());
+    let p = line.as_ptr();
+    // SAFETY (both closures): tap i < |k| and x + 16 <= n (vector) or x < n (scalar), so every element read is
+    // below n + |k| − 1 <= line.len() (asserted).
+    let v = |i: usize, x: usize| unsafe { std::ptr::read_unaligned(p.add(x + i).cast::<f32x16>()) };
+    let s = |i: usize, x: usize| unsafe { *p.add(x + i) };
+    dispatch(k, n, sink, v, s);
+}
+
+/// The vertical pass over `|k|` lines `rows[j·stride..][..n]` (`rows.len() >= (|k| − 1)·stride + n`).
+#[inline(always)]
+fn vpass(k: &[f32], rows: &[f32], stride: usize, n: usize, sink: &mut impl Sink) {
+    assert!(n <= stride && rows.len() >= (k.len() - 1) * stride + n);
+    let p = rows.as_ptr();
+    // SAFETY (both closures): tap j < |k| and x + 16 <= n (vector) or x < n (scalar), so every element read is
+    // below (|k| − 1)·stride + n <= rows.len() (asserted).
+    let v = |j: usize, x: usize| unsafe { std::ptr::read_unaligned(p.add(j * stride + x).cast::<f32x16>()) };
+    let s = |j: usize, x: usize| unsafe { *p.add(j * stride + x) };
+    dispatch(k, n, sink, v, s);
+}
+
+/// [`fold`] with the kernel length a constant for the lengths SIFT's default sigmas give (so the tap loops unroll).
+#[inline(always)]
+fn dispatch(
+    k: &[f32],
+    n: usize,
+    sink: &mut impl Sink,
+    v: impl Fn(usize, usize) -> f32x16,
+    s: impl Fn(usize, usize) -> f32,
+) {
+    macro_rules! arms {
+        ($($t:literal)*) => {
+            match k.len() {
+                $($t => fold(&k[..$t], n, sink, v, s),)*
+                _ => fold(k, n, sink, v, s),
+            }
+        };
+    }
+    arms!(1 3 5 7 9 11 13 15 17 19 21 23 25 27 29 31)
+}
+
+/// `sink(x, k[c]·t(c, x) + 0 + Σ_{i=1..c} k[c+i]·(t(c+i, x) + t(c−i, x)))` for x < n, with `t` = `v` (16 values
+/// at x..x+16; the last vector overlapping the previous one) when n ≥ 16, else `s` (one value).
+#[inline(always)]
+fn fold(
+    k: &[f32],
+    n: usize,
+    sink: &mut impl Sink,
+    v: impl Fn(usize, usize) -> f32x16,
+    s: impl Fn(usize, usize) -> f32,
+) {
+    let c = k.len() / 2;
+    if n < L {
+        for x in 0..n {
+            let mut acc = k[c] * s(c, x) + 0.0;
+            for i in 1..c + 1 {
+                acc += k[c + i] * (s(c + i, x) + s(c - i, x));
+            }
+            sink.one(x, acc);
+        }
+        return;
+    }
+    let mut x = 0;
+    loop {
+        let xs = x.min(n - L);
+        let mut acc = f32x16::splat(k[c]) * v(c, xs) + f32x16::ZERO;
+        // `1..c + 1`, not `1..=c`: the inclusive range's exhaustion flag kept the tap loop from unrolling.
+        for i in 1..c + 1 {
+            acc += f32x16::splat(k[c + i]) * (v(c + i, xs) + v(c - i, xs));
+        }
+        sink.vec(xs, acc);
+        if xs + L >= n {
+            break;
+        }
+        x += L;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::gaussian_blur;
+
+    fn noise(w: usize, h: usize, seed: u32) -> Image<f32> {
+        let mut s = seed;
+        Image::from_fn(w, h, |_, _| {
+            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+            (s >> 8) as f32 / (1u32 << 16) as f32
+        })
+    }
+
+    #[test]
+    fn equals_gaussian_blur_bit_for_bit() {
+        // Tolerance: exact. The same f32 products and sums in the same order as the general engine.
+        let sizes = (1..=3 * L + 3).map(|w| (w, 1 + w % 5)).chain([(40, 37), (700, 9), (1500, 30), (13, 60)]);
+        for (w, h) in sizes {
+            for sigma in [0.8, 1.2262735, 3.09] {
+                let src = noise(w, h, (w * 31 + h) as u32);
+                let want = gaussian_blur(src.view(), (0, 0), sigma, sigma, Border::Reflect101).unwrap();
+                let (got, dog) = blur(&src, sigma, true).unwrap();
+                assert_eq!(got.as_slice(), want.as_slice(), "{w}x{h} sigma {sigma}");
+                let d: Vec<f32> = want.as_slice().iter().zip(src.as_slice()).map(|(a, b)| a - b).collect();
+                assert_eq!(dog.unwrap().as_slice(), &d[..], "dog {w}x{h} sigma {sigma}");
+                let (again, none) = blur(&src, sigma, false).unwrap();
+                assert!(none.is_none());
+                assert_eq!(again.as_slice(), want.as_slice());
+            }
+        }
+    }
+
+    #[test]
+    fn threads_do_not_change_the_result() {
+        let src = noise(333, 250, 5);
+        let f = || blur(&src, 2.0, true).unwrap();
+        let (a, b) = (par::with_threads(1, f), par::with_threads(3, f));
+        assert_eq!(a.0.as_slice(), b.0.as_slice());
+        assert_eq!(a.1.unwrap().as_slice(), b.1.unwrap().as_slice());
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+
+    /// `cargo test --release -p peregrine-kernels --lib sift::blur::timing -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn blur_1280x960() {
+        let src = Image::from_fn(1280, 960, |x, y| ((x * 7 + y * 13) % 255) as f32);
+        for sigma in [1.2262735, 3.0901699] {
+            let t = |f: &dyn Fn()| {
+                let mut v: Vec<f64> = (0..25)
+                    .map(|_| {
+                        let s = std::time::Instant::now();
+                        f();
+                        s.elapsed().as_secs_f64() * 1e3
+                    })
+                    .collect();
+                v.sort_by(f64::total_cmp);
+                v[0] // the minimum: the run least disturbed by the other processes
+            };
+            let a = par::with_threads(1, || {
+                t(&|| drop(crate::filter::gaussian_blur(src.view(), (0, 0), sigma, sigma, Border::Reflect101)))
+            });
+            let b = par::with_threads(1, || t(&|| drop(blur(&src, sigma, false))));
+            let c = par::with_threads(1, || t(&|| drop(blur(&src, sigma, true))));
+            println!("sigma {sigma}: gaussian_blur {a:.2} ms, sift blur {b:.2} ms, with dog {c:.2} ms");
+        }
+    }
+}
