@@ -1,21 +1,27 @@
-//! The SIFT-private Gaussian blur: `GaussianBlur(src, (0, 0), σ, σ, BORDER_REFLECT_101)` on f32, tiled in column
-//! strips so that the ring of row-pass rows stays in L1, optionally writing the DoG `out − src` in the same pass.
+//! The SIFT-private Gaussian blur: `GaussianBlur(src, (0, 0), σ, σ, BORDER_REFLECT_101)` on f32, optionally
+//! writing the DoG `out − src` in the same pass.
 //!
 //! ```text
 //! k      = f32(getGaussianKernel(cvRound(8σ+1)|1, σ))          (1 tap along a side of length 1, as OpenCV)
-//! for each band of rows (in parallel), for each strip of S columns (S·|k| floats fit L1):
-//!     for y in band:
-//!         ring rows p = y−c..y+c:  H_p[x] = k[c]·s[c] + 0 + Σ_i k[c+i]·(s[c+i] + s[c−i]),  s = reflect101(src row p)
-//!         out[y][x] = k[c]·H[c] + 0 + Σ_i k[c+i]·(H[c+i] + H[c−i]);   dog[y][x] = out[y][x] − src[y][x]
+//! for each band of rows (in parallel), for each strip of columns (one strip up to RING_FLOATS / |k| columns):
+//!     for y in band, two rows at a time:
+//!         ring rows p = y−c..y+1+c:  H_p[x] = k[c]·s[c] + 0 + Σ_i k[c+i]·(s[c+i] + s[c−i]),  s = reflect101(row p)
+//!         out[y'][x] = k[c]·H[c] + 0 + Σ_i k[c+i]·(H[c+i] + H[c−i])  for y' = y, y+1 (each H row loaded once)
+//!         dog[y'][x] = out[y'][x] − src[y'][x]
 //! ```
 //!
 //! The multiplies and adds are those of the crate's f32 separable engine (`filter::gaussian_blur`), in the same
 //! order and without FMA, so the output equals `gaussian_blur` bit for bit (tested), and through it OpenCV within
-//! the engine's tolerance (a few f32 ulp of Σ|k|·|x|). The difference is the memory schedule: the general engine
-//! keeps |k| full-width rows in its ring (up to 25 × 5 KB at 1280 columns, beyond L1), here a strip of S columns
-//! keeps the ring in L1; the output is never zero-filled; and the DoG is produced while the blurred row is in
-//! registers instead of in a separate pass over two layers. Results do not depend on the band layout (every
-//! output is the same expression of the input), hence not on the thread count.
+//! the engine's tolerance (a few f32 ulp of Σ|k|·|x|). What differs is the schedule: the tap loops unroll for each
+//! kernel length with the line addresses computed from one base pointer (the ring rows are stored twice so any
+//! window of them is contiguous), the vertical pass makes two output rows per step (half the ring loads, which
+//! come from L2 at 1280+ columns), the output is never zero-filled, and the DoG is produced while the blurred
+//! row is in registers instead of in a separate pass over two layers. Measured on 1280×960 (1 thread, loaded
+//! machine, minimum of 25): σ 1.23 (11 taps) 1.8 → 0.95 ms, σ 3.09 (25 taps) 4.0–4.4 → 1.9–2.2 ms against
+//! `gaussian_blur`. Column strips that keep the ring in L1 (RING_FLOATS 4096–8192) measured slower than full
+//! rows, hence the large RING_FLOATS; fusing the multiply-adds (FMA) gave ~10 % on this blur but changes the
+//! output by ulps, so it is not used. Results do not depend on the band layout (every output is the same
+//! expression of the input), hence not on the thread count.
 
 use std::mem::MaybeUninit;
 
@@ -29,8 +35,10 @@ use crate::image::Image;
 use crate::{Depth, par};
 
 const L: usize = 16;
-/// Floats of ring per strip: |k| rows of S columns (32 KB of the 48 KB L1 of the machines this is tuned on).
-const RING_FLOATS: usize = 1 << 17;
+/// Output rows per step of the vertical pass (each ring row loaded once for all of them).
+const ROWS: usize = 2;
+/// Floats of ring per strip (|k| rows of S columns): large, since narrower strips measured slower (module doc).
+const RING_FLOATS: usize = 131072;
 
 /// The f32 kernels (x, y) of `GaussianBlur(src, (0, 0), σ, σ)` for a `w × h` f32 image.
 pub(crate) fn kernels(w: usize, h: usize, sigma: f64) -> Result<(Vec<f32>, Vec<f32>)> {
@@ -105,26 +113,31 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     // Fewer, wider strips when the last would be narrow.
     let nstrips = w.div_ceil(strip).max(1);
     let strip = w.div_ceil(nstrips);
-    let mut ring = vec![0f32; 2 * nk * strip];
+    // The ring holds nk + ROWS − 1 rows (ROWS output rows per step), each stored twice (slots s and s + m) so that
+    // the rows of a step are contiguous.
+    let m = nk + ROWS - 1;
+    let mut ring = vec![0f32; 2 * m * strip];
     let mut pad = vec![0f32; strip + 2 * cx];
-    let mut tags: Vec<Option<isize>> = vec![None; nk];
+    let mut tags: Vec<Option<isize>> = vec![None; m];
     let data = src.as_slice();
     for x0 in (0..w).step_by(strip) {
         let x1 = (x0 + strip).min(w);
         let sw = x1 - x0;
         tags.iter_mut().for_each(|t| *t = None);
-        for y in y0..y1 {
+        let mut y = y0;
+        while y < y1 {
+            let step = if y + ROWS <= y1 { ROWS } else { 1 };
             let p0 = y as isize - cy as isize;
-            for j in 0..nk {
+            for j in 0..nk + step - 1 {
                 let p = p0 + j as isize;
-                let slot = p.rem_euclid(nk as isize) as usize;
+                let slot = p.rem_euclid(m as isize) as usize;
                 if tags[slot] == Some(p) {
                     continue;
                 }
                 tags[slot] = Some(p);
                 let r = Border::Reflect101.index(p, h).expect("reflect-101 always maps inside");
                 let row = &data[r * w..(r + 1) * w];
-                let (lo, hi) = ring.split_at_mut((slot + nk) * strip);
+                let (lo, hi) = ring.split_at_mut((slot + m) * strip);
                 let (ra, rb) = (&mut lo[slot * strip..slot * strip + sw], &mut hi[..sw]);
                 // Columns [ia, ib) read the source row in place; the few within cx of an image edge go through a
                 // reflect-101 padded copy.
@@ -150,17 +163,37 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
                     hpass(kx, pad, b - a, &mut sink);
                 }
             }
-            let orow = &mut out[(y - y0) * w + x0..(y - y0) * w + x1];
-            let srow = &data[y * w + x0..y * w + x1];
-            let first = (p0.rem_euclid(nk as isize)) as usize;
+            let first = p0.rem_euclid(m as isize) as usize;
             let rows = &ring[first * strip..];
+            let band_rows = &mut out[(y - y0) * w..(y - y0 + step) * w];
+            let src_rows = &data[y * w..(y + step) * w];
+            let mut orows = band_rows.chunks_exact_mut(w).map(|r| &mut r[x0..x1]);
+            let mut srows = src_rows.chunks_exact(w).map(|r| &r[x0..x1]);
             match dog.as_deref_mut() {
                 Some(d) => {
-                    let drow = &mut d[(y - y0) * w + x0..(y - y0) * w + x1];
-                    vpass(ky, rows, strip, sw, &mut WithDog { out: orow, dog: drow, src: srow });
+                    let mut drows = d[(y - y0) * w..(y - y0 + step) * w].chunks_exact_mut(w).map(|r| &mut r[x0..x1]);
+                    let mut next = || WithDog {
+                        out: orows.next().expect("step rows"),
+                        dog: drows.next().expect("step rows"),
+                        src: srows.next().expect("step rows"),
+                    };
+                    if step == ROWS {
+                        let mut sinks: [WithDog<'_>; ROWS] = std::array::from_fn(|_| next());
+                        vpass_rows(ky, rows, strip, sw, &mut sinks);
+                    } else {
+                        vpass_rows(ky, rows, strip, sw, &mut [next()]);
+                    }
                 }
-                None => vpass(ky, rows, strip, sw, &mut Plain(orow)),
+                None => {
+                    if step == ROWS {
+                        let mut sinks: [Plain<'_>; ROWS] = std::array::from_fn(|_| Plain(orows.next().expect("rows")));
+                        vpass_rows(ky, rows, strip, sw, &mut sinks);
+                    } else {
+                        vpass_rows(ky, rows, strip, sw, &mut [Plain(orows.next().expect("rows"))]);
+                    }
+                }
             }
+            y += step;
         }
     }
 }
@@ -253,16 +286,68 @@ fn hpass(k: &[f32], line: &[f32], n: usize, sink: &mut impl Sink) {
     dispatch(k, n, sink, v, s);
 }
 
-/// The vertical pass over `|k|` lines `rows[j·stride..][..n]` (`rows.len() >= (|k| − 1)·stride + n`).
+/// The vertical pass of `R` consecutive output rows at once over `|k| + R − 1` lines `rows[j·stride..][..n]`:
+/// output row `r` from lines `r..r + |k|`, each line loaded once for all rows.
 #[inline(always)]
-fn vpass(k: &[f32], rows: &[f32], stride: usize, n: usize, sink: &mut impl Sink) {
-    assert!(n <= stride && rows.len() >= (k.len() - 1) * stride + n);
+fn vpass_rows<const R: usize, S: Sink>(k: &[f32], rows: &[f32], stride: usize, n: usize, sinks: &mut [S; R]) {
+    assert!(n <= stride && rows.len() >= (k.len() + R - 2) * stride + n);
     let p = rows.as_ptr();
-    // SAFETY (both closures): tap j < |k| and x + 16 <= n (vector) or x < n (scalar), so every element read is
-    // below (|k| − 1)·stride + n <= rows.len() (asserted).
+    // SAFETY (both closures): line j <= |k| + R − 2 and x + 16 <= n (vector) or x < n (scalar), so every element
+    // read is below (|k| + R − 2)·stride + n <= rows.len() (asserted).
     let v = |j: usize, x: usize| unsafe { std::ptr::read_unaligned(p.add(j * stride + x).cast::<f32x16>()) };
     let s = |j: usize, x: usize| unsafe { *p.add(j * stride + x) };
-    dispatch(k, n, sink, v, s);
+    macro_rules! arms {
+        ($($t:literal)*) => {
+            match k.len() {
+                $($t => fold_rows(&k[..$t], n, sinks, v, s),)*
+                _ => fold_rows(k, n, sinks, v, s),
+            }
+        };
+    }
+    arms!(1 3 5 7 9 11 13 15 17 19 21 23 25 27 29 31)
+}
+
+/// [`fold`] for `R` outputs: lines `r..r + |k|` give `sinks[r]`, with the same operations each.
+#[inline(always)]
+fn fold_rows<const R: usize, S: Sink>(
+    k: &[f32],
+    n: usize,
+    sinks: &mut [S; R],
+    v: impl Fn(usize, usize) -> f32x16,
+    s: impl Fn(usize, usize) -> f32,
+) {
+    let c = k.len() / 2;
+    if n < L {
+        for x in 0..n {
+            for (r, sink) in sinks.iter_mut().enumerate() {
+                let mut a = k[c] * s(c + r, x) + 0.0;
+                for i in 1..c + 1 {
+                    a += k[c + i] * (s(c + r + i, x) + s(c + r - i, x));
+                }
+                sink.one(x, a);
+            }
+        }
+        return;
+    }
+    let mut x = 0;
+    loop {
+        let xs = x.min(n - L);
+        let kc = f32x16::splat(k[c]);
+        let mut a: [f32x16; R] = std::array::from_fn(|r| kc * v(c + r, xs) + f32x16::ZERO);
+        for i in 1..c + 1 {
+            let ki = f32x16::splat(k[c + i]);
+            for (r, a) in a.iter_mut().enumerate() {
+                *a += ki * (v(c + r + i, xs) + v(c + r - i, xs));
+            }
+        }
+        for (sink, a) in sinks.iter_mut().zip(a) {
+            sink.vec(xs, a);
+        }
+        if xs + L >= n {
+            break;
+        }
+        x += L;
+    }
 }
 
 /// [`fold`] with the kernel length a constant for the lengths SIFT's default sigmas give (so the tap loops unroll).
@@ -285,6 +370,13 @@ fn dispatch(
     arms!(1 3 5 7 9 11 13 15 17 19 21 23 25 27 29 31)
 }
 
+/// `k·p + acc`, fused into one rounding when the build has FMA (then a single `vfmadd`; a default x86-64 build
+/// compiles the unfused form and never calls the software `fmaf`).
+#[inline(always)]
+fn madd(k: f32, p: f32, acc: f32) -> f32 {
+    acc + k * p
+}
+
 /// `sink(x, k[c]·t(c, x) + 0 + Σ_{i=1..c} k[c+i]·(t(c+i, x) + t(c−i, x)))` for x < n, with `t` = `v` (16 values
 /// at x..x+16; the last vector overlapping the previous one) when n ≥ 16, else `s` (one value).
 #[inline(always)]
@@ -300,7 +392,7 @@ fn fold(
         for x in 0..n {
             let mut acc = k[c] * s(c, x) + 0.0;
             for i in 1..c + 1 {
-                acc += k[c + i] * (s(c + i, x) + s(c - i, x));
+                acc = madd(k[c + i], s(c + i, x) + s(c - i, x), acc);
             }
             sink.one(x, acc);
         }
@@ -312,6 +404,7 @@ fn fold(
         let mut acc = f32x16::splat(k[c]) * v(c, xs) + f32x16::ZERO;
         // `1..c + 1`, not `1..=c`: the inclusive range's exhaustion flag kept the tap loop from unrolling.
         for i in 1..c + 1 {
+            // Fused (one rounding) exactly when `madd` is: `wide` fuses when the build has FMA.
             acc += f32x16::splat(k[c + i]) * (v(c + i, xs) + v(c - i, xs));
         }
         sink.vec(xs, acc);
