@@ -6,6 +6,7 @@
 
 use crate::border::Border;
 use crate::image::ImageView;
+use std::mem::MaybeUninit;
 use std::ops::Range;
 use wide::{f32x8, u8x16, u16x16, u32x8};
 
@@ -18,15 +19,15 @@ pub trait DownPixel: crate::Pixel {
     /// Same as [`hrow_scalar`](Self::hrow_scalar), interior in `wide` lanes.
     fn hrow_fast(src: &[Self], idx: &dyn Fn(isize) -> usize, out: &mut [Self::Acc]);
     /// `out[x] = descale(6·r2 + 4·(r1 + r3) + r0 + r4)`.
-    fn vrow_scalar(r: [&[Self::Acc]; 5], out: &mut [Self]);
+    fn vrow_scalar(r: [&[Self::Acc]; 5], out: &mut [MaybeUninit<Self>]);
     /// Same as [`vrow_scalar`](Self::vrow_scalar) in `wide` lanes.
-    fn vrow_fast(r: [&[Self::Acc]; 5], out: &mut [Self]);
+    fn vrow_fast(r: [&[Self::Acc]; 5], out: &mut [MaybeUninit<Self>]);
     /// A whole band by a type-specific fast path; returns false when the type has none (then the row passes run).
     fn band_fast(
         _src: ImageView<'_, Self>,
         _border: Border,
         _rows: Range<usize>,
-        _band: &mut [Self],
+        _band: &mut [MaybeUninit<Self>],
         _stride: usize,
         _x_off: usize,
     ) -> bool {
@@ -41,7 +42,7 @@ fn band_fast_u8(
     src: ImageView<'_, u8>,
     border: Border,
     rows: Range<usize>,
-    band: &mut [u8],
+    band: &mut [MaybeUninit<u8>],
     stride: usize,
     x_off: usize,
 ) {
@@ -61,7 +62,7 @@ fn band_rows_u8(
     src: ImageView<'_, u8>,
     border: Border,
     rows: Range<usize>,
-    band: &mut [u8],
+    band: &mut [MaybeUninit<u8>],
     stride: usize,
     x_off: usize,
     vp: &mut Vec<u16>,
@@ -104,12 +105,12 @@ fn band_rows_u8(
             let s = (p0 & lo16) + (p2 & lo16) + ((p0 >> 16) + (p1 >> 16)) * four32 + (p1 & lo16) * six32 + rnd;
             let s: u32x8 = s >> 8;
             for (o, v) in out[x..x + 8].iter_mut().zip(s.to_array()) {
-                *o = v as u8;
+                *o = MaybeUninit::new(v as u8);
             }
         }
         for x in n..dw {
             let t = |k: usize| u32::from(vp[2 * x + k]);
-            out[x] = ((t(2) * 6 + (t(1) + t(3)) * 4 + t(0) + t(4) + 128) >> 8) as u8;
+            out[x] = MaybeUninit::new(((t(2) * 6 + (t(1) + t(3)) * 4 + t(0) + t(4) + 128) >> 8) as u8);
         }
     }
 }
@@ -129,7 +130,7 @@ impl DownPixel for u8 {
         src: ImageView<'_, u8>,
         border: Border,
         rows: Range<usize>,
-        band: &mut [u8],
+        band: &mut [MaybeUninit<u8>],
         stride: usize,
         x_off: usize,
     ) -> bool {
@@ -169,15 +170,15 @@ impl DownPixel for u8 {
         }
     }
 
-    fn vrow_scalar(r: [&[u16]; 5], out: &mut [u8]) {
+    fn vrow_scalar(r: [&[u16]; 5], out: &mut [MaybeUninit<u8>]) {
         for (x, o) in out.iter_mut().enumerate() {
             let s = u32::from(r[2][x]) * 6 + (u32::from(r[1][x]) + u32::from(r[3][x])) * 4;
             let s = s + u32::from(r[0][x]) + u32::from(r[4][x]);
-            *o = ((s + 128) >> 8) as u8;
+            *o = MaybeUninit::new(((s + 128) >> 8) as u8);
         }
     }
 
-    fn vrow_fast(r: [&[u16]; 5], out: &mut [u8]) {
+    fn vrow_fast(r: [&[u16]; 5], out: &mut [MaybeUninit<u8>]) {
         // 16·4080 + 128 = 65 408 fits u16, so the whole sum stays in 16-bit lanes.
         let n = out.len() / 16 * 16;
         let (six, four, rnd) = (u16x16::splat(6), u16x16::splat(4), u16x16::splat(128));
@@ -185,7 +186,7 @@ impl DownPixel for u8 {
             let l = |k: usize| u16x16::from(&r[k][x..x + 16]);
             let v: u16x16 = (l(2) * six + (l(1) + l(3)) * four + l(0) + l(4) + rnd) >> 8;
             for (o, s) in out[x..x + 16].iter_mut().zip(v.to_array()) {
-                *o = s as u8;
+                *o = MaybeUninit::new(s as u8);
             }
         }
         let tail: [&[u16]; 5] = std::array::from_fn(|k| &r[k][n..]);
@@ -226,19 +227,21 @@ impl DownPixel for f32 {
         }
     }
 
-    fn vrow_scalar(r: [&[f32]; 5], out: &mut [f32]) {
+    fn vrow_scalar(r: [&[f32]; 5], out: &mut [MaybeUninit<f32>]) {
         for (x, o) in out.iter_mut().enumerate() {
-            *o = (r[2][x] * 6.0 + (r[1][x] + r[3][x]) * 4.0 + r[0][x] + r[4][x]) * (1.0 / 256.0);
+            *o = MaybeUninit::new((r[2][x] * 6.0 + (r[1][x] + r[3][x]) * 4.0 + r[0][x] + r[4][x]) * (1.0 / 256.0));
         }
     }
 
-    fn vrow_fast(r: [&[f32]; 5], out: &mut [f32]) {
+    fn vrow_fast(r: [&[f32]; 5], out: &mut [MaybeUninit<f32>]) {
         let n = out.len() / 8 * 8;
         let (six, four, sc) = (f32x8::splat(6.0), f32x8::splat(4.0), f32x8::splat(1.0 / 256.0));
         for x in (0..n).step_by(8) {
             let l = |k: usize| f32x8::from(&r[k][x..x + 8]);
             let v = (l(2) * six + (l(1) + l(3)) * four + l(0) + l(4)) * sc;
-            out[x..x + 8].copy_from_slice(&v.to_array());
+            for (o, s) in out[x..x + 8].iter_mut().zip(v.to_array()) {
+                *o = MaybeUninit::new(s);
+            }
         }
         let tail: [&[f32]; 5] = std::array::from_fn(|k| &r[k][n..]);
         Self::vrow_scalar(tail, &mut out[n..]);

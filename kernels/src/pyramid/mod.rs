@@ -38,6 +38,7 @@ use crate::error::{Error, Result};
 use crate::image::{Image, ImageView};
 use crate::par;
 use crate::simd::{self, SimdLevel};
+use std::mem::MaybeUninit;
 use std::ops::Range;
 
 /// Pixel types the pyramid functions accept: `u8` and `f32`.
@@ -80,9 +81,16 @@ pub fn pyr_down_border<T: PyrPixel>(src: ImageView<'_, T>, border: Border) -> Re
     src.require_non_empty("pyr_down")?;
     check_border("pyr_down", border)?;
     let (dw, dh) = pyr_down_size(src.width(), src.height());
-    let mut out = Image::<T>::new(dw, dh);
-    down_into(src, border, simd::level(), out.as_mut_slice(), dw, 0);
-    Ok(out)
+    let n = dw * dh;
+    // Uninitialised output: zero-filling it first was a serial pass over the whole output (6 % of the 1080p
+    // time), and it made the caller's core own every output line before the other threads wrote theirs.
+    let mut v: Vec<T> = Vec::with_capacity(n);
+    down_into_uninit(src, border, simd::level(), &mut v.spare_capacity_mut()[..n], dw, 0);
+    // SAFETY: `down_into_uninit` writes columns `0..dw` of every one of the `dh` rows of its `dw`-strided output
+    // (`split_rows` hands out every row once, `down_band` writes each row's `dw` outputs; checked against the
+    // scalar oracle by `pyramid::tests`), i.e. all of `v[..n]`.
+    unsafe { v.set_len(n) };
+    Image::from_vec(dw, dh, v)
 }
 
 /// Writes `pyr_down(src)` into `out`, whose rows are `stride` elements apart, at column `x_off`; runs bands of
@@ -95,9 +103,53 @@ pub(crate) fn down_into<T: PyrPixel>(
     stride: usize,
     x_off: usize,
 ) {
+    // SAFETY: `MaybeUninit<T>` has `T`'s layout, and the band code only ever stores initialised values through
+    // the view (it never writes `MaybeUninit::uninit()`), so `out` stays initialised.
+    let out = unsafe { &mut *(std::ptr::from_mut::<[T]>(out) as *mut [MaybeUninit<T>]) };
+    down_into_uninit(src, border, level, out, stride, x_off);
+}
+
+/// [`down_into`] on an uninitialised output: writes columns `x_off..x_off + dw` of every row.
+fn down_into_uninit<T: PyrPixel>(
+    src: ImageView<'_, T>,
+    border: Border,
+    level: SimdLevel,
+    out: &mut [MaybeUninit<T>],
+    stride: usize,
+    x_off: usize,
+) {
     let (dw, dh) = pyr_down_size(src.width(), src.height());
     debug_assert!(out.len() == dh * stride && x_off + dw <= stride);
-    par::row_bands(out, stride, |rows, band| down_band(src, border, level, rows, band, stride, x_off));
+    split_rows(out, stride, 0..dh, par::threads(), &|rows, band| {
+        down_band(src, border, level, rows, band, stride, x_off)
+    });
+}
+
+/// Below this many output elements `pyr_down` runs on the calling thread.
+const MIN_PARALLEL_ELEMS: usize = 32 * 1024;
+
+/// Runs `f(rows, band)` over `parts` contiguous bands of `rows` (about equal), by a tree of `rayon::join`: the
+/// calling thread does the first half itself and one other thread takes the second, so with `parts` equal to
+/// the pool size every thread gets one band, always the same one for a given size. Measured against
+/// `par::row_bands` (a `par_chunks_mut` over 4 bands per thread): at 1080p / 2 threads the fixed split keeps each
+/// core's half of the source in its own L2 from call to call and costs one fork instead of eight tasks.
+fn split_rows<U: Send>(
+    out: &mut [U],
+    stride: usize,
+    rows: Range<usize>,
+    parts: usize,
+    f: &(dyn Fn(Range<usize>, &mut [U]) + Sync),
+) {
+    let n = rows.len();
+    if parts <= 1 || n < 2 || out.len() < MIN_PARALLEL_ELEMS {
+        f(rows, out);
+        return;
+    }
+    let left = parts / 2;
+    let mid = n * left / parts;
+    let (a, b) = out.split_at_mut(mid * stride);
+    let (ra, rb) = (rows.start..rows.start + mid, rows.start + mid..rows.end);
+    rayon::join(|| split_rows(a, stride, ra, left, f), || split_rows(b, stride, rb, parts - left, f));
 }
 
 /// Output rows `rows` of `pyr_down(src)` into `band` (row `y` at `(y − rows.start) · stride + x_off`).
@@ -106,7 +158,7 @@ fn down_band<T: PyrPixel>(
     border: Border,
     level: SimdLevel,
     rows: Range<usize>,
-    band: &mut [T],
+    band: &mut [MaybeUninit<T>],
     stride: usize,
     x_off: usize,
 ) {

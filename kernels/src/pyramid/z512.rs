@@ -12,6 +12,7 @@
 //! width and height on odd strides). Compiled only when the build enables AVX-512F/BW/VL.
 
 use core::arch::x86_64::*;
+use std::mem::MaybeUninit;
 
 /// `vp[x + 2] = 6·r[2][x] + 4·(r[1][x] + r[3][x]) + r[0][x] + r[4][x]` for `x < w / 32 · 32`; returns that count.
 pub(super) fn vertical(r: [&[u8]; 5], vp: &mut [u16]) -> usize {
@@ -43,13 +44,13 @@ fn vertical_avx512(r: [&[u8]; 5], vp: &mut [u16]) -> usize {
 }
 
 /// `out[x]` of the horizontal pass for `x < out.len() / 16 · 16`, reading `vp[2x ..= 2x + 35]`; returns that count.
-pub(super) fn horizontal(vp: &[u16], out: &mut [u8]) -> usize {
+pub(super) fn horizontal(vp: &[u16], out: &mut [MaybeUninit<u8>]) -> usize {
     // SAFETY: this module is compiled only when the build enables AVX-512F/BW/VL (see `pyramid/mod.rs`).
     unsafe { horizontal_avx512(vp, out) }
 }
 
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
-fn horizontal_avx512(vp: &[u16], out: &mut [u8]) -> usize {
+fn horizontal_avx512(vp: &[u16], out: &mut [MaybeUninit<u8>]) -> usize {
     let n = out.len() / 16 * 16;
     if n == 0 {
         return 0;
