@@ -1,10 +1,12 @@
 //! Times `calc_optical_flow_pyr_lk`, `build_optical_flow_pyramid` and `pyr_down` at 1 and 2 threads.
 //!
-//! `cargo run --release -p peregrine-kernels --example flow_timing -- <dir> [runs]`
+//! `cargo run --release -p peregrine-kernels --example flow_timing -- <dir> [runs] [kernels] [sizes] [threads]`
 //!
 //! `<dir>` holds `t{W}x{H}_{a,b,pts}.npy` (a real image, the same image shifted by (2.5, 1.5) px with bilinear
-//! interpolation, 500 GFTT points), written by the comparison script that times cv2 on the same inputs. Prints the
-//! median time of `runs` runs per kernel, size and thread count.
+//! interpolation, 500 GFTT points; `cv2.resize(INTER_AREA)`, `cv2.warpAffine`, `cv2.goodFeaturesToTrack(a, 500,
+//! 0.01, 7)` of the bench photo). `kernels` is a comma list of `lk,pyr,down` (default all), `sizes` of `640x480`,
+//! `1920x1080`, `threads` of thread counts. Prints, per kernel, size and thread count, the median and 10th-percentile
+//! wall time (the low percentile is steadier on a loaded machine) and the median CPU time of the calling thread.
 
 use glam::Vec2;
 use peregrine_kernels::flow::{LkParams, build_optical_flow_pyramid, calc_optical_flow_pyr_lk};
@@ -14,42 +16,76 @@ use peregrine_kernels::pyramid::pyr_down;
 use std::hint::black_box;
 use std::time::Instant;
 
-fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+/// CPU time of the calling thread in ms (Linux `/proc/thread-self/schedstat`), or NaN where unavailable.
+fn thread_cpu_ms() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse::<f64>().ok()))
+        .map_or(f64::NAN, |ns| ns * 1e-6)
+}
+
+/// Median and 10th percentile of the wall-clock time and median thread-CPU time of `runs` calls of `f` (after one warm-up call).
+fn median_ms(runs: usize, mut f: impl FnMut()) -> (f64, f64, f64) {
     f();
-    let mut t: Vec<f64> = (0..runs)
+    let (mut wall, mut cpu): (Vec<f64>, Vec<f64>) = (0..runs)
         .map(|_| {
-            let s = Instant::now();
+            let (s, c) = (Instant::now(), thread_cpu_ms());
             f();
-            s.elapsed().as_secs_f64() * 1e3
+            (s.elapsed().as_secs_f64() * 1e3, thread_cpu_ms() - c)
         })
-        .collect();
-    t.sort_by(f64::total_cmp);
-    t[t.len() / 2]
+        .unzip();
+    wall.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
+    (wall[wall.len() / 2], wall[wall.len() / 10], cpu[cpu.len() / 2])
 }
 
 fn main() -> peregrine_kernels::Result<()> {
-    let dir = std::env::args().nth(1).unwrap_or_else(|| "/work/wt/flow-scratch/timing".into());
-    let runs: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(50);
-    for (w, h) in [(640, 480), (1920, 1080)] {
-        let a = read_npy(format!("{dir}/t{w}x{h}_a.npy"))?.to_u8_saturating();
-        let b = read_npy(format!("{dir}/t{w}x{h}_b.npy"))?.to_u8_saturating();
-        let pa = read_npy_array(format!("{dir}/t{w}x{h}_pts.npy"))?;
+    let arg = |i: usize| std::env::args().nth(i);
+    let dir = arg(1).unwrap_or_else(|| "/tmp/lkpyr/timing".into());
+    let runs: usize = arg(2).and_then(|s| s.parse().ok()).unwrap_or(50);
+    let kernels = arg(3).unwrap_or_else(|| "lk,pyr,down".into());
+    let sizes = arg(4).unwrap_or_else(|| "640x480,1920x1080".into());
+    let threads: Vec<usize> =
+        arg(5).unwrap_or_else(|| "1,2".into()).split(',').filter_map(|s| s.parse().ok()).collect();
+    for size in sizes.split(',') {
+        let a = read_npy(format!("{dir}/t{size}_a.npy"))?.to_u8_saturating();
+        let b = read_npy(format!("{dir}/t{size}_b.npy"))?.to_u8_saturating();
+        let pa = read_npy_array(format!("{dir}/t{size}_pts.npy"))?;
         let pts: Vec<Vec2> = pa.data.chunks_exact(2).map(|c| Vec2::new(c[0] as f32, c[1] as f32)).collect();
         let params = LkParams::default();
-        for threads in [1, 2] {
-            with_threads(threads, || -> peregrine_kernels::Result<()> {
-                let lk = median_ms(runs, || {
-                    black_box(calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).expect("lk"));
-                });
-                let pyr = median_ms(runs, || {
-                    black_box(build_optical_flow_pyramid(a.view(), (21, 21), 3, true).expect("pyr"));
-                });
-                let down = median_ms(runs, || {
-                    black_box(pyr_down(a.view()).expect("down"));
-                });
-                println!("{w}x{h} T={threads} pts={} lk_ms={lk:.3} pyr_ms={pyr:.3} pyrdown_ms={down:.3}", pts.len());
-                Ok(())
-            })?;
+        for &t in &threads {
+            with_threads(t, || {
+                let mut line = format!("{size} T={t} pts={}", pts.len());
+                let mut add = |name: &str, (wall, p10, cpu): (f64, f64, f64)| {
+                    line += &format!(" {name}_ms={wall:.4} {name}_p10={p10:.4} {name}_cpu={cpu:.4}");
+                };
+                for k in kernels.split(',') {
+                    match k {
+                        "lk" => add(
+                            "lk",
+                            median_ms(runs, || {
+                                black_box(
+                                    calc_optical_flow_pyr_lk(a.view(), b.view(), &pts, None, &params).expect("lk"),
+                                );
+                            }),
+                        ),
+                        "pyr" => add(
+                            "pyr",
+                            median_ms(runs, || {
+                                black_box(build_optical_flow_pyramid(a.view(), (21, 21), 3, true).expect("pyr"));
+                            }),
+                        ),
+                        "down" => add(
+                            "down",
+                            median_ms(runs, || {
+                                black_box(pyr_down(a.view()).expect("down"));
+                            }),
+                        ),
+                        _ => {}
+                    }
+                }
+                println!("{line}");
+            });
         }
     }
     Ok(())

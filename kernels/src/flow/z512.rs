@@ -176,15 +176,15 @@ fn row_deriv(buf: &[i16], at: usize, k0: __mmask32, k1: __mmask32) -> [__m512i; 
     }
 }
 
-/// 128-bit lane `c` (0..=3) of `v`.
+/// The four 128-bit lanes of `v`, by a store to `buf` and four loads.
 #[inline]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
-fn lane(v: __m512, c: usize) -> __m128 {
-    match c {
-        0 => _mm512_castps512_ps128(v),
-        1 => _mm512_extractf32x4_ps::<1>(v),
-        2 => _mm512_extractf32x4_ps::<2>(v),
-        _ => _mm512_extractf32x4_ps::<3>(v),
+fn quarters(v: __m512, buf: &mut [f32; 16]) -> [__m128; 4] {
+    // SAFETY: `buf` holds sixteen f32 = 64 bytes; each load reads four of them. The loads are volatile so that
+    // the compiler keeps them as loads instead of folding them back into lane extracts.
+    unsafe {
+        _mm512_storeu_ps(buf.as_mut_ptr(), v);
+        std::array::from_fn(|c| std::ptr::read_volatile(buf.as_ptr().add(4 * c).cast::<__m128>()))
     }
 }
 
@@ -229,6 +229,7 @@ fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Pat
         unsafe { _mm512_loadu_si512(p.tidx[k].as_ptr().cast()) }
     });
     let mut tq = [[0.0f32; 16]; 2];
+    let mut st = [[0.0f32; 16]; 3];
     let (mut i0, mut i1) = row_u8(img.buf, img.at, m);
     let mut g0 = row_deriv(der.buf, der.at, k0, k1);
     let upper = full >= 16;
@@ -254,17 +255,24 @@ fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Pat
             (f(gx, gx), f(gx, gy), f(gy, gy))
         };
         let (fxx0, fxy0, fyy0) = prods(lo);
+        // The 128-bit lanes go through a stack copy: loads run on the load ports, where `vextractf32x4` would
+        // queue on the shuffle port that the interpolation keeps busy (measured: 2 % of the bench call).
+        let (q11, q12, q22) = (quarters(fxx0, &mut st[0]), quarters(fxy0, &mut st[1]), quarters(fyy0, &mut st[2]));
         for c in 0..(full / 4).min(4) {
-            a11 = _mm_add_ps(a11, lane(fxx0, c));
-            a12 = _mm_add_ps(a12, lane(fxy0, c));
-            a22 = _mm_add_ps(a22, lane(fyy0, c));
+            a11 = _mm_add_ps(a11, q11[c]);
+            a12 = _mm_add_ps(a12, q12[c]);
+            a22 = _mm_add_ps(a22, q22[c]);
         }
         let (tx, txy, ty) = if w > 16 {
             let (fxx1, fxy1, fyy1) = prods(hi);
-            for c in 4..full / 4 {
-                a11 = _mm_add_ps(a11, lane(fxx1, c - 4));
-                a12 = _mm_add_ps(a12, lane(fxy1, c - 4));
-                a22 = _mm_add_ps(a22, lane(fyy1, c - 4));
+            if full > 16 {
+                let (q11, q12, q22) =
+                    (quarters(fxx1, &mut st[0]), quarters(fxy1, &mut st[1]), quarters(fyy1, &mut st[2]));
+                for c in 4..full / 4 {
+                    a11 = _mm_add_ps(a11, q11[c - 4]);
+                    a12 = _mm_add_ps(a12, q12[c - 4]);
+                    a22 = _mm_add_ps(a22, q22[c - 4]);
+                }
             }
             if upper { (fxx1, fxy1, fyy1) } else { (fxx0, fxy0, fyy0) }
         } else {
