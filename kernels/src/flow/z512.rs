@@ -141,20 +141,27 @@ fn row_u8(buf: &[u8], at: usize, m: __mmask32) -> (__m512i, __m512i) {
     }
 }
 
-/// `(Σ src·w + 2^(s−1)) >> s` for 32 pixels given the pixels `a0`, `a1` (row y, x and x+1) and `b0`, `b1` (row
-/// y+1); the result is packed to `i16` in natural order.
+/// A row's pixels `x` and `x + 1` interleaved as the `vpmaddwd` pairs of [`bilinear`]: (low halves, high halves)
+/// of each 128-bit lane. A window row is unpacked once and used as the bottom row of one output row and the top
+/// row of the next (measured: the shuffle port is the bottleneck of these loops).
+#[derive(Clone, Copy)]
+struct Pairs(__m512i, __m512i);
+
+/// [`Pairs`] of `a0` (pixels x) and `a1` (pixels x + 1).
 #[inline]
 #[target_feature(enable = "avx512f,avx512bw,avx512vl")]
-fn bilinear<const S: u32>(a0: __m512i, a1: __m512i, b0: __m512i, b1: __m512i, w01: __m512i, w23: __m512i) -> __m512i {
+fn pairs(a0: __m512i, a1: __m512i) -> Pairs {
+    Pairs(_mm512_unpacklo_epi16(a0, a1), _mm512_unpackhi_epi16(a0, a1))
+}
+
+/// `(Σ src·w + 2^(s−1)) >> s` for 32 pixels given the pairs of row y (`a`) and row y + 1 (`b`); the result is
+/// packed to `i16` in natural order.
+#[inline]
+#[target_feature(enable = "avx512f,avx512bw,avx512vl")]
+fn bilinear<const S: u32>(a: Pairs, b: Pairs, w01: __m512i, w23: __m512i) -> __m512i {
     let r = _mm512_set1_epi32(1 << (S - 1));
-    let lo = _mm512_add_epi32(
-        _mm512_madd_epi16(_mm512_unpacklo_epi16(a0, a1), w01),
-        _mm512_add_epi32(_mm512_madd_epi16(_mm512_unpacklo_epi16(b0, b1), w23), r),
-    );
-    let hi = _mm512_add_epi32(
-        _mm512_madd_epi16(_mm512_unpackhi_epi16(a0, a1), w01),
-        _mm512_add_epi32(_mm512_madd_epi16(_mm512_unpackhi_epi16(b0, b1), w23), r),
-    );
+    let lo = _mm512_add_epi32(_mm512_madd_epi16(a.0, w01), _mm512_add_epi32(_mm512_madd_epi16(b.0, w23), r));
+    let hi = _mm512_add_epi32(_mm512_madd_epi16(a.1, w01), _mm512_add_epi32(_mm512_madd_epi16(b.1, w23), r));
     _mm512_packs_epi32(_mm512_srai_epi32::<S>(lo), _mm512_srai_epi32::<S>(hi))
 }
 
@@ -230,17 +237,21 @@ fn extract_avx512(img: Src<'_, u8>, der: Src<'_, i16>, wt: [i32; 4], p: &mut Pat
     });
     let mut tq = [[0.0f32; 16]; 2];
     let mut st = [[0.0f32; 16]; 3];
-    let (mut i0, mut i1) = row_u8(img.buf, img.at, m);
-    let mut g0 = row_deriv(der.buf, der.at, k0, k1);
+    let (i0, i1) = row_u8(img.buf, img.at, m);
+    let mut it = pairs(i0, i1);
+    let g0 = row_deriv(der.buf, der.at, k0, k1);
+    let (mut gl, mut gh) = (pairs(g0[0], g0[2]), pairs(g0[1], g0[3]));
     let upper = full >= 16;
     for y in 0..h {
         let (j0, j1) = row_u8(img.buf, img.at + (y + 1) * img.stride, m);
-        store(&mut p.i, y * L, bilinear::<9>(i0, i1, j0, j1, w01, w23));
-        (i0, i1) = (j0, j1);
+        let jt = pairs(j0, j1);
+        store(&mut p.i, y * L, bilinear::<9>(it, jt, w01, w23));
+        it = jt;
         let g1 = row_deriv(der.buf, der.at + (y + 1) * der.stride, k0, k1);
-        let lo = bilinear::<14>(g0[0], g0[2], g1[0], g1[2], w01, w23);
-        let hi = bilinear::<14>(g0[1], g0[3], g1[1], g1[3], w01, w23);
-        g0 = g1;
+        let (gl1, gh1) = (pairs(g1[0], g1[2]), pairs(g1[1], g1[3]));
+        let lo = bilinear::<14>(gl, gl1, w01, w23);
+        let hi = bilinear::<14>(gh, gh1, w01, w23);
+        (gl, gh) = (gl1, gh1);
         let ix = _mm512_maskz_permutex2var_epi16(m, lo, px, hi);
         let iy = _mm512_maskz_permutex2var_epi16(m, lo, py, hi);
         store(&mut p.ix, y * L, ix);
@@ -320,11 +331,13 @@ fn mismatch_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &mut Patch16) -> (f32, f32
     let perm = idx(&p.perm);
     let zero = _mm512_setzero_si512();
     let (mut sx, mut sy, mut bx, mut by) = (zero, zero, zero, zero);
-    let (mut j0, mut j1) = row_u8(img.buf, img.at, m);
+    let (j0, j1) = row_u8(img.buf, img.at, m);
+    let mut jt = pairs(j0, j1);
     for y in 0..h {
         let (k0, k1) = row_u8(img.buf, img.at + (y + 1) * img.stride, m);
-        let jv = bilinear::<9>(j0, j1, k0, k1, w01, w23);
-        (j0, j1) = (k0, k1);
+        let kt = pairs(k0, k1);
+        let jv = bilinear::<9>(jt, kt, w01, w23);
+        jt = kt;
         let d = _mm512_sub_epi16(jv, load(&p.i, y * L));
         store(&mut p.d, y * L, d);
         let dp = _mm512_permutexvar_epi16(perm, d);
@@ -429,11 +442,13 @@ fn abs_diff_sum_avx512(img: Src<'_, u8>, wt: [i32; 4], p: &Patch16) -> i64 {
     let (w01, w23) = (pair(wt[0], wt[1]), pair(wt[2], wt[3]));
     let ones = _mm512_set1_epi16(1);
     let mut s = _mm512_setzero_si512();
-    let (mut j0, mut j1) = row_u8(img.buf, img.at, m);
+    let (j0, j1) = row_u8(img.buf, img.at, m);
+    let mut jt = pairs(j0, j1);
     for y in 0..h {
         let (k0, k1) = row_u8(img.buf, img.at + (y + 1) * img.stride, m);
-        let jv = bilinear::<9>(j0, j1, k0, k1, w01, w23);
-        (j0, j1) = (k0, k1);
+        let kt = pairs(k0, k1);
+        let jv = bilinear::<9>(jt, kt, w01, w23);
+        jt = kt;
         let d = _mm512_abs_epi16(_mm512_sub_epi16(jv, load(&p.i, y * L)));
         s = _mm512_add_epi32(s, _mm512_madd_epi16(d, ones));
     }
