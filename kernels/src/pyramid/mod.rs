@@ -128,11 +128,11 @@ fn down_into_uninit<T: PyrPixel>(
 /// Below this many output elements `pyr_down` runs on the calling thread.
 const MIN_PARALLEL_ELEMS: usize = 32 * 1024;
 
-/// Runs `f(rows, band)` over `parts` contiguous bands of `rows` (about equal), by a tree of `rayon::join`: the
-/// calling thread does the first half itself and one other thread takes the second, so with `parts` equal to
-/// the pool size every thread gets one band, always the same one for a given size. Measured against
-/// `par::row_bands` (a `par_chunks_mut` over 4 bands per thread): at 1080p / 2 threads the fixed split keeps each
-/// core's half of the source in its own L2 from call to call and costs one fork instead of eight tasks.
+/// Runs `f(rows, band)` over bands of `rows` on `parts` threads, by a tree of `rayon::join` whose leaves are pairs
+/// of threads sharing one run of rows ([`pair_rows`]). Measured against `par::row_bands` (a `par_chunks_mut` over 4
+/// bands per thread) on the 1080p bench: the second thread rarely got a band in time, the caller did nearly all of
+/// them; here the caller never waits for it and each thread keeps its own end of the rows (and of the source, in
+/// its own L2) from call to call.
 fn split_rows<U: Send>(
     out: &mut [U],
     stride: usize,
@@ -145,11 +145,40 @@ fn split_rows<U: Send>(
         f(rows, out);
         return;
     }
+    if parts == 2 {
+        pair_rows(out, stride, rows, f);
+        return;
+    }
     let left = parts / 2;
     let mid = n * left / parts;
     let (a, b) = out.split_at_mut(mid * stride);
     let (ra, rb) = (rows.start..rows.start + mid, rows.start + mid..rows.end);
     rayon::join(|| split_rows(a, stride, ra, left, f), || split_rows(b, stride, rb, parts - left, f));
+}
+
+/// Rows per band of [`pair_rows`].
+const PAIR_BAND_ROWS: usize = 16;
+
+/// Two threads share `rows`: the caller takes bands from the top, the other thread (once it runs) from the bottom,
+/// until they meet. Each band is taken once (a band's slot is emptied by whoever takes it; a thread stops at the
+/// first band already taken, since the other one takes a contiguous run from its end), so the caller never waits
+/// for a thread that wakes late, and a thread that does not run at all leaves every band to the caller.
+fn pair_rows<U: Send>(out: &mut [U], stride: usize, rows: Range<usize>, f: &(dyn Fn(Range<usize>, &mut [U]) + Sync)) {
+    let slots: Vec<std::sync::Mutex<Option<&mut [U]>>> = out[..rows.len() * stride]
+        .chunks_mut(PAIR_BAND_ROWS * stride)
+        .map(|b| std::sync::Mutex::new(Some(b)))
+        .collect();
+    let take = |i: usize| {
+        let band = slots[i].lock().map_or(None, |mut s| s.take());
+        if let Some(band) = band {
+            let y0 = rows.start + i * PAIR_BAND_ROWS;
+            f(y0..y0 + band.len() / stride, band);
+            true
+        } else {
+            false
+        }
+    };
+    rayon::join(|| (0..slots.len()).all(&take), || (0..slots.len()).rev().all(&take));
 }
 
 /// Output rows `rows` of `pyr_down(src)` into `band` (row `y` at `(y − rows.start) · stride + x_off`).
