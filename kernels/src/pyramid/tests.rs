@@ -107,8 +107,11 @@ fn parallel_equals_sequential() {
     let buf = noise(w * h, 5);
     let v = ImageView::from_slice(&buf, w, h).unwrap();
     let a = crate::par::with_threads(1, || pyr_down(v).unwrap());
-    let b = crate::par::with_threads(3, || pyr_down(v).unwrap());
-    assert_eq!(a, b);
+    // 2 threads: one pair sharing the rows; 3: a band alone plus a pair; 4: two pairs.
+    for t in [2, 3, 4] {
+        let b = crate::par::with_threads(t, || pyr_down(v).unwrap());
+        assert_eq!(a, b, "{t} threads");
+    }
     let a = crate::par::with_threads(1, || pyr_up(v).unwrap());
     let b = crate::par::with_threads(3, || pyr_up(v).unwrap());
     assert_eq!(a, b);
