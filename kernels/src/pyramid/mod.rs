@@ -25,8 +25,13 @@
 //! three loads (with AVX-512BW, `z512.rs`: 32 columns per vertical step, 16 outputs per horizontal step). Integer
 //! sums are exact, so this equals the horizontal-first scalar oracle bit for bit.
 //! Fast path, f32: OpenCV's order (horizontal first, taps gathered into `f32x8`, then vertical `f32x8`), each source
-//! row filtered once per band through a five-row cache. Bands of output rows run in parallel through
-//! [`crate::par::row_bands`].
+//! row filtered once per band through a five-row cache.
+//!
+//! Parallelism: `pyr_down` writes an uninitialised output (no zero-fill pass) and splits its output rows over the
+//! pool by a `rayon::join` tree whose leaves are pairs of threads sharing a run of rows from its two ends
+//! ([`split_rows`], [`pair_rows`]): the caller starts at once and never waits for a thread that wakes late, and
+//! each thread keeps the same end of the image from call to call. `pyr_up` uses [`crate::par::row_bands`]. Rows
+//! never depend on who computes them, so results are identical whatever the thread count.
 
 mod down;
 mod up;
