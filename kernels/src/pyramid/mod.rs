@@ -25,8 +25,13 @@
 //! three loads (with AVX-512BW, `z512.rs`: 32 columns per vertical step, 16 outputs per horizontal step). Integer
 //! sums are exact, so this equals the horizontal-first scalar oracle bit for bit.
 //! Fast path, f32: OpenCV's order (horizontal first, taps gathered into `f32x8`, then vertical `f32x8`), each source
-//! row filtered once per band through a five-row cache. Bands of output rows run in parallel through
-//! [`crate::par::row_bands`].
+//! row filtered once per band through a five-row cache.
+//!
+//! Parallelism: `pyr_down` writes an uninitialised output (no zero-fill pass) and splits its output rows over the
+//! pool by a `rayon::join` tree whose leaves are pairs of threads sharing a run of rows from its two ends
+//! ([`split_rows`], [`pair_rows`]): the caller starts at once and never waits for a thread that wakes late, and
+//! each thread keeps the same end of the image from call to call. `pyr_up` uses [`crate::par::row_bands`]. Rows
+//! never depend on who computes them, so results are identical whatever the thread count.
 
 mod down;
 mod up;
@@ -38,6 +43,7 @@ use crate::error::{Error, Result};
 use crate::image::{Image, ImageView};
 use crate::par;
 use crate::simd::{self, SimdLevel};
+use std::mem::MaybeUninit;
 use std::ops::Range;
 
 /// Pixel types the pyramid functions accept: `u8` and `f32`.
@@ -80,9 +86,16 @@ pub fn pyr_down_border<T: PyrPixel>(src: ImageView<'_, T>, border: Border) -> Re
     src.require_non_empty("pyr_down")?;
     check_border("pyr_down", border)?;
     let (dw, dh) = pyr_down_size(src.width(), src.height());
-    let mut out = Image::<T>::new(dw, dh);
-    down_into(src, border, simd::level(), out.as_mut_slice(), dw, 0);
-    Ok(out)
+    let n = dw * dh;
+    // Uninitialised output: zero-filling it first was a serial pass over the whole output (6 % of the 1080p
+    // time), and it made the caller's core own every output line before the other threads wrote theirs.
+    let mut v: Vec<T> = Vec::with_capacity(n);
+    down_into_uninit(src, border, simd::level(), &mut v.spare_capacity_mut()[..n], dw, 0);
+    // SAFETY: `down_into_uninit` writes columns `0..dw` of every one of the `dh` rows of its `dw`-strided output
+    // (`split_rows` hands out every row once, `down_band` writes each row's `dw` outputs; checked against the
+    // scalar oracle by `pyramid::tests`), i.e. all of `v[..n]`.
+    unsafe { v.set_len(n) };
+    Image::from_vec(dw, dh, v)
 }
 
 /// Writes `pyr_down(src)` into `out`, whose rows are `stride` elements apart, at column `x_off`; runs bands of
@@ -95,9 +108,82 @@ pub(crate) fn down_into<T: PyrPixel>(
     stride: usize,
     x_off: usize,
 ) {
+    // SAFETY: `MaybeUninit<T>` has `T`'s layout, and the band code only ever stores initialised values through
+    // the view (it never writes `MaybeUninit::uninit()`), so `out` stays initialised.
+    let out = unsafe { &mut *(std::ptr::from_mut::<[T]>(out) as *mut [MaybeUninit<T>]) };
+    down_into_uninit(src, border, level, out, stride, x_off);
+}
+
+/// [`down_into`] on an uninitialised output: writes columns `x_off..x_off + dw` of every row.
+fn down_into_uninit<T: PyrPixel>(
+    src: ImageView<'_, T>,
+    border: Border,
+    level: SimdLevel,
+    out: &mut [MaybeUninit<T>],
+    stride: usize,
+    x_off: usize,
+) {
     let (dw, dh) = pyr_down_size(src.width(), src.height());
     debug_assert!(out.len() == dh * stride && x_off + dw <= stride);
-    par::row_bands(out, stride, |rows, band| down_band(src, border, level, rows, band, stride, x_off));
+    split_rows(out, stride, 0..dh, par::threads(), &|rows, band| {
+        down_band(src, border, level, rows, band, stride, x_off)
+    });
+}
+
+/// Below this many output elements `pyr_down` runs on the calling thread.
+const MIN_PARALLEL_ELEMS: usize = 32 * 1024;
+
+/// Runs `f(rows, band)` over bands of `rows` on `parts` threads, by a tree of `rayon::join` whose leaves are pairs
+/// of threads sharing one run of rows ([`pair_rows`]). Measured against `par::row_bands` (a `par_chunks_mut` over 4
+/// bands per thread) on the 1080p bench: the second thread rarely got a band in time, the caller did nearly all of
+/// them; here the caller never waits for it and each thread keeps its own end of the rows (and of the source, in
+/// its own L2) from call to call.
+fn split_rows<U: Send>(
+    out: &mut [U],
+    stride: usize,
+    rows: Range<usize>,
+    parts: usize,
+    f: &(dyn Fn(Range<usize>, &mut [U]) + Sync),
+) {
+    let n = rows.len();
+    if parts <= 1 || n < 2 || out.len() < MIN_PARALLEL_ELEMS {
+        f(rows, out);
+        return;
+    }
+    if parts == 2 {
+        pair_rows(out, stride, rows, f);
+        return;
+    }
+    let left = parts / 2;
+    let mid = n * left / parts;
+    let (a, b) = out.split_at_mut(mid * stride);
+    let (ra, rb) = (rows.start..rows.start + mid, rows.start + mid..rows.end);
+    rayon::join(|| split_rows(a, stride, ra, left, f), || split_rows(b, stride, rb, parts - left, f));
+}
+
+/// Rows per band of [`pair_rows`].
+const PAIR_BAND_ROWS: usize = 16;
+
+/// Two threads share `rows`: the caller takes bands from the top, the other thread (once it runs) from the bottom,
+/// until they meet. Each band is taken once (a band's slot is emptied by whoever takes it; a thread stops at the
+/// first band already taken, since the other one takes a contiguous run from its end), so the caller never waits
+/// for a thread that wakes late, and a thread that does not run at all leaves every band to the caller.
+fn pair_rows<U: Send>(out: &mut [U], stride: usize, rows: Range<usize>, f: &(dyn Fn(Range<usize>, &mut [U]) + Sync)) {
+    let slots: Vec<std::sync::Mutex<Option<&mut [U]>>> = out[..rows.len() * stride]
+        .chunks_mut(PAIR_BAND_ROWS * stride)
+        .map(|b| std::sync::Mutex::new(Some(b)))
+        .collect();
+    let take = |i: usize| {
+        let band = slots[i].lock().map_or(None, |mut s| s.take());
+        if let Some(band) = band {
+            let y0 = rows.start + i * PAIR_BAND_ROWS;
+            f(y0..y0 + band.len() / stride, band);
+            true
+        } else {
+            false
+        }
+    };
+    rayon::join(|| (0..slots.len()).all(&take), || (0..slots.len()).rev().all(&take));
 }
 
 /// Output rows `rows` of `pyr_down(src)` into `band` (row `y` at `(y − rows.start) · stride + x_off`).
@@ -106,7 +192,7 @@ fn down_band<T: PyrPixel>(
     border: Border,
     level: SimdLevel,
     rows: Range<usize>,
-    band: &mut [T],
+    band: &mut [MaybeUninit<T>],
     stride: usize,
     x_off: usize,
 ) {
