@@ -77,11 +77,12 @@ fn main() {
             median_ms(runs, || drop(sift.detect_and_compute(img.view(), None).expect("sift")))
         });
         println!(
-            "{}: {}x{} keypoints {} checksum {h:016x} threads {threads} median {ms:.2} ms (cpu of the calling thread {cpu:.2} ms)",
+            "{}: {}x{} keypoints {} checksum {h:016x} threads {threads} median {ms:.2} ms (cpu of the calling thread {cpu:.2} ms), buffers kept {:.0} MB",
             path.display(),
             img.width(),
             img.height(),
-            kps.len()
+            kps.len(),
+            sift.buffered_bytes() as f64 / 1e6
         );
     }
 }

@@ -28,6 +28,7 @@ use std::mem::MaybeUninit;
 use rayon::prelude::*;
 use wide::f32x16;
 
+use super::pool::Pool;
 use crate::Border;
 use crate::error::Result;
 use crate::filter::{gaussian_kernel, gaussian_ksize_for_sigma};
@@ -50,19 +51,25 @@ pub(crate) fn kernels(w: usize, h: usize, sigma: f64) -> Result<(Vec<f32>, Vec<f
     Ok((kx, ky))
 }
 
-/// Blurs `src` with σ; with `dog`, also returns `blurred − src`.
-pub(crate) fn blur(src: &Image<f32>, sigma: f64, dog: bool) -> Result<(Image<f32>, Option<Image<f32>>)> {
+/// Blurs `src` with σ; with `dog`, also returns `blurred − src`. The outputs' buffers come from `pool`.
+pub(crate) fn blur(src: &Image<f32>, sigma: f64, dog: bool, pool: &Pool) -> Result<(Image<f32>, Option<Image<f32>>)> {
     let (w, h) = src.size();
     let (kx, ky) = kernels(w, h, sigma)?;
-    Ok(blur_with(src, &kx, &ky, dog))
+    Ok(blur_with(src, &kx, &ky, dog, pool))
 }
 
 /// [`blur`] with given odd symmetric kernels.
-pub(crate) fn blur_with(src: &Image<f32>, kx: &[f32], ky: &[f32], dog: bool) -> (Image<f32>, Option<Image<f32>>) {
+pub(crate) fn blur_with(
+    src: &Image<f32>,
+    kx: &[f32],
+    ky: &[f32],
+    dog: bool,
+    pool: &Pool,
+) -> (Image<f32>, Option<Image<f32>>) {
     let (w, h) = src.size();
     let n = w * h;
-    let mut out: Vec<f32> = Vec::with_capacity(n);
-    let mut dv: Vec<f32> = Vec::with_capacity(if dog { n } else { 0 });
+    let mut out: Vec<f32> = pool.take(n);
+    let mut dv: Vec<f32> = if dog { pool.take(n) } else { Vec::new() };
     if n > 0 {
         let o = &mut out.spare_capacity_mut()[..n];
         let d = if dog { Some(&mut dv.spare_capacity_mut()[..n]) } else { None };
@@ -431,16 +438,22 @@ mod tests {
     #[test]
     fn equals_gaussian_blur_bit_for_bit() {
         // Tolerance: exact. The same f32 products and sums in the same order as the general engine.
+        // The outputs come from a pool whose buffers hold NaN from earlier use: no output may depend on them.
+        let pool = Pool::default();
         let sizes = (1..=3 * L + 3).map(|w| (w, 1 + w % 5)).chain([(40, 37), (700, 9), (1500, 30), (13, 60)]);
+        let nan = |w, h| Image::from_fn(w, h, |_, _| f32::NAN);
         for (w, h) in sizes {
             for sigma in [0.8, 1.2262735, 3.09] {
                 let src = noise(w, h, (w * 31 + h) as u32);
                 let want = gaussian_blur(src.view(), (0, 0), sigma, sigma, Border::Reflect101).unwrap();
-                let (got, dog) = blur(&src, sigma, true).unwrap();
+                pool.give([nan(w, h), nan(w, h)]);
+                let (got, dog) = blur(&src, sigma, true, &pool).unwrap();
                 assert_eq!(got.as_slice(), want.as_slice(), "{w}x{h} sigma {sigma}");
                 let d: Vec<f32> = want.as_slice().iter().zip(src.as_slice()).map(|(a, b)| a - b).collect();
-                assert_eq!(dog.unwrap().as_slice(), &d[..], "dog {w}x{h} sigma {sigma}");
-                let (again, none) = blur(&src, sigma, false).unwrap();
+                let dog = dog.unwrap();
+                assert_eq!(dog.as_slice(), &d[..], "dog {w}x{h} sigma {sigma}");
+                pool.give([nan(w, h)]);
+                let (again, none) = blur(&src, sigma, false, &pool).unwrap();
                 assert!(none.is_none());
                 assert_eq!(again.as_slice(), want.as_slice());
             }
@@ -450,7 +463,7 @@ mod tests {
     #[test]
     fn threads_do_not_change_the_result() {
         let src = noise(333, 250, 5);
-        let f = || blur(&src, 2.0, true).unwrap();
+        let f = || blur(&src, 2.0, true, &Pool::default()).unwrap();
         let (a, b) = (par::with_threads(1, f), par::with_threads(3, f));
         assert_eq!(a.0.as_slice(), b.0.as_slice());
         assert_eq!(a.1.unwrap().as_slice(), b.1.unwrap().as_slice());
@@ -481,8 +494,8 @@ mod timing {
             let a = par::with_threads(1, || {
                 t(&|| drop(crate::filter::gaussian_blur(src.view(), (0, 0), sigma, sigma, Border::Reflect101)))
             });
-            let b = par::with_threads(1, || t(&|| drop(blur(&src, sigma, false))));
-            let c = par::with_threads(1, || t(&|| drop(blur(&src, sigma, true))));
+            let b = par::with_threads(1, || t(&|| drop(blur(&src, sigma, false, &Pool::default()))));
+            let c = par::with_threads(1, || t(&|| drop(blur(&src, sigma, true, &Pool::default()))));
             println!("sigma {sigma}: gaussian_blur {a:.2} ms, sift blur {b:.2} ms, with dog {c:.2} ms");
         }
     }

@@ -40,6 +40,9 @@ pub(crate) struct Samples {
     pub(super) rbin: Vec<f32>,
     pub(super) cbin: Vec<f32>,
     pub(super) w: Vec<f32>,
+    /// Per window row: the bracket of its accepted columns (see [`row_brackets`]).
+    row_lo: Vec<i32>,
+    row_hi: Vec<i32>,
 }
 
 impl Samples {
@@ -58,6 +61,8 @@ impl Samples {
 #[derive(Default)]
 pub(crate) struct Scratch {
     sets: [Samples; GROUP],
+    /// Row brackets of the windows being prefetched.
+    pre: (Vec<i32>, Vec<i32>),
 }
 
 impl Scratch {
@@ -85,33 +90,6 @@ pub(crate) struct Window<'a> {
     pub scl: f32,
 }
 
-/// One of the two rotated-coordinate bin tests of a window row, `a·j + b ∈ (−2.5, 2.5)` for column `j`.
-#[derive(Clone, Copy)]
-struct Bracket {
-    /// `1/a`, or 0 when `|a|` is too small for the bound to be reliable (then the whole row is tested).
-    inv: f64,
-}
-
-impl Bracket {
-    fn new(a: f32) -> Self {
-        let a = a as f64;
-        Self { inv: if a.abs() < 1e-3 { 0.0 } else { 1.0 / a } }
-    }
-
-    /// The columns whose real-valued `a·j + b` lies in (−2.5, 2.5), widened by one column each side so that the
-    /// f32 evaluation (error ≪ 1e-3 column) cannot fall outside; `None` without a reliable bound.
-    #[inline]
-    fn cols(self, b: f32) -> Option<(i64, i64)> {
-        if self.inv == 0.0 {
-            return None;
-        }
-        let b = b as f64;
-        let (u, v) = ((-2.5 - b) * self.inv, (2.5 - b) * self.inv);
-        let (lo, hi) = if u < v { (u, v) } else { (v, u) };
-        Some((lo.floor() as i64 - 1, hi.ceil() as i64 + 1))
-    }
-}
-
 /// Where a window lies in its image: centre pixel, radius, and the rotation divided by the histogram width.
 struct Geometry {
     ptx: i64,
@@ -132,38 +110,69 @@ impl Geometry {
         let (cos_t, sin_t) = (angle_rad.cos() / hist_width, angle_rad.sin() / hist_width);
         Self { ptx, pty, radius: radius.min(diag), cos_t, sin_t }
     }
+}
 
-    /// The bracket of window row `i`'s accepted columns (before the image bounds): both bin tests' brackets.
-    #[inline]
-    fn row_cols(&self, i: i64, brackets: [Bracket; 2]) -> (i64, i64) {
-        let fi = i as f32;
-        let (fs, fc) = (fi * self.sin_t, fi * self.cos_t);
-        let (mut lo, mut hi) = (-self.radius, self.radius);
-        for (br, b) in brackets.into_iter().zip([fc, -fs]) {
-            if let Some((l, h)) = br.cols(b) {
-                lo = lo.max(l);
-                hi = hi.min(h);
+/// For window rows `ilo..=ihi`, 16 rows at a time, the bracket of each row's accepted columns intersected with
+/// `[jlo, jhi]` (`lo > hi` when empty) into `row_lo` / `row_hi` (`row_lo[i − ilo]`): both bin tests
+/// `a·j + b ∈ (−2.5, 2.5)` solved for `j`, floored / ceiled and widened by one column each side. In f32, whose
+/// error (≤ 3 ulp of at most ~6·10³ columns, under 0.003 column) the widening covers; the exact tests are applied
+/// to the bracket afterwards. A test with `|a| < 1e-3` gives no bracket (the whole row).
+#[allow(clippy::too_many_arguments)]
+fn row_brackets(
+    ilo: i64,
+    ihi: i64,
+    jlo: i64,
+    jhi: i64,
+    cos_t: f32,
+    sin_t: f32,
+    row_lo: &mut Vec<i32>,
+    row_hi: &mut Vec<i32>,
+) {
+    use wide::f32x16;
+    let n = (ihi - ilo + 1).max(0) as usize;
+    let padded = n.div_ceil(LANES) * LANES;
+    for v in [&mut *row_lo, &mut *row_hi] {
+        if v.len() < padded {
+            v.resize(padded, 0);
+        }
+    }
+    let iota = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
+    let (flo, fhi) = (f32x16::splat(jlo as f32), f32x16::splat(jhi as f32));
+    let (m25, p25, one) = (f32x16::splat(-2.5), f32x16::splat(2.5), f32x16::ONE);
+    let tests = [(sin_t, false), (cos_t, true)].map(|(a, neg)| ((a.abs() >= 1e-3).then(|| 1.0 / a), neg));
+    for r0 in (0..padded).step_by(LANES) {
+        let fi = f32x16::splat((ilo + r0 as i64) as f32) + iota;
+        let (fs, fc) = (fi * f32x16::splat(sin_t), fi * f32x16::splat(cos_t));
+        let (mut lo, mut hi) = (flo, fhi);
+        for (inv, neg) in tests {
+            if let Some(inv) = inv {
+                let b = if neg { -fs } else { fc };
+                let (u, v) = ((m25 - b) * f32x16::splat(inv), (p25 - b) * f32x16::splat(inv));
+                lo = lo.fast_max(u.fast_min(v).floor() - one);
+                hi = hi.fast_min(u.fast_max(v).ceil() + one);
             }
         }
-        (lo, hi)
+        // Bounded before the conversion (an empty row keeps lo > hi).
+        let (lo, hi) = (lo.fast_min(fhi + one), hi.fast_max(flo - one));
+        row_lo[r0..r0 + LANES].copy_from_slice(&lo.fast_trunc_int().to_array());
+        row_hi[r0..r0 + LANES].copy_from_slice(&hi.fast_trunc_int().to_array());
     }
 }
 
 /// Asks the cache for the image lines the window scan of `win` will read (each window row's bracketed run and the
 /// rows above and below it), so that they arrive while the previous pair of descriptors is being computed.
-fn prefetch(win: &Window<'_>) {
+fn prefetch(win: &Window<'_>, row_lo: &mut Vec<i32>, row_hi: &mut Vec<i32>) {
     let g = Geometry::new(win);
     let (cols, rows) = win.img.size();
     let data = win.img.as_slice();
-    let brackets = [Bracket::new(g.sin_t), Bracket::new(g.cos_t)];
     let (ilo, ihi) = ((-g.radius).max(1 - g.pty), g.radius.min(rows as i64 - 2 - g.pty));
     let (jlo0, jhi0) = ((-g.radius).max(1 - g.ptx), g.radius.min(cols as i64 - 2 - g.ptx));
     if ilo > ihi || jlo0 > jhi0 {
         return;
     }
+    row_brackets(ilo, ihi, jlo0, jhi0, g.cos_t, g.sin_t, row_lo, row_hi);
     for i in ilo..=ihi {
-        let (lo, hi) = g.row_cols(i, brackets);
-        let (lo, hi) = (lo.max(jlo0) - 1, hi.min(jhi0) + 1);
+        let (lo, hi) = (row_lo[(i - ilo) as usize] as i64 - 1, row_hi[(i - ilo) as usize] as i64 + 1);
         if lo > hi {
             continue;
         }
@@ -232,19 +241,13 @@ fn gather(
     let (vcos, vsin, vhalf, vh, vexp) =
         (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(half), f32x16::splat(0.5), f32x16::splat(exp_scale));
     let (vm1, vd) = (f32x16::splat(-1.0), f32x16::splat(D as f32));
-    let brackets = [Bracket::new(sin_t), Bracket::new(cos_t)];
+    row_brackets(ilo, ihi, jlo0, jhi0, cos_t, sin_t, &mut s.row_lo, &mut s.row_hi);
     let mut n = 0;
     for i in ilo..=ihi {
         let fi = i as f32;
         let (fs, fc) = (fi * sin_t, fi * cos_t);
         let (vfs, vfc) = (f32x16::splat(fs), f32x16::splat(fc));
-        let (mut lo, mut hi) = (jlo0, jhi0);
-        for (br, b) in brackets.into_iter().zip([fc, -fs]) {
-            if let Some((l, h)) = br.cols(b) {
-                lo = lo.max(l);
-                hi = hi.min(h);
-            }
-        }
+        let (lo, hi) = (s.row_lo[(i - ilo) as usize] as i64, s.row_hi[(i - ilo) as usize] as i64);
         // The exact f32 bin tests on the bracket, 16 columns at a time; the accepted columns are one run.
         let (mut first, mut last) = (i64::MAX, i64::MIN);
         let mut j0 = lo;
@@ -434,10 +437,11 @@ fn finish(hist: &mut [f32; HL], dst: &mut [f32]) {
 /// (`dst.len() ≥ 128·wins.len()`), [`GROUP`] windows at a time (see [`accumulate`]).
 pub(crate) fn calc_descriptors(wins: &[Window<'_>], s: &mut Scratch, dst: &mut [f32]) {
     for (p, (grp, out)) in wins.chunks(GROUP).zip(dst.chunks_mut(GROUP * DESCRIPTOR_SIZE)).enumerate() {
+        let (lo, hi) = &mut s.pre;
         if p == 0 {
-            grp.iter().for_each(prefetch);
+            grp.iter().for_each(|w| prefetch(w, lo, hi));
         }
-        wins.iter().skip(GROUP * (p + 1)).take(GROUP).for_each(prefetch);
+        wins.iter().skip(GROUP * (p + 1)).take(GROUP).for_each(|w| prefetch(w, lo, hi));
         match grp.len() {
             1 => group::<1>(grp, &mut s.sets, out),
             2 => group::<2>(grp, &mut s.sets, out),

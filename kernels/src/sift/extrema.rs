@@ -41,29 +41,22 @@ pub(crate) struct ScanParams {
     pub threshold: f32,
 }
 
-/// All keypoints of the pyramid, in (octave, layer, row, column, orientation) order.
-pub(crate) fn find_scale_space_extrema(
-    gauss: &[Image<f32>],
-    dog: &[Image<f32>],
-    octaves: usize,
-    p: ScanParams,
-) -> Vec<KeyPoint> {
+/// All keypoints of octave `o`, in (layer, row, column, orientation) order: `gauss` are its `layers + 3` Gaussian
+/// images, `dog` its `layers + 2` DoG images.
+pub(crate) fn scan_octave(gauss: &[Image<f32>], dog: &[Image<f32>], o: usize, p: ScanParams) -> Vec<KeyPoint> {
     let mut out = Vec::new();
-    for o in 0..octaves {
-        for layer in 1..=p.layers {
-            let idx = o * (p.layers + 2) + layer;
-            let (w, h) = dog[idx].size();
-            if h <= 2 * IMG_BORDER || w <= 2 * IMG_BORDER {
-                continue;
-            }
-            // One scratch per rayon task (reused across its rows); rows are collected in order.
-            let rows: Vec<Vec<KeyPoint>> = (IMG_BORDER..h - IMG_BORDER)
-                .into_par_iter()
-                .map_init(Scratch::default, |s, r| scan_row(gauss, dog, o, layer, r, &p, s))
-                .collect();
-            for r in rows {
-                out.extend(r);
-            }
+    for layer in 1..=p.layers {
+        let (w, h) = dog[layer].size();
+        if h <= 2 * IMG_BORDER || w <= 2 * IMG_BORDER {
+            continue;
+        }
+        // One scratch per rayon task (reused across its rows); rows are collected in order.
+        let rows: Vec<Vec<KeyPoint>> = (IMG_BORDER..h - IMG_BORDER)
+            .into_par_iter()
+            .map_init(Scratch::default, |s, r| scan_row(gauss, dog, o, layer, r, &p, s))
+            .collect();
+        for r in rows {
+            out.extend(r);
         }
     }
     out
@@ -94,10 +87,9 @@ fn scan_row(
     p: &ScanParams,
     scratch: &mut Scratch,
 ) -> Vec<KeyPoint> {
-    let idx = o * (p.layers + 2) + layer;
-    let img = &dog[idx];
+    let img = &dog[layer];
     let (w, _) = img.size();
-    let (cur, prev, next) = (img.as_slice(), dog[idx - 1].as_slice(), dog[idx + 1].as_slice());
+    let (cur, prev, next) = (img.as_slice(), dog[layer - 1].as_slice(), dog[layer + 1].as_slice());
     let mut out = Vec::new();
     let (c0, c1) = (IMG_BORDER, w - IMG_BORDER);
     let mut c = c0;
@@ -136,20 +128,30 @@ fn extremum_mask(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, th
     if !pass.any() {
         return 0;
     }
+    // The own layer first: a smooth DoG has few 3×3 extrema, so most vectors stop after 8 of the 26 loads.
+    let pos = v.simd_gt(f32x16::ZERO);
     let (mut mx, mut mn) = (v, v);
-    for layer in [prev, cur, next] {
+    for k in [i - w - 1, i - w, i - w + 1, i - 1, i + 1, i + w - 1, i + w, i + w + 1] {
+        let n = ld(cur, k);
+        mx = mx.fast_max(n);
+        mn = mn.fast_min(n);
+    }
+    let pass = pass & pos.select(v.simd_ge(mx), v.simd_le(mn));
+    if !pass.any() {
+        return 0;
+    }
+    for layer in [prev, next] {
         for k in [i - w - 1, i - w, i - w + 1, i - 1, i, i + 1, i + w - 1, i + w, i + w + 1] {
             let n = ld(layer, k);
             mx = mx.fast_max(n);
             mn = mn.fast_min(n);
         }
     }
-    let pos = v.simd_gt(f32x16::ZERO);
     let ext = pos.select(v.simd_ge(mx), v.simd_le(mn));
     (pass & ext).to_bitmask()
 }
 
-/// Refines the candidate at (`r`, `c`) of `dog[o][layer]` and appends its oriented keypoints to `out`.
+/// Refines the candidate at (`r`, `c`) of `dog[layer]` (octave `o`) and appends its oriented keypoints to `out`.
 #[allow(clippy::too_many_arguments)]
 fn scan_candidate(
     gauss: &[Image<f32>],
@@ -168,7 +170,7 @@ fn scan_candidate(
     let scl_octv = kpt.size * 0.5 / (1u32 << o) as f32;
     let mut hist = [0f32; ORI_HIST_BINS];
     let omax = orientation_hist(
-        &gauss[o * (p.layers + 3) + layer1],
+        &gauss[layer1],
         c1,
         r1,
         round_f32(ORI_RADIUS * scl_octv),
@@ -235,7 +237,7 @@ fn gradient(img: &[f32], prev: &[f32], next: &[f32], i: usize, w: usize) -> [f32
     ]
 }
 
-/// `adjustLocalExtrema`: the refined keypoint (in octave-`o` coordinates scaled to the octave-0 image) and its
+/// `adjustLocalExtrema` on the DoG images `dog` of octave `o`: the refined keypoint (in octave-`o` coordinates scaled to the octave-0 image) and its
 /// final (layer, row, column), or `None` when rejected.
 fn adjust_local_extrema(
     dog: &[Image<f32>],
@@ -245,8 +247,8 @@ fn adjust_local_extrema(
     mut c: usize,
     p: &ScanParams,
 ) -> Option<(KeyPoint, usize, usize, usize)> {
-    let (w, h) = dog[o * (p.layers + 2)].size();
-    let at = |layer: usize| dog[o * (p.layers + 2) + layer].as_slice();
+    let (w, h) = dog[0].size();
+    let at = |layer: usize| dog[layer].as_slice();
     let (mut xi, mut xr, mut xc) = (0f32, 0f32, 0f32);
     let mut step = 0;
     while step < MAX_INTERP_STEPS {

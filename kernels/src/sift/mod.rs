@@ -4,6 +4,7 @@
 //! base  = GaussianBlur(resize_linear_2x(f32(img)), σ_d)             octave −1 (the 2× image)
 //! n_oct = cvRound(log2(min(2w, 2h)) − 2) + 1
 //! g     = Gaussian pyramid (L+3 layers per octave), dog = differences      (pyramid.rs, blur.rs)
+//!         octave o+1 is built while octave o is scanned                    (rayon::join)
 //! kps   = extrema of dog, refined, tested, oriented                       (extrema.rs)
 //! kps   = sort + remove duplicates; retain_best(nfeatures) if nfeatures > 0  (keypoint.rs)
 //! kps   = map to input pixels (pt/2, size/2, octave −1 → 255); mask filter
@@ -26,6 +27,7 @@ mod descriptor;
 mod extrema;
 mod keypoint;
 mod mathf;
+mod pool;
 mod pyramid;
 #[cfg(test)]
 mod tests;
@@ -95,6 +97,12 @@ pub const MIN_IMAGE_SIDE: usize = 6;
 
 /// The SIFT detector and descriptor extractor (OpenCV's `cv::SIFT`).
 ///
+/// A `Sift` keeps the f32 image buffers of its scale-space pyramid between calls (with the default 3 layers, about
+/// 240 bytes per input pixel: ~75 MB after a 640×480 image, ~500 MB after 1920×1080; [`Sift::buffered_bytes`]
+/// tells), so that repeated calls on images of one size (a video, a benchmark) reuse memory instead of having the
+/// operating system map and zero fresh pages each time. [`Sift::release_buffers`] frees them; a clone starts with
+/// none. Results never depend on the buffers.
+///
 /// ```
 /// use peregrine_kernels::{Image, sift::{Sift, SiftParams}};
 /// let img = Image::from_fn(64, 64, |x, y| if (x / 16 + y / 16) % 2 == 0 { 40u8 } else { 200 });
@@ -103,9 +111,26 @@ pub const MIN_IMAGE_SIDE: usize = 6;
 /// assert_eq!(desc.rows(), kps.len());
 /// # Ok::<(), peregrine_kernels::Error>(())
 /// ```
-#[derive(Debug, Clone)]
 pub struct Sift {
     params: SiftParams,
+    pool: pool::Pool,
+}
+
+impl Clone for Sift {
+    fn clone(&self) -> Self {
+        Self { params: self.params, pool: pool::Pool::default() }
+    }
+}
+
+impl std::fmt::Debug for Sift {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (n, bytes) = self.pool.held();
+        f.debug_struct("Sift")
+            .field("params", &self.params)
+            .field("buffers", &n)
+            .field("buffered_bytes", &bytes)
+            .finish()
+    }
 }
 
 const WHAT: &str = "sift";
@@ -139,7 +164,17 @@ impl Sift {
                 "only the default (false) is implemented",
             ));
         }
-        Ok(Self { params })
+        Ok(Self { params, pool: pool::Pool::default() })
+    }
+
+    /// Bytes of pyramid buffers this `Sift` holds for its next call (0 before the first call).
+    pub fn buffered_bytes(&self) -> usize {
+        self.pool.held().1
+    }
+
+    /// Frees the pyramid buffers kept from earlier calls (the next call allocates afresh).
+    pub fn release_buffers(&self) {
+        self.pool.clear();
     }
 
     /// The parameters.
@@ -166,25 +201,16 @@ impl Sift {
         Ok(())
     }
 
-    /// Builds the Gaussian pyramid from octave −1 (the 2× image) with `octaves` octaves (0 = OpenCV's count).
-    /// With `with_dog`, the DoG pyramid as well.
-    #[allow(clippy::type_complexity)]
-    fn pyramid(
-        &self,
-        img: ImageView<'_, u8>,
-        octaves: usize,
-        with_dog: bool,
-    ) -> Result<(Vec<Image<f32>>, Vec<Image<f32>>, usize)> {
-        let base = pyramid::initial_image(img, self.params.sigma as f32)?;
+    /// The blurred 2× base image and the number of octaves (`octaves`, or OpenCV's count when 0).
+    fn base(&self, img: ImageView<'_, u8>, octaves: usize) -> Result<(Image<f32>, usize)> {
+        let base = pyramid::initial_image(img, self.params.sigma as f32, &self.pool)?;
         let n = if octaves > 0 {
             octaves
         } else {
             let m = base.width().min(base.height()) as f64;
             (mathf::round_f64(m.ln() / 2f64.ln() - 2.0) + 1).max(1) as usize
         };
-        let layers = self.params.n_octave_layers as usize;
-        let (gauss, dog) = pyramid::gaussian_pyramid(base, n, layers, self.params.sigma, with_dog)?;
-        Ok((gauss, dog, n))
+        Ok((base, n))
     }
 
     fn detect_in(
@@ -194,7 +220,6 @@ impl Sift {
     ) -> Result<(Vec<KeyPoint>, Vec<Image<f32>>)> {
         self.check_input(img, mask)?;
         let layers = self.params.n_octave_layers as usize;
-        let (gauss, dog, octaves) = self.pyramid(img, 0, true)?;
         let p = extrema::ScanParams {
             layers,
             contrast_threshold: self.params.contrast_threshold as f32,
@@ -202,7 +227,27 @@ impl Sift {
             sigma: self.params.sigma as f32,
             threshold: (0.5 * self.params.contrast_threshold / layers as f64 * 255.0).floor() as i32 as f32,
         };
-        let mut kps = extrema::find_scale_space_extrema(&gauss, &dog, octaves, p);
+        let (base, octaves) = self.base(img, 0)?;
+        let sigma = self.params.sigma;
+        // Octave o + 1 is built while octave o is scanned (rayon::join; in order on one thread): the build reads
+        // only octave o's Gaussian images, the scan only octave o. Keypoints are appended in octave order.
+        // Each octave's DoG images go back to the pool once scanned (a later octave may reuse them).
+        let pool = &self.pool;
+        let mut octs = vec![pyramid::octave(pyramid::Octave0::Base(base), layers, sigma, true, pool)?];
+        let mut kps = Vec::new();
+        for o in 0..octaves {
+            let (g, d) = &octs[o];
+            let (found, next) = rayon::join(
+                || extrema::scan_octave(g, d, o, p),
+                || (o + 1 < octaves).then(|| pyramid::octave(pyramid::Octave0::Prev(g), layers, sigma, true, pool)),
+            );
+            kps.extend(found);
+            pool.give(std::mem::take(&mut octs[o].1));
+            if let Some(next) = next {
+                octs.push(next?);
+            }
+        }
+        let gauss: Vec<Image<f32>> = octs.into_iter().flat_map(|(g, _)| g).collect();
         keypoint::remove_duplicated_sorted(&mut kps);
         if self.params.nfeatures > 0 {
             keypoint::retain_best(&mut kps, self.params.nfeatures as usize);
@@ -222,7 +267,9 @@ impl Sift {
 
     /// Detects keypoints (`detect(img, mask)`); `mask` (same size) keeps keypoints on non-zero pixels.
     pub fn detect(&self, img: ImageView<'_, u8>, mask: Option<ImageView<'_, u8>>) -> Result<Vec<KeyPoint>> {
-        Ok(self.detect_in(img, mask)?.0)
+        let (kps, gauss) = self.detect_in(img, mask)?;
+        self.pool.give(gauss);
+        Ok(kps)
     }
 
     /// Detects keypoints and computes their descriptors in one pass (`detectAndCompute`).
@@ -232,8 +279,9 @@ impl Sift {
         mask: Option<ImageView<'_, u8>>,
     ) -> Result<(Vec<KeyPoint>, Descriptors)> {
         let (kps, gauss) = self.detect_in(img, mask)?;
-        let desc = self.descriptors(&gauss, &kps, -1)?;
-        Ok((kps, desc))
+        let desc = self.descriptors(&gauss, &kps, -1);
+        self.pool.give(gauss);
+        Ok((kps, desc?))
     }
 
     /// Computes descriptors for given keypoints (`compute`, i.e. `detectAndCompute` with provided keypoints).
@@ -266,8 +314,12 @@ impl Sift {
         // builds the 2x pyramid, so descriptors equal those of `detect_and_compute` (documented difference).
         let first = -1;
         let octaves = (max_oct - first + 1) as usize;
-        let (gauss, _, _) = self.pyramid(img, octaves, false)?;
-        self.descriptors(&gauss, keypoints, first)
+        let (base, octaves) = self.base(img, octaves)?;
+        let layers = self.params.n_octave_layers as usize;
+        let gauss = pyramid::gaussian_pyramid(base, octaves, layers, self.params.sigma, &self.pool)?;
+        let desc = self.descriptors(&gauss, keypoints, first);
+        self.pool.give(gauss);
+        desc
     }
 
     fn descriptors(&self, gauss: &[Image<f32>], kps: &[KeyPoint], first_octave: i32) -> Result<Descriptors> {

@@ -15,12 +15,14 @@
 //! when a side is odd.
 
 use super::blur;
+use super::pool::Pool;
 use crate::error::Result;
 use crate::image::{Image, ImageView};
 use crate::par;
 
 /// `cv::resize(src, 2w×2h, INTER_LINEAR)` on f32 input converted from u8.
-pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
+/// Buffers come from `pool` (zero-filled before use: the passes write rows through `par::row_bands`).
+pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>, pool: &Pool) -> Image<f32> {
     let (w, h) = src.size();
     let (dw, dh) = (w * 2, h * 2);
     // Source index and weight of the right/lower neighbour per destination column (the row table is the same
@@ -40,7 +42,8 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
     };
     let xt: Vec<(usize, usize, f32)> = (0..dw).map(|d| taps(d, w)).collect();
     // Horizontal pass on every source row (bands of rows in parallel).
-    let mut hrows = vec![0f32; dw * h];
+    let mut hrows = pool.take(dw * h);
+    hrows.resize(dw * h, 0.0);
     par::row_bands(&mut hrows, dw, |rows, band| {
         for (i, y) in rows.enumerate() {
             let s = src.row(y);
@@ -50,7 +53,9 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
             }
         }
     });
-    let mut dst = Image::<f32>::new(dw, dh);
+    let mut dst = pool.take(dw * dh);
+    dst.resize(dw * dh, 0.0);
+    let mut dst = Image::from_vec(dw, dh, dst).expect("dw × dh elements");
     par::row_bands(dst.as_mut_slice(), dw, |rows, band| {
         for (i, y) in rows.enumerate() {
             let (a, b, f) = taps(y, h);
@@ -63,17 +68,18 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>) -> Image<f32> {
             }
         }
     });
+    pool.give_vec(hrows);
     dst
 }
 
-/// `cv::resize(src, (w/2, h/2), INTER_NEAREST)`.
-pub(crate) fn downsample_nearest(src: &Image<f32>) -> Result<Image<f32>> {
+/// `cv::resize(src, (w/2, h/2), INTER_NEAREST)`, into a buffer from `pool`.
+pub(crate) fn downsample_nearest(src: &Image<f32>, pool: &Pool) -> Result<Image<f32>> {
     let (w, h) = src.size();
     let (dw, dh) = (w / 2, h / 2);
     let ifx = 1.0 / (dw as f64 / w as f64);
     let ify = 1.0 / (dh as f64 / h as f64);
     let xs: Vec<usize> = (0..dw).map(|x| ((x as f64 * ifx).floor() as usize).min(w - 1)).collect();
-    let mut data = Vec::with_capacity(dw * dh);
+    let mut data = pool.take(dw * dh);
     for y in 0..dh {
         let row = src.row(((y as f64 * ify).floor() as usize).min(h - 1));
         data.extend(xs.iter().map(|&x| row[x]));
@@ -94,41 +100,64 @@ pub(crate) fn layer_sigmas(sigma: f64, layers: usize) -> Vec<f64> {
 }
 
 /// The blurred base image of octave 0 (`createInitialImage` with `doubleImageSize`).
-pub(crate) fn initial_image(src: ImageView<'_, u8>, sigma: f32) -> Result<Image<f32>> {
+pub(crate) fn initial_image(src: ImageView<'_, u8>, sigma: f32, pool: &Pool) -> Result<Image<f32>> {
     // OpenCV computes this in f32: sqrtf(max(σ² − 0.5²·4, 0.01f)).
     let sig_diff = (sigma * sigma - 0.5 * 0.5 * 4.0).max(0.01).sqrt();
-    let up = upscale_linear_2x(src);
-    Ok(blur::blur(&up, sig_diff as f64, false)?.0)
+    let up = upscale_linear_2x(src, pool);
+    let base = blur::blur(&up, sig_diff as f64, false, pool)?.0;
+    pool.give([up]);
+    Ok(base)
 }
 
-/// The Gaussian pyramid, `octaves × (layers + 3)` images octave-major, and with `with_dog` the DoG pyramid,
-/// `octaves × (layers + 2)` differences of consecutive layers (each written by the blur of its upper layer).
+/// One octave: its `layers + 3` Gaussian images and, with `with_dog`, its `layers + 2` DoG images (each written by
+/// the blur of its upper layer). The first image is `base` for octave 0, else the nearest downsample of layer
+/// `layers` of the previous octave `prev`. Buffers come from `pool`.
+pub(crate) fn octave(
+    first: Octave0<'_>,
+    layers: usize,
+    sigma: f64,
+    with_dog: bool,
+    pool: &Pool,
+) -> Result<(Vec<Image<f32>>, Vec<Image<f32>>)> {
+    let sig = layer_sigmas(sigma, layers);
+    let mut g: Vec<Image<f32>> = Vec::with_capacity(layers + 3);
+    let mut dog: Vec<Image<f32>> = Vec::with_capacity(if with_dog { layers + 2 } else { 0 });
+    g.push(match first {
+        Octave0::Base(b) => b,
+        Octave0::Prev(prev) => downsample_nearest(&prev[layers], pool)?,
+    });
+    for &s in &sig[1..] {
+        let (next, d) = blur::blur(g.last().expect("one image at least"), s, with_dog, pool)?;
+        g.push(next);
+        dog.extend(d);
+    }
+    Ok((g, dog))
+}
+
+/// Where an octave's first image comes from.
+pub(crate) enum Octave0<'a> {
+    /// The blurred 2× base (octave 0).
+    Base(Image<f32>),
+    /// The Gaussian images of the previous octave.
+    Prev(&'a [Image<f32>]),
+}
+
+/// The Gaussian pyramid, `octaves × (layers + 3)` images, octave-major (no DoG: `compute` needs none).
 pub(crate) fn gaussian_pyramid(
     base: Image<f32>,
     octaves: usize,
     layers: usize,
     sigma: f64,
-    with_dog: bool,
-) -> Result<(Vec<Image<f32>>, Vec<Image<f32>>)> {
-    let sig = layer_sigmas(sigma, layers);
-    let per = layers + 3;
-    let mut pyr: Vec<Image<f32>> = Vec::with_capacity(octaves * per);
-    let mut dog: Vec<Image<f32>> = Vec::with_capacity(if with_dog { octaves * (layers + 2) } else { 0 });
-    pyr.push(base);
+    pool: &Pool,
+) -> Result<Vec<Image<f32>>> {
+    let mut pyr: Vec<Image<f32>> = Vec::with_capacity(octaves * (layers + 3));
+    let mut first = Some(base);
     for o in 0..octaves {
-        for (i, &s) in sig.iter().enumerate() {
-            if o == 0 && i == 0 {
-                continue;
-            }
-            if i == 0 {
-                let next = downsample_nearest(&pyr[(o - 1) * per + layers])?;
-                pyr.push(next);
-            } else {
-                let (next, d) = blur::blur(&pyr[o * per + i - 1], s, with_dog)?;
-                pyr.push(next);
-                dog.extend(d);
-            }
-        }
+        let (g, _) = match first.take() {
+            Some(b) => octave(Octave0::Base(b), layers, sigma, false, pool)?,
+            None => octave(Octave0::Prev(&pyr[(o - 1) * (layers + 3)..]), layers, sigma, false, pool)?,
+        };
+        pyr.extend(g);
     }
-    Ok((pyr, dog))
+    Ok(pyr)
 }

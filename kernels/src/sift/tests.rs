@@ -65,3 +65,22 @@ fn nfeatures_keeps_the_strongest_and_mask_filters() {
     assert!(!left.is_empty() && left.len() < all.len());
     assert!(left.iter().all(|k| k.x + 0.5 < 80.0));
 }
+
+#[test]
+fn kept_buffers_change_no_result() {
+    // One Sift over images of two sizes, in turn, against a fresh Sift for each call; then the buffers are freed.
+    let (big, small) = (textured(200, 150), textured(90, 70));
+    let s = Sift::new(SiftParams::default()).unwrap();
+    assert_eq!(s.buffered_bytes(), 0);
+    for img in [&big, &small, &big, &big] {
+        let fresh = Sift::new(SiftParams::default()).unwrap().detect_and_compute(img.view(), None).unwrap();
+        assert_eq!(s.detect_and_compute(img.view(), None).unwrap(), fresh);
+        assert!(s.buffered_bytes() > 0);
+        assert_eq!(s.clone().buffered_bytes(), 0);
+    }
+    let kps = s.detect(big.view(), None).unwrap();
+    let want = Sift::new(SiftParams::default()).unwrap().compute(big.view(), &kps).unwrap();
+    assert_eq!(s.compute(big.view(), &kps).unwrap(), want);
+    s.release_buffers();
+    assert_eq!(s.buffered_bytes(), 0);
+}
