@@ -191,7 +191,7 @@ fn prefetch(win: &Window<'_>, row_lo: &mut Vec<i32>, row_hi: &mut Vec<i32>) {
 
 /// A cache prefetch hint for the line holding `v` (no effect on results; nothing off x86-64).
 #[inline(always)]
-fn prefetch_line(v: &f32) {
+pub(super) fn prefetch_line(v: &f32) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};

@@ -78,6 +78,9 @@ fn is_extremum(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, val:
     }
 }
 
+/// Columns ahead of the scan at which [`scan_row`] prefetches the next row.
+const PREFETCH_AHEAD: usize = 128;
+
 fn scan_row(
     gauss: &[Image<f32>],
     dog: &[Image<f32>],
@@ -94,6 +97,14 @@ fn scan_row(
     let (c0, c1) = (IMG_BORDER, w - IMG_BORDER);
     let mut c = c0;
     while c < c1 {
+        // Row r + 1 of the three layers is read here for the first time, and only where a vector passes the
+        // earlier tests, which breaks the hardware prefetcher's streams: ask for it a few lines ahead.
+        let ahead = (r + 1) * w + c + PREFETCH_AHEAD;
+        for s in [prev, cur, next] {
+            if let Some(v) = s.get(ahead) {
+                super::descriptor::prefetch_line(v);
+            }
+        }
         // 16 columns at a time, the candidate test in SIMD; the last < 16 columns one by one.
         let mut bits = if c + LANES <= c1 {
             extremum_mask(prev, cur, next, w, r * w + c, p.threshold)
