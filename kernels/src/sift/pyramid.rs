@@ -20,56 +20,72 @@ use crate::error::Result;
 use crate::image::{Image, ImageView};
 use crate::par;
 
-/// `cv::resize(src, 2w×2h, INTER_LINEAR)` on f32 input converted from u8.
-/// Buffers come from `pool` (zero-filled before use: the passes write rows through `par::row_bands`).
+use rayon::prelude::*;
+use std::mem::MaybeUninit;
+
+/// `cv::resize(src, 2w×2h, INTER_LINEAR)` on f32 input converted from u8, into buffers from `pool`.
+///
+/// Destination column `d` reads source columns `k − 1, k` with weights 0.25, 0.75 when `d = 2k`, and `k, k + 1`
+/// with 0.75, 0.25 when `d = 2k + 1` (pixel-centre mapping), the first and last column copying the edge pixel;
+/// rows likewise, on the horizontally upscaled rows. Every product and sum is exact in f32 (multiples of 1/16
+/// below 256), so the result equals OpenCV's whatever the order of operations.
 pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>, pool: &Pool) -> Image<f32> {
     let (w, h) = src.size();
     let (dw, dh) = (w * 2, h * 2);
-    // Source index and weight of the right/lower neighbour per destination column (the row table is the same
-    // rule): d = 2k → (k−1, 0.75); d = 2k+1 → (k, 0.25); clamped at the edges with weight 0.
-    let taps = |d: usize, n: usize| -> (usize, usize, f32) {
-        let f = (d as f64 + 0.5) * 0.5 - 0.5;
-        let s = f.floor();
-        let frac = (f - s) as f32;
-        let s = s as i64;
-        if s < 0 {
-            (0, 0, 0.0)
-        } else if s as usize >= n - 1 {
-            (n - 1, n - 1, 0.0)
-        } else {
-            (s as usize, s as usize + 1, frac)
-        }
-    };
-    let xt: Vec<(usize, usize, f32)> = (0..dw).map(|d| taps(d, w)).collect();
-    // Horizontal pass on every source row (bands of rows in parallel).
     let mut hrows = pool.take(dw * h);
-    hrows.resize(dw * h, 0.0);
-    par::row_bands(&mut hrows, dw, |rows, band| {
-        for (i, y) in rows.enumerate() {
-            let s = src.row(y);
-            let out = &mut band[i * dw..(i + 1) * dw];
-            for (o, &(a, b, f)) in out.iter_mut().zip(&xt) {
-                *o = s[a] as f32 * (1.0 - f) + s[b] as f32 * f;
-            }
-        }
-    });
+    fill_rows(&mut hrows, dw, h, |y, out| up_row(src.row(y), out));
     let mut dst = pool.take(dw * dh);
-    dst.resize(dw * dh, 0.0);
-    let mut dst = Image::from_vec(dw, dh, dst).expect("dw × dh elements");
-    par::row_bands(dst.as_mut_slice(), dw, |rows, band| {
-        for (i, y) in rows.enumerate() {
-            let (a, b, f) = taps(y, h);
-            let ra = &hrows[a * dw..(a + 1) * dw];
-            let rb = &hrows[b * dw..(b + 1) * dw];
-            let out = &mut band[i * dw..(i + 1) * dw];
-            let g = 1.0 - f;
-            for ((o, &p), &q) in out.iter_mut().zip(ra).zip(rb) {
-                *o = p * g + q * f;
-            }
+    fill_rows(&mut dst, dw, dh, |y, out| {
+        // Row y = 2k + 1 blends rows k, k + 1 with 0.75, 0.25; y = 2k blends k − 1, k with 0.25, 0.75; the first
+        // and last rows copy the edge row (OpenCV's weights 1 and 0).
+        let (k, odd) = (y / 2, y % 2 == 1);
+        let row = |i: usize| &hrows[i * dw..(i + 1) * dw];
+        let (a, b, f) = match (odd, k) {
+            (false, 0) => (0, 0, 0.0),
+            (true, k) if k + 1 >= h => (h - 1, h - 1, 0.0),
+            (true, k) => (k, k + 1, 0.25),
+            (false, k) => (k - 1, k, 0.75),
+        };
+        let g = 1.0 - f;
+        for ((o, &p), &q) in out.iter_mut().zip(row(a)).zip(row(b)) {
+            o.write(p * g + q * f);
         }
     });
     pool.give_vec(hrows);
-    dst
+    Image::from_vec(dw, dh, dst).expect("dw × dh elements")
+}
+
+/// One row of the horizontal 2× upscale (see [`upscale_linear_2x`]): `out.len() == 2·s.len()`.
+fn up_row(s: &[u8], out: &mut [MaybeUninit<f32>]) {
+    let n = out.len();
+    out[0].write(s[0] as f32);
+    out[n - 1].write(s[s.len() - 1] as f32);
+    // Columns 2k − 1 and 2k from source columns k − 1 (a) and k (b).
+    for (pair, ab) in out[1..n - 1].chunks_exact_mut(2).zip(s.windows(2)) {
+        let (a, b) = (ab[0] as f32, ab[1] as f32);
+        pair[0].write(a * 0.75 + b * 0.25);
+        pair[1].write(a * 0.25 + b * 0.75);
+    }
+}
+
+/// Sets `v` (empty, capacity ≥ `w·h`) to `w·h` elements by `f(y, row)`, which must write every element of the
+/// `w`-long row `y`; bands of rows in parallel.
+fn fill_rows(v: &mut Vec<f32>, w: usize, h: usize, f: impl Fn(usize, &mut [MaybeUninit<f32>]) + Sync) {
+    let n = w * h;
+    assert!(v.is_empty() && v.capacity() >= n);
+    if n == 0 {
+        return;
+    }
+    let spare = &mut v.spare_capacity_mut()[..n];
+    let band = h.div_ceil(4 * par::threads()).max(8).min(h);
+    spare.par_chunks_mut(band * w).enumerate().for_each(|(i, rows)| {
+        for (j, row) in rows.chunks_exact_mut(w).enumerate() {
+            f(i * band + j, row);
+        }
+    });
+    // SAFETY: the first n elements were written: every row of every band by `f`, whose contract is to write all
+    // of its row.
+    unsafe { v.set_len(n) };
 }
 
 /// `cv::resize(src, (w/2, h/2), INTER_NEAREST)`, into a buffer from `pool`.
