@@ -1,14 +1,15 @@
 //! Timing of SIFT `detect_and_compute`, for profiling and A/B comparisons.
 //!
 //! ```text
-//! cargo run --release -p peregrine-kernels --example sift_timing -- IMG.npy [IMG.npy ...] [--runs N] [--threads T]
+//! cargo run --release -p peregrine-kernels --example sift_timing -- IMG.npy [IMG.npy ...] [--runs N] [--threads T] [--fresh]
 //! ```
 //! Each input is an H×W u8 `.npy` (for the bench numbers: `fixtures/inputs/bench.png` resized with
 //! `cv2.INTER_AREA`, as `benches/compare_opencv.py` does). For each it prints the keypoint count, the median time
 //! of `detect_and_compute` with default parameters (after warm-up, inside a `T`-thread pool, default 1), the
 //! median CPU time of the pool thread that ran it (all of it at 1 thread: steadier than the wall clock on a
 //! loaded machine), and a checksum of keypoints and descriptors so that two builds can be checked to give
-//! identical results.
+//! identical results. With `--fresh`, every call uses a new `Sift` (a clone: no pyramid buffers kept from the
+//! previous call), the cost of a one-off call (the time includes freeing the clone's buffers).
 
 use peregrine_kernels::sift::{Sift, SiftParams};
 use peregrine_kernels::{io, par};
@@ -43,14 +44,17 @@ fn main() {
     let mut inputs = Vec::new();
     let mut runs = 11;
     let mut threads = 1;
+    let mut fresh = false;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--runs" => runs = args.next().and_then(|s| s.parse().ok()).unwrap_or(runs),
             "--threads" => threads = args.next().and_then(|s| s.parse().ok()).unwrap_or(threads),
+            "--fresh" => fresh = true,
             _ => inputs.push(PathBuf::from(a)),
         }
     }
+    let runs = runs.max(1);
     let sift = Sift::new(SiftParams::default()).expect("default parameters are valid");
     for path in &inputs {
         let img = match io::read_npy(path) {
@@ -74,7 +78,17 @@ fn main() {
             mix(v.to_bits());
         }
         let (ms, cpu) = par::with_threads(threads, || {
-            median_ms(runs, || drop(sift.detect_and_compute(img.view(), None).expect("sift")))
+            median_ms(runs, || {
+                // With --fresh, a new Sift per call: no pyramid buffers kept from the previous call.
+                let own;
+                let s = if fresh {
+                    own = sift.clone();
+                    &own
+                } else {
+                    &sift
+                };
+                drop(s.detect_and_compute(img.view(), None).expect("sift"))
+            })
         });
         println!(
             "{}: {}x{} keypoints {} checksum {h:016x} threads {threads} median {ms:.2} ms (cpu of the calling thread {cpu:.2} ms), buffers kept {:.0} MB",
@@ -82,7 +96,7 @@ fn main() {
             img.width(),
             img.height(),
             kps.len(),
-            sift.buffered_bytes() as f64 / 1e6
+            if fresh { 0.0 } else { sift.buffered_bytes() as f64 / 1e6 }
         );
     }
 }

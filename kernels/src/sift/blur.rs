@@ -70,6 +70,7 @@ pub(crate) fn blur_with(
     let n = w * h;
     let mut out: Vec<f32> = pool.take(n);
     let mut dv: Vec<f32> = if dog { pool.take(n) } else { Vec::new() };
+    debug_assert!(out.is_empty() && dv.is_empty());
     if n > 0 {
         let o = &mut out.spare_capacity_mut()[..n];
         let d = if dog { Some(&mut dv.spare_capacity_mut()[..n]) } else { None };

@@ -160,7 +160,7 @@ fn row_brackets(
 }
 
 /// Asks the cache for the image lines the window scan of `win` will read (each window row's bracketed run and the
-/// rows above and below it), so that they arrive while the previous pair of descriptors is being computed.
+/// rows above and below it), so that they arrive while the previous group of descriptors is being computed.
 fn prefetch(win: &Window<'_>, row_lo: &mut Vec<i32>, row_hi: &mut Vec<i32>) {
     let g = Geometry::new(win);
     let (cols, rows) = win.img.size();
@@ -546,7 +546,7 @@ mod tests {
         }
     }
 
-    /// OpenCV's per-sample descriptor loop in scalar code (the oracle of the SIMD weights in [`calc_descriptor`]),
+    /// OpenCV's per-sample descriptor loop in scalar code (the oracle of the SIMD weights in [`calc_descriptors`]),
     /// from the window samples of [`gather_per_pixel`] to the final 128 values.
     fn descriptor_scalar(img: &Image<f32>, px: f32, py: f32, ori: f32, scl: f32) -> Vec<f32> {
         let (cols, rows) = img.size();

@@ -8,7 +8,7 @@
 //! kps   = extrema of dog, refined, tested, oriented                       (extrema.rs)
 //! kps   = sort + remove duplicates; retain_best(nfeatures) if nfeatures > 0  (keypoint.rs)
 //! kps   = map to input pixels (pt/2, size/2, octave −1 → 255); mask filter
-//! desc  = calc_descriptor for each keypoint, in parallel, visited in (image, row) order for the cache
+//! desc  = calc_descriptors, 4 windows at a time, in parallel, visited in (image, row) order for the cache
 //!                                                                        (descriptor.rs)
 //! ```
 //!
@@ -92,15 +92,19 @@ impl Descriptors {
     }
 }
 
+/// Largest accepted `sigma` (see [`Sift::new`]).
+pub const MAX_SIGMA: f64 = 100.0;
+
 /// Smallest accepted input side: the 2× first octave must leave rows and columns inside the 5-px border.
 pub const MIN_IMAGE_SIDE: usize = 6;
 
 /// The SIFT detector and descriptor extractor (OpenCV's `cv::SIFT`).
 ///
 /// A `Sift` keeps the f32 image buffers of its scale-space pyramid between calls (with the default 3 layers, about
-/// 240 bytes per input pixel: ~75 MB after a 640×480 image, ~500 MB after 1920×1080; [`Sift::buffered_bytes`]
-/// tells), so that repeated calls on images of one size (a video, a benchmark) reuse memory instead of having the
-/// operating system map and zero fresh pages each time. [`Sift::release_buffers`] frees them; a clone starts with
+/// 240 bytes per input pixel: ~75 MB after a 640×480 image, ~500 MB after 1920×1080; up to twice that after a
+/// change of size, as buffers up to 2× larger are reused; [`Sift::buffered_bytes`] tells), so that repeated calls
+/// on images of one size (a video, a benchmark) reuse memory instead of having the operating system map and zero
+/// fresh pages each time. A call drops the kept buffers it did not use. [`Sift::release_buffers`] frees them; a clone starts with
 /// none. Results never depend on the buffers.
 ///
 /// ```
@@ -136,7 +140,7 @@ impl std::fmt::Debug for Sift {
 const WHAT: &str = "sift";
 
 impl Sift {
-    /// Validates the parameters: nfeatures ≥ 0, 1 ≤ layers ≤ 32, finite thresholds, sigma > 0.
+    /// Validates the parameters: nfeatures ≥ 0, 1 ≤ layers ≤ 32, finite thresholds, 0 < sigma ≤ [`MAX_SIGMA`].
     pub fn new(params: SiftParams) -> Result<Self> {
         if params.nfeatures < 0 {
             return Err(Error::invalid(WHAT, "nfeatures", params.nfeatures, "must be >= 0"));
@@ -153,8 +157,10 @@ impl Sift {
                 return Err(Error::NonFinite { what: WHAT, name: name.into(), value: v });
             }
         }
-        if params.sigma <= 0.0 {
-            return Err(Error::invalid(WHAT, "sigma", params.sigma, "must be > 0"));
+        // An upper bound OpenCV does not have: a sigma of 1e9 would ask for a kernel of ~8e9 taps and abort on
+        // memory; 100 (kernels of ~800 taps, 60× the default) is far beyond any use.
+        if !(params.sigma > 0.0 && params.sigma <= MAX_SIGMA) {
+            return Err(Error::invalid(WHAT, "sigma", params.sigma, "must be in (0, 100]"));
         }
         if params.enable_precise_upscale {
             return Err(Error::invalid(
@@ -267,9 +273,19 @@ impl Sift {
 
     /// Detects keypoints (`detect(img, mask)`); `mask` (same size) keeps keypoints on non-zero pixels.
     pub fn detect(&self, img: ImageView<'_, u8>, mask: Option<ImageView<'_, u8>>) -> Result<Vec<KeyPoint>> {
-        let (kps, gauss) = self.detect_in(img, mask)?;
-        self.pool.give(gauss);
-        Ok(kps)
+        self.with_pool(|| {
+            let (kps, gauss) = self.detect_in(img, mask)?;
+            self.pool.give(gauss);
+            Ok(kps)
+        })
+    }
+
+    /// Runs one call between the pool's `begin` and `end` (see `pool.rs`).
+    fn with_pool<R>(&self, f: impl FnOnce() -> R) -> R {
+        self.pool.begin();
+        let r = f();
+        self.pool.end();
+        r
     }
 
     /// Detects keypoints and computes their descriptors in one pass (`detectAndCompute`).
@@ -278,10 +294,12 @@ impl Sift {
         img: ImageView<'_, u8>,
         mask: Option<ImageView<'_, u8>>,
     ) -> Result<(Vec<KeyPoint>, Descriptors)> {
-        let (kps, gauss) = self.detect_in(img, mask)?;
-        let desc = self.descriptors(&gauss, &kps, -1);
-        self.pool.give(gauss);
-        Ok((kps, desc?))
+        self.with_pool(|| {
+            let (kps, gauss) = self.detect_in(img, mask)?;
+            let desc = self.descriptors(&gauss, &kps, -1);
+            self.pool.give(gauss);
+            Ok((kps, desc?))
+        })
     }
 
     /// Computes descriptors for given keypoints (`compute`, i.e. `detectAndCompute` with provided keypoints).
@@ -314,12 +332,14 @@ impl Sift {
         // builds the 2x pyramid, so descriptors equal those of `detect_and_compute` (documented difference).
         let first = -1;
         let octaves = (max_oct - first + 1) as usize;
-        let (base, octaves) = self.base(img, octaves)?;
-        let layers = self.params.n_octave_layers as usize;
-        let gauss = pyramid::gaussian_pyramid(base, octaves, layers, self.params.sigma, &self.pool)?;
-        let desc = self.descriptors(&gauss, keypoints, first);
-        self.pool.give(gauss);
-        desc
+        self.with_pool(|| {
+            let (base, octaves) = self.base(img, octaves)?;
+            let layers = self.params.n_octave_layers as usize;
+            let gauss = pyramid::gaussian_pyramid(base, octaves, layers, self.params.sigma, &self.pool)?;
+            let desc = self.descriptors(&gauss, keypoints, first);
+            self.pool.give(gauss);
+            desc
+        })
     }
 
     fn descriptors(&self, gauss: &[Image<f32>], kps: &[KeyPoint], first_octave: i32) -> Result<Descriptors> {

@@ -33,9 +33,11 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>, pool: &Pool) -> Image<f3
     let (w, h) = src.size();
     let (dw, dh) = (w * 2, h * 2);
     let mut hrows = pool.take(dw * h);
-    fill_rows(&mut hrows, dw, h, |y, out| up_row(src.row(y), out));
+    // SAFETY: `up_row` writes all of its `dw = 2w` outputs (asserted there).
+    unsafe { fill_rows(&mut hrows, dw, h, |y, out| up_row(src.row(y), out)) };
     let mut dst = pool.take(dw * dh);
-    fill_rows(&mut dst, dw, dh, |y, out| {
+    // SAFETY: the closure writes every element: `out` (dw long) zipped with two rows of dw.
+    let vpass = |y: usize, out: &mut [MaybeUninit<f32>]| {
         // Row y = 2k + 1 blends rows k, k + 1 with 0.75, 0.25; y = 2k blends k − 1, k with 0.25, 0.75; the first
         // and last rows copy the edge row (OpenCV's weights 1 and 0).
         let (k, odd) = (y / 2, y % 2 == 1);
@@ -50,13 +52,17 @@ pub(crate) fn upscale_linear_2x(src: ImageView<'_, u8>, pool: &Pool) -> Image<f3
         for ((o, &p), &q) in out.iter_mut().zip(row(a)).zip(row(b)) {
             o.write(p * g + q * f);
         }
-    });
+    };
+    // SAFETY: see `vpass`.
+    unsafe { fill_rows(&mut dst, dw, dh, vpass) };
     pool.give_vec(hrows);
     Image::from_vec(dw, dh, dst).expect("dw × dh elements")
 }
 
 /// One row of the horizontal 2× upscale (see [`upscale_linear_2x`]): `out.len() == 2·s.len()`.
 fn up_row(s: &[u8], out: &mut [MaybeUninit<f32>]) {
+    // Every element of `out` is written (fill_rows relies on it): the two edges and the 2·(len − 1) between.
+    assert_eq!(out.len(), 2 * s.len());
     let n = out.len();
     out[0].write(s[0] as f32);
     out[n - 1].write(s[s.len() - 1] as f32);
@@ -68,9 +74,12 @@ fn up_row(s: &[u8], out: &mut [MaybeUninit<f32>]) {
     }
 }
 
-/// Sets `v` (empty, capacity ≥ `w·h`) to `w·h` elements by `f(y, row)`, which must write every element of the
-/// `w`-long row `y`; bands of rows in parallel.
-fn fill_rows(v: &mut Vec<f32>, w: usize, h: usize, f: impl Fn(usize, &mut [MaybeUninit<f32>]) + Sync) {
+/// Sets `v` (empty, capacity ≥ `w·h`) to `w·h` elements by `f(y, row)` for each `w`-long row `y`; bands of rows
+/// in parallel.
+///
+/// # Safety
+/// `f` must write every element of the row it is given (else uninitialised floats become readable).
+unsafe fn fill_rows(v: &mut Vec<f32>, w: usize, h: usize, f: impl Fn(usize, &mut [MaybeUninit<f32>]) + Sync) {
     let n = w * h;
     assert!(v.is_empty() && v.capacity() >= n);
     if n == 0 {
@@ -83,8 +92,8 @@ fn fill_rows(v: &mut Vec<f32>, w: usize, h: usize, f: impl Fn(usize, &mut [Maybe
             f(i * band + j, row);
         }
     });
-    // SAFETY: the first n elements were written: every row of every band by `f`, whose contract is to write all
-    // of its row.
+    // SAFETY: the first n elements were written: every row of every band by `f`, which writes all of its row
+    // (this function's contract).
     unsafe { v.set_len(n) };
 }
 
@@ -176,4 +185,54 @@ pub(crate) fn gaussian_pyramid(
         pyr.extend(g);
     }
     Ok(pyr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The upscale as a per-pixel table of (source a, source b, weight of b) in each direction, from OpenCV's
+    /// pixel-centre rule `f = (d + 0.5)/2 − 0.5`, clamped at the edges (the form this file had before the pair
+    /// loops).
+    fn upscale_table(src: ImageView<'_, u8>) -> Image<f32> {
+        let (w, h) = src.size();
+        let taps = |d: usize, n: usize| -> (usize, usize, f32) {
+            let f = (d as f64 + 0.5) * 0.5 - 0.5;
+            let s = f.floor();
+            let (frac, s) = ((f - s) as f32, s as i64);
+            if s < 0 {
+                (0, 0, 0.0)
+            } else if s as usize >= n - 1 {
+                (n - 1, n - 1, 0.0)
+            } else {
+                (s as usize, s as usize + 1, frac)
+            }
+        };
+        let hrow = |y: usize| -> Vec<f32> {
+            let s = src.row(y);
+            (0..2 * w)
+                .map(|d| {
+                    let (a, b, f) = taps(d, w);
+                    s[a] as f32 * (1.0 - f) + s[b] as f32 * f
+                })
+                .collect()
+        };
+        let rows: Vec<Vec<f32>> = (0..h).map(hrow).collect();
+        Image::from_fn(2 * w, 2 * h, |x, y| {
+            let (a, b, f) = taps(y, h);
+            rows[a][x] * (1.0 - f) + rows[b][x] * f
+        })
+    }
+
+    #[test]
+    fn upscale_equals_the_tap_table() {
+        // Tolerance: exact (every product and sum is exact in f32). The pool's buffers hold NaN from earlier use.
+        let pool = Pool::default();
+        for (w, h) in (1..=5).flat_map(|w| (1..=5).map(move |h| (w, h))).chain([(37, 3), (3, 41), (160, 120)]) {
+            let src = Image::from_fn(w, h, |x, y| ((x * 73 + y * 151 + x * y) % 256) as u8);
+            pool.give([Image::from_fn(2 * w, h, |_, _| f32::NAN), Image::from_fn(2 * w, 2 * h, |_, _| f32::NAN)]);
+            let got = upscale_linear_2x(src.view(), &pool);
+            assert_eq!(got.as_slice(), upscale_table(src.view()).as_slice(), "{w}x{h}");
+        }
+    }
 }

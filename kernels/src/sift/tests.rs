@@ -16,6 +16,8 @@ fn bad_input_is_an_error() {
     assert!(Sift::new(SiftParams { nfeatures: -1, ..Default::default() }).is_err());
     assert!(Sift::new(SiftParams { sigma: 0.0, ..Default::default() }).is_err());
     assert!(Sift::new(SiftParams { sigma: f64::NAN, ..Default::default() }).is_err());
+    assert!(Sift::new(SiftParams { sigma: 1e9, ..Default::default() }).is_err());
+    assert!(Sift::new(SiftParams { sigma: MAX_SIGMA, ..Default::default() }).is_ok());
     assert!(Sift::new(SiftParams { n_octave_layers: 0, ..Default::default() }).is_err());
     let s = Sift::new(SiftParams::default()).unwrap();
     let empty = Image::<u8>::new(0, 10);
