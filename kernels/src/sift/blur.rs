@@ -174,16 +174,31 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
             let first = p0.rem_euclid(m as isize) as usize;
             let rows = &ring[first * strip..];
             let band_rows = &mut out[(y - y0) * w..(y - y0 + step) * w];
+            let obase = band_rows.as_ptr() as usize;
             let src_rows = &data[y * w..(y + step) * w];
             let mut orows = band_rows.chunks_exact_mut(w).map(|r| &mut r[x0..x1]);
             let mut srows = src_rows.chunks_exact(w).map(|r| &r[x0..x1]);
             match dog.as_deref_mut() {
                 Some(d) => {
+                    let dbase = d.as_ptr() as usize;
                     let mut drows = d[(y - y0) * w..(y - y0 + step) * w].chunks_exact_mut(w).map(|r| &mut r[x0..x1]);
-                    let mut next = || WithDog {
-                        out: orows.next().expect("step rows"),
-                        dog: drows.next().expect("step rows"),
-                        src: srows.next().expect("step rows"),
+                    let mut r = 0;
+                    let band_h = y1 - y0;
+                    let mut next = || {
+                        // Row r of this step, ROWS rows further down (if inside the band), at column x0.
+                        let yr = y - y0 + r + ROWS;
+                        let ahead = if yr < band_h {
+                            (obase + 4 * ((r + ROWS) * w + x0), dbase + 4 * (yr * w + x0))
+                        } else {
+                            (0, 0)
+                        };
+                        r += 1;
+                        WithDog {
+                            out: orows.next().expect("step rows"),
+                            dog: drows.next().expect("step rows"),
+                            src: srows.next().expect("step rows"),
+                            ahead,
+                        }
                     };
                     if step == ROWS {
                         let mut sinks: [WithDog<'_>; ROWS] = std::array::from_fn(|_| next());
@@ -193,11 +208,16 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
                     }
                 }
                 None => {
+                    let band_h = y1 - y0;
+                    let ahead = |r: usize| {
+                        if y - y0 + r + ROWS < band_h { obase + 4 * ((r + ROWS) * w + x0) } else { 0 }
+                    };
                     if step == ROWS {
-                        let mut sinks: [Plain<'_>; ROWS] = std::array::from_fn(|_| Plain(orows.next().expect("rows")));
+                        let mut sinks: [Plain<'_>; ROWS] =
+                            std::array::from_fn(|r| Plain(orows.next().expect("rows"), ahead(r)));
                         vpass_rows(ky, rows, strip, sw, &mut sinks);
                     } else {
-                        vpass_rows(ky, rows, strip, sw, &mut [Plain(orows.next().expect("rows"))]);
+                        vpass_rows(ky, rows, strip, sw, &mut [Plain(orows.next().expect("rows"), ahead(0))]);
                     }
                 }
             }
@@ -232,13 +252,29 @@ struct Ring<'a> {
     a: &'a mut [f32],
     b: &'a mut [f32],
 }
-/// An output row.
-struct Plain<'a>(&'a mut [MaybeUninit<f32>]);
+/// An output row, and the address of the same columns `ROWS` rows further down (0: none; see [`WithDog`]).
+struct Plain<'a>(&'a mut [MaybeUninit<f32>], usize);
 /// An output row and its DoG row `out − src`.
 struct WithDog<'a> {
     out: &'a mut [MaybeUninit<f32>],
     dog: &'a mut [MaybeUninit<f32>],
     src: &'a [f32],
+    /// Addresses of the same columns `ROWS` rows further down in `out` and `dog` (0: none), asked for with a
+    /// write prefetch so that their cache lines are owned by the time the next step stores there.
+    ahead: (usize, usize),
+}
+
+/// A write-intent prefetch of the cache line at address `a` (a hint: never faults, changes no value).
+#[inline(always)]
+fn prefetch_w(a: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_ET0, _mm_prefetch};
+        // SAFETY: a prefetch is only a hint; it does not dereference the address and cannot fault.
+        unsafe { _mm_prefetch::<_MM_HINT_ET0>(a as *const i8) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = a;
 }
 
 impl Sink for Ring<'_> {
@@ -261,6 +297,9 @@ impl Sink for Plain<'_> {
     #[inline(always)]
     fn vec(&mut self, x: usize, v: f32x16) {
         put16(self.0, x, v);
+        if self.1 != 0 {
+            prefetch_w(self.1 + 4 * x);
+        }
     }
     #[inline(always)]
     fn one(&mut self, x: usize, v: f32) {
@@ -273,6 +312,10 @@ impl Sink for WithDog<'_> {
     fn vec(&mut self, x: usize, v: f32x16) {
         put16(self.out, x, v);
         put16(self.dog, x, v - load(self.src, x));
+        if self.ahead.0 != 0 {
+            prefetch_w(self.ahead.0 + 4 * x);
+            prefetch_w(self.ahead.1 + 4 * x);
+        }
     }
     #[inline(always)]
     fn one(&mut self, x: usize, v: f32) {
@@ -476,28 +519,42 @@ mod timing {
     use super::*;
 
     /// `cargo test --release -p peregrine-kernels --lib sift::blur::timing -- --ignored --nocapture`
+    /// (the minimum of 15 calls, 1 thread, outputs from a pool reused across calls as `Sift` does).
     #[test]
     #[ignore]
-    fn blur_1280x960() {
-        let src = Image::from_fn(1280, 960, |x, y| ((x * 7 + y * 13) % 255) as f32);
-        for sigma in [1.2262735, 3.0901699] {
-            let t = |f: &dyn Fn()| {
-                let mut v: Vec<f64> = (0..25)
-                    .map(|_| {
-                        let s = std::time::Instant::now();
-                        f();
-                        s.elapsed().as_secs_f64() * 1e3
+    fn blur_1280x960_and_3840x2160() {
+        for (w, h) in [(1280, 960), (3840, 2160)] {
+            let src = Image::from_fn(w, h, |x, y| ((x * 7 + y * 13) % 255) as f32);
+            let pool = Pool::default();
+            for sigma in [1.2262735, 3.0901699] {
+                let t = |f: &dyn Fn()| {
+                    let mut v: Vec<f64> = (0..15)
+                        .map(|_| {
+                            let s = std::time::Instant::now();
+                            f();
+                            s.elapsed().as_secs_f64() * 1e3
+                        })
+                        .collect();
+                    v.sort_by(f64::total_cmp);
+                    v[0] // the minimum: the run least disturbed by the other processes
+                };
+                let run = |dog| {
+                    let (a, d) = blur(&src, sigma, dog, &pool).unwrap();
+                    pool.give([a].into_iter().chain(d));
+                };
+                let b = par::with_threads(1, || t(&|| run(false)));
+                let c = par::with_threads(1, || t(&|| run(true)));
+                let copy = par::with_threads(1, || {
+                    t(&|| {
+                        let mut v = pool.take(w * h);
+                        v.extend_from_slice(src.as_slice());
+                        pool.give_vec(v);
                     })
-                    .collect();
-                v.sort_by(f64::total_cmp);
-                v[0] // the minimum: the run least disturbed by the other processes
-            };
-            let a = par::with_threads(1, || {
-                t(&|| drop(crate::filter::gaussian_blur(src.view(), (0, 0), sigma, sigma, Border::Reflect101)))
-            });
-            let b = par::with_threads(1, || t(&|| drop(blur(&src, sigma, false, &Pool::default()))));
-            let c = par::with_threads(1, || t(&|| drop(blur(&src, sigma, true, &Pool::default()))));
-            println!("sigma {sigma}: gaussian_blur {a:.2} ms, sift blur {b:.2} ms, with dog {c:.2} ms");
+                });
+                println!(
+                    "{w}x{h} sigma {sigma}: sift blur {b:.2} ms, with dog {c:.2} ms; a copy of the image {copy:.2} ms"
+                );
+            }
         }
     }
 }
