@@ -330,9 +330,9 @@ impl Sink for WithDog<'_> {
 fn hpass(k: &[f32], line: &[f32], n: usize, sink: &mut impl Sink) {
     assert!(line.len() + 1 >= n + k.len());
     let p = line.as_ptr();
-    // SAFETY (both closures): tap i < |k| and x + 16 <= n (vector) or x < n (scalar), so every element read is
-    // below n + |k| − 1 <= line.len() (asserted).
+    // SAFETY: tap i < |k| and x + 16 <= n, so every element read is below n + |k| − 1 <= line.len() (asserted).
     let v = |i: usize, x: usize| unsafe { std::ptr::read_unaligned(p.add(x + i).cast::<f32x16>()) };
+    // SAFETY: tap i < |k| and x < n: the element is below n + |k| − 1 <= line.len() (asserted).
     let s = |i: usize, x: usize| unsafe { *p.add(x + i) };
     dispatch(k, n, sink, v, s);
 }
@@ -343,9 +343,10 @@ fn hpass(k: &[f32], line: &[f32], n: usize, sink: &mut impl Sink) {
 fn vpass_rows<const R: usize, S: Sink>(k: &[f32], rows: &[f32], stride: usize, n: usize, sinks: &mut [S; R]) {
     assert!(n <= stride && rows.len() >= (k.len() + R - 2) * stride + n);
     let p = rows.as_ptr();
-    // SAFETY (both closures): line j <= |k| + R − 2 and x + 16 <= n (vector) or x < n (scalar), so every element
-    // read is below (|k| + R − 2)·stride + n <= rows.len() (asserted).
+    // SAFETY: line j <= |k| + R − 2 and x + 16 <= n, so every element read is below (|k| + R − 2)·stride + n <=
+    // rows.len() (asserted).
     let v = |j: usize, x: usize| unsafe { std::ptr::read_unaligned(p.add(j * stride + x).cast::<f32x16>()) };
+    // SAFETY: line j <= |k| + R − 2 and x < n: the element is below (|k| + R − 2)·stride + n <= rows.len().
     let s = |j: usize, x: usize| unsafe { *p.add(j * stride + x) };
     macro_rules! arms {
         ($($t:literal)*) => {

@@ -143,7 +143,7 @@ pub(crate) fn octave(
     sigma: f64,
     with_dog: bool,
     pool: &Pool,
-) -> Result<(Vec<Image<f32>>, Vec<Image<f32>>)> {
+) -> Result<OctaveImages> {
     let sig = layer_sigmas(sigma, layers);
     let mut g: Vec<Image<f32>> = Vec::with_capacity(layers + 3);
     let mut dog: Vec<Image<f32>> = Vec::with_capacity(if with_dog { layers + 2 } else { 0 });
@@ -158,6 +158,9 @@ pub(crate) fn octave(
     }
     Ok((g, dog))
 }
+
+/// An octave's Gaussian images and its DoG images.
+pub(crate) type OctaveImages = (Vec<Image<f32>>, Vec<Image<f32>>);
 
 /// Where an octave's first image comes from.
 pub(crate) enum Octave0<'a> {
