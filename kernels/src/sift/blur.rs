@@ -324,6 +324,26 @@ impl Sink for WithDog<'_> {
     }
 }
 
+/// Evaluates `$call` with `$kk = &k[..N]`, `N == k.len()` a constant for the odd lengths up to 31 (those of
+/// SIFT's sigmas), so that the tap loops unroll; with `$kk = k` for other lengths.
+macro_rules! by_len {
+    ($k:ident, |$kk:ident| $call:expr) => {
+        by_len!(@arms $k, $kk, $call; 1 3 5 7 9 11 13 15 17 19 21 23 25 27 29 31)
+    };
+    (@arms $k:ident, $kk:ident, $call:expr; $($t:literal)*) => {
+        match $k.len() {
+            $($t => {
+                let $kk = &$k[..$t];
+                $call
+            })*
+            _ => {
+                let $kk = $k;
+                $call
+            }
+        }
+    };
+}
+
 /// The horizontal pass: `sink(x, k[c]·s[x+c] + 0 + Σ_{i=1..c} k[c+i]·(s[x+c+i] + s[x+c−i]))` for x < n, where
 /// `s = line` (`line.len() >= n + |k| − 1`).
 #[inline(always)]
@@ -348,15 +368,7 @@ fn vpass_rows<const R: usize, S: Sink>(k: &[f32], rows: &[f32], stride: usize, n
     let v = |j: usize, x: usize| unsafe { std::ptr::read_unaligned(p.add(j * stride + x).cast::<f32x16>()) };
     // SAFETY: line j <= |k| + R − 2 and x < n: the element is below (|k| + R − 2)·stride + n <= rows.len().
     let s = |j: usize, x: usize| unsafe { *p.add(j * stride + x) };
-    macro_rules! arms {
-        ($($t:literal)*) => {
-            match k.len() {
-                $($t => fold_rows(&k[..$t], n, sinks, v, s),)*
-                _ => fold_rows(k, n, sinks, v, s),
-            }
-        };
-    }
-    arms!(1 3 5 7 9 11 13 15 17 19 21 23 25 27 29 31)
+    by_len!(k, |kk| fold_rows(kk, n, sinks, v, s))
 }
 
 /// [`fold`] for `R` outputs: lines `r..r + |k|` give `sinks[r]`, with the same operations each.
@@ -411,15 +423,7 @@ fn dispatch(
     v: impl Fn(usize, usize) -> f32x16,
     s: impl Fn(usize, usize) -> f32,
 ) {
-    macro_rules! arms {
-        ($($t:literal)*) => {
-            match k.len() {
-                $($t => fold(&k[..$t], n, sink, v, s),)*
-                _ => fold(k, n, sink, v, s),
-            }
-        };
-    }
-    arms!(1 3 5 7 9 11 13 15 17 19 21 23 25 27 29 31)
+    by_len!(k, |kk| fold(kk, n, sink, v, s))
 }
 
 /// `k·p + acc`, fused into one rounding when the build has FMA (then a single `vfmadd`; a default x86-64 build
