@@ -28,6 +28,7 @@ use std::mem::MaybeUninit;
 use rayon::prelude::*;
 use wide::f32x16;
 
+use super::mathf::prefetch_write;
 use super::pool::Pool;
 use crate::Border;
 use crate::error::Result;
@@ -128,6 +129,8 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     let mut pad = vec![0f32; strip + 2 * cx];
     let mut tags: Vec<Option<isize>> = vec![None; m];
     let data = src.as_slice();
+    // The band's output addresses, for the write prefetches (addresses only: nothing is read through them).
+    let (obase, dbase) = (out.as_ptr() as usize, dog.as_deref().map_or(0, |d| d.as_ptr() as usize));
     for x0 in (0..w).step_by(strip) {
         let x1 = (x0 + strip).min(w);
         let sw = x1 - x0;
@@ -174,50 +177,38 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
             let first = p0.rem_euclid(m as isize) as usize;
             let rows = &ring[first * strip..];
             let band_rows = &mut out[(y - y0) * w..(y - y0 + step) * w];
-            let obase = band_rows.as_ptr() as usize;
             let src_rows = &data[y * w..(y + step) * w];
             let mut orows = band_rows.chunks_exact_mut(w).map(|r| &mut r[x0..x1]);
             let mut srows = src_rows.chunks_exact(w).map(|r| &r[x0..x1]);
+            // Byte offset in the band of row r of this step `ROWS` rows further down, at column x0 (None past the
+            // band's end): where the sinks write-prefetch.
+            let ahead = |r: usize| {
+                let yr = y - y0 + r + ROWS;
+                (yr < y1 - y0).then_some(4 * (yr * w + x0))
+            };
             match dog.as_deref_mut() {
                 Some(d) => {
-                    let dbase = d.as_ptr() as usize;
                     let mut drows = d[(y - y0) * w..(y - y0 + step) * w].chunks_exact_mut(w).map(|r| &mut r[x0..x1]);
-                    let mut r = 0;
-                    let band_h = y1 - y0;
-                    let mut next = || {
-                        // Row r of this step, ROWS rows further down (if inside the band), at column x0.
-                        let yr = y - y0 + r + ROWS;
-                        let ahead = if yr < band_h {
-                            (obase + 4 * ((r + ROWS) * w + x0), dbase + 4 * (yr * w + x0))
-                        } else {
-                            (0, 0)
-                        };
-                        r += 1;
-                        WithDog {
-                            out: orows.next().expect("step rows"),
-                            dog: drows.next().expect("step rows"),
-                            src: srows.next().expect("step rows"),
-                            ahead,
-                        }
+                    let mut next = |r: usize| WithDog {
+                        out: orows.next().expect("step rows"),
+                        dog: drows.next().expect("step rows"),
+                        src: srows.next().expect("step rows"),
+                        ahead: ahead(r).map_or((0, 0), |o| (obase + o, dbase + o)),
                     };
                     if step == ROWS {
-                        let mut sinks: [WithDog<'_>; ROWS] = std::array::from_fn(|_| next());
+                        let mut sinks: [WithDog<'_>; ROWS] = std::array::from_fn(&mut next);
                         vpass_rows(ky, rows, strip, sw, &mut sinks);
                     } else {
-                        vpass_rows(ky, rows, strip, sw, &mut [next()]);
+                        vpass_rows(ky, rows, strip, sw, &mut [next(0)]);
                     }
                 }
                 None => {
-                    let band_h = y1 - y0;
-                    let ahead = |r: usize| {
-                        if y - y0 + r + ROWS < band_h { obase + 4 * ((r + ROWS) * w + x0) } else { 0 }
-                    };
+                    let mut next = |r: usize| Plain(orows.next().expect("rows"), ahead(r).map_or(0, |o| obase + o));
                     if step == ROWS {
-                        let mut sinks: [Plain<'_>; ROWS] =
-                            std::array::from_fn(|r| Plain(orows.next().expect("rows"), ahead(r)));
+                        let mut sinks: [Plain<'_>; ROWS] = std::array::from_fn(&mut next);
                         vpass_rows(ky, rows, strip, sw, &mut sinks);
                     } else {
-                        vpass_rows(ky, rows, strip, sw, &mut [Plain(orows.next().expect("rows"), ahead(0))]);
+                        vpass_rows(ky, rows, strip, sw, &mut [next(0)]);
                     }
                 }
             }
@@ -264,19 +255,6 @@ struct WithDog<'a> {
     ahead: (usize, usize),
 }
 
-/// A write-intent prefetch of the cache line at address `a` (a hint: never faults, changes no value).
-#[inline(always)]
-fn prefetch_w(a: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_ET0, _mm_prefetch};
-        // SAFETY: a prefetch is only a hint; it does not dereference the address and cannot fault.
-        unsafe { _mm_prefetch::<_MM_HINT_ET0>(a as *const i8) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = a;
-}
-
 impl Sink for Ring<'_> {
     #[inline(always)]
     fn vec(&mut self, x: usize, v: f32x16) {
@@ -298,7 +276,7 @@ impl Sink for Plain<'_> {
     fn vec(&mut self, x: usize, v: f32x16) {
         put16(self.0, x, v);
         if self.1 != 0 {
-            prefetch_w(self.1 + 4 * x);
+            prefetch_write(self.1 + 4 * x);
         }
     }
     #[inline(always)]
@@ -313,8 +291,8 @@ impl Sink for WithDog<'_> {
         put16(self.out, x, v);
         put16(self.dog, x, v - load(self.src, x));
         if self.ahead.0 != 0 {
-            prefetch_w(self.ahead.0 + 4 * x);
-            prefetch_w(self.ahead.1 + 4 * x);
+            prefetch_write(self.ahead.0 + 4 * x);
+            prefetch_write(self.ahead.1 + 4 * x);
         }
     }
     #[inline(always)]

@@ -19,7 +19,7 @@
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
-use super::mathf::{LANES, grad_ori_mag, round_f32};
+use super::mathf::{LANES, grad_ori_mag, prefetch_line, round_f32};
 use crate::image::Image;
 
 const D: usize = 4;
@@ -187,19 +187,6 @@ fn prefetch(win: &Window<'_>, row_lo: &mut Vec<i32>, row_hi: &mut Vec<i32>) {
             prefetch_line(&data[b]);
         }
     }
-}
-
-/// A cache prefetch hint for the line holding `v` (no effect on results; nothing off x86-64).
-#[inline(always)]
-pub(super) fn prefetch_line(v: &f32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        // SAFETY: a prefetch is only a hint and cannot fault; the pointer comes from a reference.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>((v as *const f32).cast::<i8>()) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = v;
 }
 
 /// The window scan of `calcSIFTDescriptor`: for each sample inside the histogram and the image (raster order),

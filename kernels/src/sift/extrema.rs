@@ -20,7 +20,7 @@ use rayon::prelude::*;
 
 use super::descriptor::Scratch;
 use super::keypoint::KeyPoint;
-use super::mathf::{LANES, grad_ori_mag, round_f32, round_f64};
+use super::mathf::{LANES, grad_ori_mag, prefetch_line, round_f32, round_f64};
 use crate::image::Image;
 
 /// Border (pixels) in which no extremum is looked for (`SIFT_IMG_BORDER`).
@@ -102,7 +102,7 @@ fn scan_row(
         let ahead = (r + 1) * w + c + PREFETCH_AHEAD;
         for s in [prev, cur, next] {
             if let Some(v) = s.get(ahead) {
-                super::descriptor::prefetch_line(v);
+                prefetch_line(v);
             }
         }
         // 16 columns at a time, the candidate test in SIMD; the last < 16 columns one by one.

@@ -86,6 +86,32 @@ pub(crate) fn grad_ori_mag(dx: &mut [f32], dy: &mut [f32], w: &[f32]) {
     }
 }
 
+/// A cache prefetch hint for the line holding `v` (no effect on results; nothing off x86-64).
+#[inline(always)]
+pub(crate) fn prefetch_line(v: &f32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: a prefetch is only a hint and cannot fault; the pointer comes from a reference.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((v as *const f32).cast::<i8>()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = v;
+}
+
+/// A write-intent prefetch of the cache line at address `a` (a hint: never faults, changes no value).
+#[inline(always)]
+pub(crate) fn prefetch_write(a: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_ET0, _mm_prefetch};
+        // SAFETY: a prefetch is only a hint; it does not dereference the address and cannot fault.
+        unsafe { _mm_prefetch::<_MM_HINT_ET0>(a as *const i8) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = a;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
