@@ -25,6 +25,7 @@ use crate::par;
 use crate::pyramid;
 use crate::simd::{self, SimdLevel};
 use glam::Vec2;
+use rayon::prelude::*;
 use wide::i16x16;
 
 /// Which derivatives a rebuild computes.
@@ -59,6 +60,8 @@ pub struct FlowPyramid {
     pub(crate) with_derivatives: bool,
     /// Index tables for the padding, kept between rebuilds.
     scratch: Vec<usize>,
+    /// Per level, where the sparse derivatives are needed (`Deriv::Sparse`), kept between rebuilds.
+    marks: Vec<sparse::Marks>,
 }
 
 /// Validates a window size: both sides odd and at least 3.
@@ -213,11 +216,21 @@ impl FlowPyramid {
                         scharr_band(src, level, rows, band, 2 * stride, 2 * px)
                     });
                 }
-                Deriv::Sparse(pts) => {
-                    let src = if l == 0 && frame0 { Some(img) } else { None };
-                    sparse::scharr_for_points(lv, src, (px, py), level, pts, l, win_size);
-                }
+                // After all levels (below).
+                Deriv::Sparse(_) => {}
             }
+        }
+        if let Deriv::Sparse(pts) = mode {
+            // All levels' derivatives in one parallel pass (levels and their row bands are the tasks), so that with
+            // two threads the one that built the other frame's pyramid (no derivatives: the shorter job) shares
+            // this work from its start instead of only the bands of the level being processed.
+            if self.marks.len() < self.n {
+                self.marks.resize_with(self.n, Default::default);
+            }
+            let src0 = frame0.then_some(img);
+            self.levels[..self.n].par_iter_mut().zip(&mut self.marks[..self.n]).enumerate().for_each(|(l, (lv, m))| {
+                sparse::scharr_for_points(lv, m, src0.filter(|_| l == 0), (px, py), level, pts, l, win_size);
+            });
         }
         Ok(())
     }

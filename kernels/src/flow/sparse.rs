@@ -21,14 +21,13 @@ use crate::image::ImageView;
 use crate::par;
 use crate::simd::SimdLevel;
 use glam::Vec2;
-use std::cell::RefCell;
 use wide::{i16x16, u8x16};
 
 /// Pixels per marked chunk.
 const CHUNK: usize = 32;
 
 /// Per-row bit masks of the chunks some window reads, `words` `u64` per row.
-#[derive(Default)]
+#[derive(Clone, Debug, Default)]
 pub(crate) struct Marks {
     words: usize,
     bits: Vec<u64>,
@@ -80,15 +79,13 @@ impl Marks {
     }
 }
 
-thread_local! {
-    /// Chunk marks, kept per thread so that repeated calls allocate nothing.
-    static MARKS: RefCell<Marks> = RefCell::new(Marks::default());
-}
-
 /// Computes the derivative of level `lv` (stored at `pad` inside its buffers) where the windows of `pts` read it,
 /// from `src` when given (the caller's level-0 image, whose pixels the level holds only in part), else the level.
+/// `marks` is scratch (kept by the caller so that rebuilding allocates nothing).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn scharr_for_points(
     lv: &mut Level,
+    marks: &mut Marks,
     src: Option<ImageView<'_, u8>>,
     pad: (usize, usize),
     level: SimdLevel,
@@ -96,21 +93,14 @@ pub(crate) fn scharr_for_points(
     l: usize,
     win: (usize, usize),
 ) {
-    let run = |marks: &mut Marks, lv: &mut Level| {
-        let (w, h, stride) = (lv.w, lv.h, lv.stride);
-        marks.mark(pts, l, win, w, h);
-        let (px, py) = pad;
-        let Level { img, deriv, .. } = lv;
-        let src =
-            src.unwrap_or_else(|| ImageView::new(&img[py * stride + px..], w, h, stride).expect("level geometry"));
-        let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
-        let marks = &*marks;
-        par::row_bands(dst, 2 * stride, |rows, band| band_rows(src, level, marks, rows, band, 2 * stride, 2 * px));
-    };
-    MARKS.with(|c| match c.try_borrow_mut() {
-        Ok(mut m) => run(&mut m, lv),
-        Err(_) => run(&mut Marks::default(), lv),
-    });
+    let (w, h, stride) = (lv.w, lv.h, lv.stride);
+    marks.mark(pts, l, win, w, h);
+    let (px, py) = pad;
+    let Level { img, deriv, .. } = lv;
+    let src = src.unwrap_or_else(|| ImageView::new(&img[py * stride + px..], w, h, stride).expect("level geometry"));
+    let dst = &mut deriv[py * 2 * stride..(py + h) * 2 * stride];
+    let marks = &*marks;
+    par::row_bands(dst, 2 * stride, |rows, band| band_rows(src, level, marks, rows, band, 2 * stride, 2 * px));
 }
 
 fn band_rows(
