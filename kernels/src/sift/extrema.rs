@@ -80,6 +80,9 @@ fn is_extremum(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, val:
 
 /// Columns ahead of the scan at which [`scan_row`] prefetches the next row.
 const PREFETCH_AHEAD: usize = 128;
+/// Rows below the scanned one that [`scan_row`] prefetches in the Gaussian layer: past the largest orientation
+/// window, cvRound(4.5 · 1.6 · 2^(3.5/3)) + 1 = 17 rows.
+const ORI_ROWS_AHEAD: usize = 17;
 
 fn scan_row(
     gauss: &[Image<f32>],
@@ -104,6 +107,10 @@ fn scan_row(
             if let Some(v) = s.get(ahead) {
                 prefetch_line(v);
             }
+        }
+        // The orientation windows of this row's keypoints read the Gaussian layer up to ORI_ROWS_AHEAD rows below.
+        if let Some(v) = gauss[layer].as_slice().get((r + ORI_ROWS_AHEAD) * w + c + PREFETCH_AHEAD) {
+            prefetch_line(v);
         }
         // 16 columns at a time, the candidate test in SIMD; the last < 16 columns one by one.
         let mut bits = if c + LANES <= c1 {
@@ -352,22 +359,34 @@ fn orientation_hist(
     let (jlo, jhi) = ((-r).max(1 - x0), r.min(w as i64 - 2 - x0));
     let run = (jhi - jlo + 1).max(0) as usize;
     let cap = run * (ihi - ilo + 1).max(0) as usize;
-    s.ensure(cap.div_ceil(LANES) * LANES);
+    // A row's last 16-sample block may write up to 15 values past its samples (overwritten by the next row).
+    s.ensure(cap.div_ceil(LANES) * LANES + LANES);
     let mut len = 0;
     if run > 0 {
+        use wide::{f32x16, i32x16};
+        let jv = i32x16::from(std::array::from_fn::<i32, LANES, _>(|t| jlo as i32 + t as i32));
+        let vscale = f32x16::splat(expf_scale);
         for i in ilo..=ihi {
             let k0 = (y0 + i) as usize * w + (x0 + jlo) as usize;
-            let mid = &data[k0 - 1..k0 + run + 1];
-            let up = &data[k0 - w..k0 - w + run];
-            let down = &data[k0 + w..k0 + w + run];
-            let out = len..len + run;
-            let (gx, gy, gw) = (&mut s.x[out.clone()], &mut s.y[out.clone()], &mut s.w[out]);
             let ii = (i * i) as i32;
-            for t in 0..run {
-                gx[t] = mid[t + 2] - mid[t];
-                gy[t] = up[t] - down[t];
-                let j = (jlo + t as i64) as i32;
-                gw[t] = ((ii + j * j) as f32) * expf_scale;
+            // 16 samples at a time, reading past the run (its lanes are overwritten or padding) except where the
+            // reads would leave the image; there, one by one.
+            for t0 in (0..run).step_by(LANES) {
+                let (k, o) = (k0 + t0, len + t0);
+                let j = jv + i32x16::splat(t0 as i32);
+                let gw = (i32x16::splat(ii) + j * j).round_float() * vscale;
+                s.w[o..o + LANES].copy_from_slice(&gw.to_array());
+                if k + w + LANES <= data.len() {
+                    let ld =
+                        |a: usize| f32x16::from(<[f32; LANES]>::try_from(&data[a..a + LANES]).unwrap_or([0.0; LANES]));
+                    s.x[o..o + LANES].copy_from_slice(&(ld(k + 1) - ld(k - 1)).to_array());
+                    s.y[o..o + LANES].copy_from_slice(&(ld(k - w) - ld(k + w)).to_array());
+                } else {
+                    for t in 0..LANES.min(run - t0) {
+                        s.x[o + t] = data[k + t + 1] - data[k + t - 1];
+                        s.y[o + t] = data[k + t - w] - data[k + t + w];
+                    }
+                }
             }
             len += run;
         }
@@ -375,15 +394,18 @@ fn orientation_hist(
     let padded = len.div_ceil(LANES) * LANES;
     // The padding lanes hold stale values; their results are never read.
     grad_ori_mag(&mut s.x[..padded], &mut s.y[..padded], &s.w[..padded]);
-    for (&o, &m) in s.x[..len].iter().zip(&s.y[..len]) {
-        let mut bin = round_f32(nd360 * o);
-        if bin >= N as i32 {
-            bin -= N as i32;
+    // Bins 16 at a time (cvRound, then the wrap), then the votes one by one in sample order.
+    for k0 in (0..len).step_by(LANES) {
+        use wide::{f32x16, i32x16};
+        let o: [f32; LANES] = s.x[k0..k0 + LANES].try_into().unwrap_or([0.0; LANES]);
+        let b = (f32x16::splat(nd360) * f32x16::from(o)).round_int();
+        let n = i32x16::splat(N as i32);
+        let b = b.simd_ge(n).select(b - n, b);
+        let bins = b.simd_lt(i32x16::ZERO).select(b + n, b).to_array();
+        for (t, &m) in s.y[k0..(k0 + LANES).min(len)].iter().enumerate() {
+            // A bin outside 0..N (only from a non-finite angle) is clamped, as the scalar index would panic.
+            temp[2 + (bins[t].clamp(0, N as i32 - 1) as usize)] += m;
         }
-        if bin < 0 {
-            bin += N as i32;
-        }
-        temp[2 + bin as usize] += m;
     }
     temp[1] = temp[N + 1];
     temp[0] = temp[N];
@@ -401,6 +423,81 @@ fn orientation_hist(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `calcOrientationHist` as OpenCV writes it (per pixel, bounds tested inside the loop): the oracle of
+    /// [`orientation_hist`].
+    fn orientation_hist_per_pixel(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: f32) -> [f32; 36] {
+        const N: usize = ORI_HIST_BINS;
+        let (w, h) = img.size();
+        let data = img.as_slice();
+        let expf_scale = -1.0 / (2.0 * sigma * sigma);
+        let (mut x, mut y, mut wt) = (Vec::new(), Vec::new(), Vec::new());
+        for i in -radius..=radius {
+            let yy = y0 as i32 + i;
+            if yy <= 0 || yy >= h as i32 - 1 {
+                continue;
+            }
+            for j in -radius..=radius {
+                let xx = x0 as i32 + j;
+                if xx <= 0 || xx >= w as i32 - 1 {
+                    continue;
+                }
+                let k = yy as usize * w + xx as usize;
+                x.push(data[k + 1] - data[k - 1]);
+                y.push(data[k - w] - data[k + w]);
+                wt.push(((i * i + j * j) as f32) * expf_scale);
+            }
+        }
+        let len = x.len();
+        let padded = len.div_ceil(LANES) * LANES;
+        for v in [&mut x, &mut y, &mut wt] {
+            v.resize(padded, 0.0);
+        }
+        grad_ori_mag(&mut x, &mut y, &wt);
+        let mut temp = [0f32; N + 4];
+        for k in 0..len {
+            let mut bin = round_f32((N as f32 / 360.0) * x[k]);
+            if bin >= N as i32 {
+                bin -= N as i32;
+            }
+            if bin < 0 {
+                bin += N as i32;
+            }
+            temp[(bin + 2) as usize] += y[k];
+        }
+        temp[1] = temp[N + 1];
+        temp[0] = temp[N];
+        temp[N + 2] = temp[2];
+        temp[N + 3] = temp[3];
+        std::array::from_fn(|i| {
+            (temp[i] + temp[i + 4]) * (1.0 / 16.0)
+                + (temp[i + 1] + temp[i + 3]) * (4.0 / 16.0)
+                + temp[i + 2] * (6.0 / 16.0)
+        })
+    }
+
+    #[test]
+    fn orientation_hist_equals_per_pixel_loop() {
+        // Windows inside, across every edge and corner (the last rows use the one-by-one reads), radii 0..=17.
+        let (w, h) = (67usize, 45usize);
+        let img = Image::from_fn(w, h, |x, y| ((x * 37 + y * 101) % 97) as f32 * 0.61 + (x as f32 * 0.2).sin() * 9.0);
+        let mut s = Scratch::default();
+        let mut n = 0;
+        for (y0, x0) in [(22, 33), (1, 1), (0, 40), (44, 66), (43, 2), (44, 0), (30, 65), (10, 1), (44, 33)] {
+            for radius in [0, 1, 3, 8, 12, 17] {
+                let sigma = 1.5 * radius.max(1) as f32 / 4.5;
+                let mut hist = [0f32; 36];
+                let max = orientation_hist(&img, x0, y0, radius, sigma, &mut hist, &mut s);
+                let want = orientation_hist_per_pixel(&img, x0, y0, radius, sigma);
+                let got: Vec<u32> = hist.iter().map(|v| v.to_bits()).collect();
+                let exp: Vec<u32> = want.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, exp, "({x0}, {y0}) radius {radius}");
+                assert_eq!(max.to_bits(), want.iter().copied().fold(f32::MIN, f32::max).to_bits());
+                n += 1;
+            }
+        }
+        assert_eq!(n, 54);
+    }
 
     #[test]
     fn extremum_mask_equals_scalar_test() {
