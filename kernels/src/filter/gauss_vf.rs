@@ -14,13 +14,19 @@
 //! arithmetic wraps (as the lanes do): every operation is a ring operation mod 2^16 and the true final value is
 //! below 2^16, so the wrapped result is exact even where a zero tap multiplies an overflowed pair sum. The scalar
 //! [`super::gauss_fixed`] row-first path is the oracle; tests compare both over sizes, borders and strides.
+//!
+//! With `t < 8` (kernels from a sigma) the horizontal pass runs in f32 instead of u32: `V ≤ 255·Σry` and
+//! `S + 2^(s−1) ≤ 255·2^(16−t) + 2^15 < 2^24`, and every term is non-negative, so every product and partial sum is
+//! an integer below 2^24, exact in f32 (fused or not); `⌊(S + 2^(s−1)) / 2^s⌋` is then taken on the exact value.
+//! The vertical pass stores its u16 sums as f32 for it. f32 lanes multiply-add in one instruction where u32 lanes
+//! need a two-µop `vpmulld`; the tap loops are unrolled for the usual lengths (7 to 15 taps).
 
 use super::engine::{self, Symmetry};
 use super::vfirst::{self, put};
 use crate::border::Border;
 use crate::image::{Image, ImageView};
 use std::mem::MaybeUninit;
-use wide::{u16x32, u32x16};
+use wide::{f32x16, i32x16, u16x32, u32x16};
 
 const L: usize = 32;
 
@@ -137,6 +143,88 @@ fn hpass32_wide_n<const N: usize>(r: &[u32], _: Symmetry, s: u32, t: &[u16], out
     }
 }
 
+/// Runs `$f::<N>` with `N` the kernel length for the usual lengths of the f32 path, else `N = 0` (any length).
+macro_rules! by_len {
+    ($f:ident, $k:expr, $($arg:expr),*) => {{
+        let k = $k;
+        match k.len() {
+            7 => $f::<7>(k, $($arg),*),
+            9 => $f::<9>(k, $($arg),*),
+            11 => $f::<11>(k, $($arg),*),
+            13 => $f::<13>(k, $($arg),*),
+            15 => $f::<15>(k, $($arg),*),
+            _ => $f::<0>(k, $($arg),*),
+        }
+    }};
+}
+
+/// Vertical pass of the f32 path: the u16 sums of [`vpass`] (integers ≤ 65280), stored as f32.
+fn vpass_f32(r: &[u16], lines: &[&[u8]], out: &mut [f32]) {
+    let done = out.len() / L * L;
+    by_len!(vpass_f32_n, r, lines, &mut out[..done]);
+    let c = r.len() / 2;
+    for x in done..out.len() {
+        let mut s = u32::from(r[c]) * u32::from(lines[c][x]);
+        for j in 1..=c {
+            s += u32::from(r[c + j]) * (u32::from(lines[c + j][x]) + u32::from(lines[c - j][x]));
+        }
+        out[x] = s as f32;
+    }
+}
+
+#[inline(always)]
+fn vpass_f32_n<const N: usize>(r: &[u16], lines: &[&[u8]], out: &mut [f32]) {
+    let r = engine::fixed::<_, N>(r);
+    let lines = engine::fixed::<_, N>(lines);
+    let c = r.len() / 2;
+    for x in (0..out.len()).step_by(L) {
+        let mut s = u16x32::splat(r[c]) * ld8(lines[c], x);
+        for j in 1..=c {
+            s += u16x32::splat(r[c + j]) * (ld8(lines[c + j], x) + ld8(lines[c - j], x));
+        }
+        for (d, v) in out[x..x + L].iter_mut().zip(s.to_array()) {
+            *d = f32::from(v);
+        }
+    }
+}
+
+/// Horizontal pass of the f32 path, scalar from `from`: the same exact integer arithmetic (module doc).
+fn hpass_f32_scalar(r: &[f32], s: u32, t: &[f32], out: &mut [MaybeUninit<u8>], from: usize) {
+    let c = r.len() / 2;
+    let half = ((1u32 << s) >> 1) as f32;
+    for x in from..out.len() {
+        let mut v = r[c] * t[x + c];
+        for i in 1..=c {
+            v += r[c + i] * (t[x + c + i] + t[x + c - i]);
+        }
+        out[x] = MaybeUninit::new((((v + half) as u32) >> s).min(255) as u8);
+    }
+}
+
+#[inline(always)]
+fn hpass_f32_n<const N: usize>(r: &[f32], s: u32, t: &[f32], out: &mut [MaybeUninit<u8>]) {
+    let r = engine::fixed::<_, N>(r);
+    let c = r.len() / 2;
+    let half = f32x16::splat(((1u32 << s) >> 1) as f32);
+    for x in (0..out.len()).step_by(16) {
+        // The 2c + 16 inputs of these 16 outputs, as one slice (its length is a constant when N is).
+        let win = &t[x..x + 2 * c + 16];
+        let ld = |i: usize| f32x16::from(<[f32; 16]>::try_from(&win[i..i + 16]).unwrap_or([0.0; 16]));
+        let mut v = f32x16::splat(r[c]) * ld(c);
+        for i in 1..=c {
+            v = (ld(c + i) + ld(c - i)).mul_add(f32x16::splat(r[c + i]), v);
+        }
+        let q = ((v + half).trunc_int() >> s).min(i32x16::splat(255)).to_array();
+        put(out, x, q.map(|v| v as u8));
+    }
+}
+
+fn hpass_f32(r: &[f32], s: u32, t: &[f32], out: &mut [MaybeUninit<u8>]) {
+    let done = out.len() / 16 * 16;
+    by_len!(hpass_f32_n, r, s, t, &mut out[..done]);
+    hpass_f32_scalar(r, s, t, out, done);
+}
+
 /// The horizontal kernel in the lane type the range allows.
 enum HKernel {
     U16(Vec<u16>),
@@ -160,6 +248,11 @@ fn hpass(k: &HKernel, s: u32, t: &[u16], out: &mut [MaybeUninit<u8>]) {
 
 /// Bit-exact u8 Gaussian with the fixed-point kernels `qx`, `qy` (odd length, symmetric, Σ = 256 each).
 pub(crate) fn blur_u8(src: ImageView<'_, u8>, qx: &[u64], qy: &[u64], border: Border) -> Image<u8> {
+    blur_u8_lanes(src, qx, qy, border, simd_f32())
+}
+
+/// [`blur_u8`] with the horizontal pass of kernels from a sigma in f32 (`f32_path`) or u32 lanes (tests run both).
+fn blur_u8_lanes(src: ImageView<'_, u8>, qx: &[u64], qy: &[u64], border: Border, f32_path: bool) -> Image<u8> {
     let (ex, ey) = (pow2_factor(qx), pow2_factor(qy));
     let s = 16 - (ex + ey).min(16);
     let ry: Vec<u16> = qy.iter().map(|&v| (v >> ey) as u16).collect();
@@ -171,6 +264,22 @@ pub(crate) fn blur_u8(src: ImageView<'_, u8>, qx: &[u64], qy: &[u64], border: Bo
     let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
     let vconst: u16 = ry.iter().map(|&v| v * u16::from(cval)).sum();
     let r = qx.len() / 2;
+    if let HKernel::U32(rx) = &hk
+        && f32_path
+    {
+        let rx: Vec<f32> = rx.iter().map(|&v| v as f32).collect();
+        return vfirst::run(
+            src,
+            ry.len(),
+            r,
+            r,
+            border,
+            cval,
+            f32::from(vconst),
+            |lines: &[&[u8]], out: &mut [f32]| vpass_f32(&ry, lines, out),
+            |t: &[f32], out: &mut [MaybeUninit<u8>]| hpass_f32(&rx, s, t, out),
+        );
+    }
     vfirst::run(
         src,
         ry.len(),
@@ -182,6 +291,12 @@ pub(crate) fn blur_u8(src: ImageView<'_, u8>, qx: &[u64], qy: &[u64], border: Bo
         |lines: &[&[u8]], out: &mut [u16]| vpass(&ry, lines, out),
         |t: &[u16], out: &mut [MaybeUninit<u8>]| hpass(&hk, s, t, out),
     )
+}
+
+/// The f32 horizontal pass is used where f32 lanes multiply-add in one instruction (FMA builds); elsewhere the
+/// u32 lanes stay (the results are the same).
+const fn simd_f32() -> bool {
+    cfg!(target_feature = "fma")
 }
 
 #[cfg(test)]
@@ -200,9 +315,33 @@ mod tests {
     }
 
     #[test]
+    fn extremes_equal_row_first_oracle() {
+        // Tolerance: exact. All-255 and 0/255 block images, where outputs reach 255 (the top of the u8 range and
+        // of the exactness bound of the u32 / f32 path).
+        let k = |n: usize, sigma: f64| gaussian_kernel(n, sigma).expect("kernel");
+        for (kx, ky) in [(k(11, 1.6), k(11, 1.6)), (k(5, 0.0), k(5, 0.0)), (k(15, 2.4), k(7, 0.0))] {
+            let (qx, qy) = (fixed_kernel(&kx, 8), fixed_kernel(&ky, 8));
+            let (w, h) = (77, 23);
+            for img in [
+                Image::from_fn(w, h, |_, _| 255u8),
+                Image::from_fn(w, h, |x, y| if (x / 19 + y / 9) % 2 == 0 { 255 } else { 0 }),
+            ] {
+                for b in [Border::Reflect101, Border::Constant(255.0)] {
+                    let want = super::super::gauss_fixed::blur_u8(SimdLevel::Scalar, img.view(), &kx, &ky, b);
+                    for f32_path in [false, true] {
+                        let got = blur_u8_lanes(img.view(), &qx, &qy, b, f32_path);
+                        assert!(got.as_slice().contains(&255));
+                        assert_eq!(got.as_slice(), want.as_slice(), "{b:?} n={} f32 {f32_path}", kx.len());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn vertical_first_equals_row_first_oracle() {
-        // Tolerance: exact (integer sums, see the module doc). Kernels: 1, 3, 5 taps (the u16 path) and 7, 11
-        // taps of sigma 1.6 (the u32 path), mixed x/y; widths 0..=3·32+3, heights 1..=5, a strided crop.
+        // Tolerance: exact (integer sums, see the module doc). Kernels: 1, 3, 5 taps (the u16 path) and 7 to 17
+        // taps from a sigma (the u32 / f32 path), mixed x/y; widths 0..=3·32+3, heights 1..=5, a strided crop.
         let mut s = 4321u32;
         let mut rnd = || {
             s = s.wrapping_mul(1664525).wrapping_add(1013904223);
@@ -216,6 +355,10 @@ mod tests {
             (k(5, 0.0), k(3, 0.0)),
             (k(11, 1.6), k(11, 1.6)),
             (k(7, 0.0), k(3, 0.0)),
+            // The f32 path's unrolled lengths and a generic one (17).
+            (k(9, 1.5), k(13, 2.0)),
+            (k(15, 2.4), k(17, 2.8)),
+            (k(17, 2.8), k(9, 1.5)),
         ];
         let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(200.0)];
         for (kx, ky) in &pairs {
@@ -230,8 +373,10 @@ mod tests {
                     let v = ImageView::new(&data[1..], w, h, stride).expect("view");
                     for b in borders {
                         let want = super::super::gauss_fixed::blur_u8(SimdLevel::Scalar, v, kx, ky, b);
-                        let got = blur_u8(v, &qx, &qy, b);
-                        assert_eq!(got.as_slice(), want.as_slice(), "{w}x{h} {b:?} n={}", kx.len());
+                        for f32_path in [false, true] {
+                            let got = blur_u8_lanes(v, &qx, &qy, b, f32_path);
+                            assert_eq!(got.as_slice(), want.as_slice(), "{w}x{h} {b:?} n={} f32 {f32_path}", kx.len());
+                        }
                     }
                 }
             }
