@@ -55,28 +55,39 @@ fn pow2_factor(q: &[u64]) -> u32 {
 
 /// Vertical pass, scalar from `from`: `out[x] = r[c]·l[c][x] + Σ r[c+j]·(l[c+j][x] + l[c−j][x])`.
 fn vpass_scalar(r: &[u16], lines: &[&[u8]], out: &mut [u16], from: usize) {
-    let c = r.len() / 2;
     for x in from..out.len() {
-        let mut s = r[c].wrapping_mul(u16::from(lines[c][x]));
-        for j in 1..=c {
-            let p = u16::from(lines[c + j][x]).wrapping_add(u16::from(lines[c - j][x]));
-            s = s.wrapping_add(r[c + j].wrapping_mul(p));
-        }
-        out[x] = s;
+        out[x] = vsum(r, lines, x);
     }
+}
+
+/// The vertical sum of column `x` in u16 (wrapping, exact: module doc).
+#[inline(always)]
+fn vsum(r: &[u16], lines: &[&[u8]], x: usize) -> u16 {
+    let c = r.len() / 2;
+    let mut s = r[c].wrapping_mul(u16::from(lines[c][x]));
+    for j in 1..=c {
+        let p = u16::from(lines[c + j][x]).wrapping_add(u16::from(lines[c - j][x]));
+        s = s.wrapping_add(r[c + j].wrapping_mul(p));
+    }
+    s
+}
+
+/// [`vsum`] of columns `x..x + 32`.
+#[inline(always)]
+fn vsum_wide(r: &[u16], lines: &[&[u8]], x: usize) -> u16x32 {
+    let c = r.len() / 2;
+    let mut s = u16x32::splat(r[c]) * ld8(lines[c], x);
+    for j in 1..=c {
+        s += u16x32::splat(r[c + j]) * (ld8(lines[c + j], x) + ld8(lines[c - j], x));
+    }
+    s
 }
 
 #[inline(always)]
 fn vpass_wide_n<const N: usize>(r: &[u16], _: Symmetry, lines: &[&[u8]], out: &mut [u16]) {
-    let r = engine::fixed::<_, N>(r);
-    let lines = engine::fixed::<_, N>(lines);
-    let c = r.len() / 2;
+    let (r, lines) = (engine::fixed::<_, N>(r), engine::fixed::<_, N>(lines));
     for x in (0..out.len()).step_by(L) {
-        let mut s = u16x32::splat(r[c]) * ld8(lines[c], x);
-        for j in 1..=c {
-            s += u16x32::splat(r[c + j]) * (ld8(lines[c + j], x) + ld8(lines[c - j], x));
-        }
-        out[x..x + L].copy_from_slice(&s.to_array());
+        out[x..x + L].copy_from_slice(&vsum_wide(r, lines, x).to_array());
     }
 }
 
@@ -162,27 +173,16 @@ macro_rules! by_len {
 fn vpass_f32(r: &[u16], lines: &[&[u8]], out: &mut [f32]) {
     let done = out.len() / L * L;
     by_len!(vpass_f32_n, r, lines, &mut out[..done]);
-    let c = r.len() / 2;
     for x in done..out.len() {
-        let mut s = u32::from(r[c]) * u32::from(lines[c][x]);
-        for j in 1..=c {
-            s += u32::from(r[c + j]) * (u32::from(lines[c + j][x]) + u32::from(lines[c - j][x]));
-        }
-        out[x] = s as f32;
+        out[x] = f32::from(vsum(r, lines, x));
     }
 }
 
 #[inline(always)]
 fn vpass_f32_n<const N: usize>(r: &[u16], lines: &[&[u8]], out: &mut [f32]) {
-    let r = engine::fixed::<_, N>(r);
-    let lines = engine::fixed::<_, N>(lines);
-    let c = r.len() / 2;
+    let (r, lines) = (engine::fixed::<_, N>(r), engine::fixed::<_, N>(lines));
     for x in (0..out.len()).step_by(L) {
-        let mut s = u16x32::splat(r[c]) * ld8(lines[c], x);
-        for j in 1..=c {
-            s += u16x32::splat(r[c + j]) * (ld8(lines[c + j], x) + ld8(lines[c - j], x));
-        }
-        for (d, v) in out[x..x + L].iter_mut().zip(s.to_array()) {
+        for (d, v) in out[x..x + L].iter_mut().zip(vsum_wide(r, lines, x).to_array()) {
             *d = f32::from(v);
         }
     }
