@@ -1,10 +1,11 @@
-//! The fast path of the bit-exact u8 Gaussian: vertical first, 32 lanes (AVX-512 u16x32 / u32x16).
+//! The fast path of the bit-exact u8 Gaussian: vertical first, 32 lanes (AVX-512 u16x32, then u16x32, u32x16 or,
+//! on FMA builds, f32x16).
 //!
 //! ```text
 //! qx, qy = the error-diffused 8-bit kernels (Σ = 256 each, see gauss_fixed);  gx, gy = their largest power-of-two
 //! common factors, t = log2(gx·gy), s = 16 − t, rx = qx/gx, ry = qy/gy
 //! V[x]   = Σ_j ry[j]·src_{y+j−c}[x]            (u16: ≤ 255·256)
-//! S[x]   = Σ_i rx[i]·V[x+i−c]                   (u16 when t ≥ 8, else u32)
+//! S[x]   = Σ_i rx[i]·V[x+i−c]                   (u16 when t ≥ 8, else u32, or f32 on FMA builds)
 //! dst    = (S + 2^(s−1)) >> s
 //! ```
 //!
@@ -340,8 +341,9 @@ mod tests {
 
     #[test]
     fn vertical_first_equals_row_first_oracle() {
-        // Tolerance: exact (integer sums, see the module doc). Kernels: 1, 3, 5 taps (the u16 path) and 7 to 17
-        // taps from a sigma (the u32 / f32 path), mixed x/y; widths 0..=3·32+3, heights 1..=5, a strided crop.
+        // Tolerance: exact (integer sums, see the module doc). Kernels: 1, 3, 5 taps and 7 taps of sigma 0 with
+        // 3 (the u16 path), and 7 to 17 taps from a sigma (the u32 / f32 path: every unrolled length 7..=15 of
+        // both passes and the generic 17), mixed x/y; widths 0..=3·32+3, heights 1..=5, a strided crop.
         let mut s = 4321u32;
         let mut rnd = || {
             s = s.wrapping_mul(1664525).wrapping_add(1013904223);
@@ -359,8 +361,16 @@ mod tests {
             (k(9, 1.5), k(13, 2.0)),
             (k(15, 2.4), k(17, 2.8)),
             (k(17, 2.8), k(9, 1.5)),
+            (k(7, 1.0), k(15, 2.4)),
+            (k(13, 2.0), k(7, 1.0)),
         ];
         let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(200.0)];
+        // Which pairs take the u16 path (t ≥ 8) and which the u32 / f32 one.
+        let t: Vec<bool> = pairs
+            .iter()
+            .map(|(kx, ky)| pow2_factor(&fixed_kernel(kx, 8)) + pow2_factor(&fixed_kernel(ky, 8)) >= 8)
+            .collect();
+        assert_eq!(t, [true, true, true, true, false, true, false, false, false, false, false]);
         for (kx, ky) in &pairs {
             let (qx, qy) = (fixed_kernel(kx, 8), fixed_kernel(ky, 8));
             for w in (0..=3 * L + 3).step_by(1) {

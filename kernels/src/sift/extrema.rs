@@ -80,8 +80,9 @@ fn is_extremum(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, val:
 
 /// Columns ahead of the scan at which [`scan_row`] prefetches the next row.
 const PREFETCH_AHEAD: usize = 128;
-/// Rows below the scanned one that [`scan_row`] prefetches in the Gaussian layer: past the largest orientation
-/// window, cvRound(4.5 · 1.6 · 2^(3.5/3)) + 1 = 17 rows.
+/// Rows below the scanned one that [`scan_row`] prefetches in the Gaussian layer: the largest orientation window
+/// below its centre with OpenCV's defaults, cvRound(4.5 · 1.6 · 2^(3.5/3)) + 1 = 17 rows (other parameters only
+/// change how much of a window arrives early; the prefetch never changes a result).
 const ORI_ROWS_AHEAD: usize = 17;
 
 fn scan_row(
@@ -394,16 +395,21 @@ fn orientation_hist(
     let padded = len.div_ceil(LANES) * LANES;
     // The padding lanes hold stale values; their results are never read.
     grad_ori_mag(&mut s.x[..padded], &mut s.y[..padded], &s.w[..padded]);
-    // Bins 16 at a time (cvRound, then the wrap), then the votes one by one in sample order.
+    // Bins 16 at a time (cvRound, then the wrap), then the votes one by one in sample order. cvRound rounds ties
+    // to even: adding and subtracting 1.5·2^23 does exactly that in IEEE f32 for |v| < 2^22 (here 0 ≤ v ≤ 36), on
+    // every target (`round_int`'s portable fallback rounds ties away from zero).
+    const MAGIC: f32 = 12_582_912.0;
     for k0 in (0..len).step_by(LANES) {
         use wide::{f32x16, i32x16};
         let o: [f32; LANES] = s.x[k0..k0 + LANES].try_into().unwrap_or([0.0; LANES]);
-        let b = (f32x16::splat(nd360) * f32x16::from(o)).round_int();
+        let v = f32x16::splat(nd360) * f32x16::from(o);
+        let b = ((v + f32x16::splat(MAGIC)) - f32x16::splat(MAGIC)).trunc_int();
         let n = i32x16::splat(N as i32);
         let b = b.simd_ge(n).select(b - n, b);
         let bins = b.simd_lt(i32x16::ZERO).select(b + n, b).to_array();
         for (t, &m) in s.y[k0..(k0 + LANES).min(len)].iter().enumerate() {
-            // A bin outside 0..N (only from a non-finite angle) is clamped, as the scalar index would panic.
+            // Angles lie in [0, 360], so bins are in 0..N after the wrap; the clamp only bounds the index (a NaN
+            // angle, which fastAtan2 does not return for finite gradients, would land in bin 0 as before).
             temp[2 + (bins[t].clamp(0, N as i32 - 1) as usize)] += m;
         }
     }
@@ -424,8 +430,9 @@ fn orientation_hist(
 mod tests {
     use super::*;
 
-    /// `calcOrientationHist` as OpenCV writes it (per pixel, bounds tested inside the loop): the oracle of
-    /// [`orientation_hist`].
+    /// `calcOrientationHist` in the per-pixel form of OpenCV's loop (bounds tested inside the loop), on the same
+    /// `grad_ori_mag` and smoothing formula as [`orientation_hist`]: the oracle of its row gather and SIMD bins
+    /// (OpenCV's own SIMD builds smooth bins with fused multiply-adds in another order; see the module doc).
     fn orientation_hist_per_pixel(img: &Image<f32>, x0: usize, y0: usize, radius: i32, sigma: f32) -> [f32; 36] {
         const N: usize = ORI_HIST_BINS;
         let (w, h) = img.size();
