@@ -19,7 +19,7 @@
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
-use super::mathf::{LANES, grad_ori_mag, prefetch_line, round_f32};
+use super::mathf::{LANES, grad_ori_mag, ld16, prefetch_line, round_f32};
 use crate::image::Image;
 
 const D: usize = 4;
@@ -266,7 +266,7 @@ fn gather(
         for t0 in (0..len).step_by(LANES) {
             let (k, o) = (k0 + t0, n + t0);
             if k + cols + LANES <= data.len() {
-                let ld = |a: usize| f32x16::from(<[f32; LANES]>::try_from(&data[a..a + LANES]).unwrap_or([0.0; LANES]));
+                let ld = |a: usize| ld16(data, a);
                 let x = ld(k + 1) - ld(k - 1);
                 let y = ld(k - cols) - ld(k + cols);
                 s.x[o..o + LANES].copy_from_slice(&x.to_array());
@@ -322,10 +322,7 @@ fn votes(s: &Samples, k0: usize, len: usize, ori: f32, wts: &mut [[f32; LANES]; 
         *base = [0; LANES];
         return;
     }
-    let ld = |v: &[f32]| -> f32x16 {
-        let a: [f32; LANES] = v[k0..k0 + LANES].try_into().unwrap_or([0.0; LANES]);
-        f32x16::from(a)
-    };
+    let ld = |v: &[f32]| ld16(v, k0);
     let bins_per_rad = N as f32 / 360.0;
     let mag = ld(&s.y);
     let (rbin, cbin) = (ld(&s.rbin), ld(&s.cbin));

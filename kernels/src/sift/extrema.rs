@@ -20,7 +20,7 @@ use rayon::prelude::*;
 
 use super::descriptor::Scratch;
 use super::keypoint::KeyPoint;
-use super::mathf::{LANES, grad_ori_mag, prefetch_line, round_f32, round_f64};
+use super::mathf::{LANES, grad_ori_mag, ld16, prefetch_line, round_f32, round_f64};
 use crate::image::Image;
 
 /// Border (pixels) in which no extremum is looked for (`SIFT_IMG_BORDER`).
@@ -138,10 +138,7 @@ fn scan_row(
 #[inline]
 fn extremum_mask(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, thr: f32) -> u32 {
     use wide::f32x16;
-    let ld = |s: &[f32], k: usize| -> f32x16 {
-        let a: [f32; LANES] = s[k..k + LANES].try_into().unwrap_or([0.0; LANES]);
-        f32x16::from(a)
-    };
+    let ld = ld16;
     let v = ld(cur, i);
     let pass = v.abs().simd_gt(f32x16::splat(thr));
     if !pass.any() {
@@ -378,8 +375,7 @@ fn orientation_hist(
                 let gw = (i32x16::splat(ii) + j * j).round_float() * vscale;
                 s.w[o..o + LANES].copy_from_slice(&gw.to_array());
                 if k + w + LANES <= data.len() {
-                    let ld =
-                        |a: usize| f32x16::from(<[f32; LANES]>::try_from(&data[a..a + LANES]).unwrap_or([0.0; LANES]));
+                    let ld = |a: usize| ld16(data, a);
                     s.x[o..o + LANES].copy_from_slice(&(ld(k + 1) - ld(k - 1)).to_array());
                     s.y[o..o + LANES].copy_from_slice(&(ld(k - w) - ld(k + w)).to_array());
                 } else {
@@ -401,8 +397,7 @@ fn orientation_hist(
     const MAGIC: f32 = 12_582_912.0;
     for k0 in (0..len).step_by(LANES) {
         use wide::{f32x16, i32x16};
-        let o: [f32; LANES] = s.x[k0..k0 + LANES].try_into().unwrap_or([0.0; LANES]);
-        let v = f32x16::splat(nd360) * f32x16::from(o);
+        let v = f32x16::splat(nd360) * ld16(&s.x, k0);
         let b = ((v + f32x16::splat(MAGIC)) - f32x16::splat(MAGIC)).trunc_int();
         let n = i32x16::splat(N as i32);
         let b = b.simd_ge(n).select(b - n, b);

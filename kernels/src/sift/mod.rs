@@ -104,8 +104,8 @@ pub const MIN_IMAGE_SIDE: usize = 6;
 /// 240 bytes per input pixel: ~75 MB after a 640×480 image, ~500 MB after 1920×1080; up to twice that after a
 /// change of size, as buffers up to 2× larger are reused; [`Sift::buffered_bytes`] tells), so that repeated calls
 /// on images of one size (a video, a benchmark) reuse memory instead of having the operating system map and zero
-/// fresh pages each time. A call drops the kept buffers it did not use. [`Sift::release_buffers`] frees them; a clone starts with
-/// none. Results never depend on the buffers.
+/// fresh pages each time. A call drops the kept buffers it did not use. [`Sift::release_buffers`] frees them; a
+/// clone starts with none. Results never depend on the buffers.
 ///
 /// ```
 /// use peregrine_kernels::{Image, sift::{Sift, SiftParams}};

@@ -98,7 +98,7 @@ mod tests {
         p.begin();
         p.give_vec(Vec::with_capacity(30));
         p.end();
-        assert_eq!(p.held(), (1, p.held().1));
+        assert_eq!(p.held().0, 1);
         assert!(p.take(30).capacity() >= 30);
         // A call that takes the earlier buffer keeps it.
         p.give_vec(Vec::with_capacity(50));
