@@ -6,7 +6,9 @@
         for threads in threads:
           cv2.setNumThreads(threads); time every kernel with cv2 (median of --runs after --warmup)
           run `peregrine bench --image THAT_PNG --sizes WxH --threads T ...` and read its JSON lines
-    report, per kernel x size x threads, the median over rounds of each side's median, and the ratio
+    report, per kernel x size x threads, the median over rounds of each side's median, and the ratio; with
+    more than one round also the median and quartiles of the per-round ratios (each round's Peregrine median over
+    its OpenCV median) and how many rounds were at most 1.0 and 0.5: the spread a single ratio hides
 
 Interleaving the two sides round by round spreads any drift of a shared machine over both.
 Both sides read the same temp PNG, so they time identical pixels. The kernel names and parameters are those of
@@ -365,6 +367,9 @@ def main():
         f"(+{args.warmup} warm-up); medians; ratio = Peregrine ms / OpenCV ms (< 1: Peregrine faster)",
     ] + ([f"stereo kernels: on the pair {args.stereo} ({pw}x{ph})"] if on_pair else [])
     cols = ["kernel", "size", "threads", "OpenCV ms", "Peregrine ms", "ratio"]
+    rounds = args.rounds > 1
+    if rounds:
+        cols += ["round ratios q1 / median / q3", "rounds <= 1.0", "rounds <= 0.5"]
     rows = []
     for k, ksizes in [(k, sizes) for k in kernels] + [(k, [(pw, ph)]) for k in on_pair]:
         for w, h in ksizes:
@@ -373,9 +378,20 @@ def main():
                 cv = statistics.median(rec["cv"])
                 if rec["pg"]:
                     pg = statistics.median(rec["pg"])
-                    rows.append([k, f"{w}x{h}", str(t), f"{cv:.3f}", f"{pg:.3f}", f"{pg / cv:.2f}"])
+                    row = [k, f"{w}x{h}", str(t), f"{cv:.3f}", f"{pg:.3f}", f"{pg / cv:.2f}"]
+                    if rounds:
+                        # Rounds are paired by position; a round whose Peregrine call failed has no entry in "pg".
+                        rs = [p / c for p, c in zip(rec["pg"], rec["cv"])] if len(rec["pg"]) == len(rec["cv"]) else []
+                        if len(rs) > 1:
+                            q = statistics.quantiles(rs, n=4, method="inclusive")
+                            row += [f"{q[0]:.2f} / {q[1]:.2f} / {q[2]:.2f}", f"{sum(x <= 1.0 for x in rs)}/{len(rs)}",
+                                    f"{sum(x <= 0.5 for x in rs)}/{len(rs)}"]
+                        else:
+                            row += ["-", "-", "-"]
+                    rows.append(row)
                 else:
-                    rows.append([k, f"{w}x{h}", str(t), f"{cv:.3f}", "error", rec["err"] or "-"])
+                    rows.append([k, f"{w}x{h}", str(t), f"{cv:.3f}", "error", rec["err"] or "-"]
+                                + (["-", "-", "-"] if rounds else []))
     widths = [max(len(c), *(len(r[i]) for r in rows)) if rows else len(c) for i, c in enumerate(cols)]
     print("\n".join(header))
     print("  ".join(c.ljust(widths[i]) for i, c in enumerate(cols)))
