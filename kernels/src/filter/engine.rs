@@ -85,6 +85,8 @@ pub(crate) fn run<B, U, P, R, C>(
 /// caller's scratch.
 pub(crate) struct Band<B, P> {
     ring: Vec<B>,
+    /// Where the ring's rows start in `ring` (see [`run_image`]).
+    off: usize,
     tags: Vec<Option<isize>>,
     slots: Vec<usize>,
     scratch: P,
@@ -92,7 +94,7 @@ pub(crate) struct Band<B, P> {
 
 impl<B, P: Default> Default for Band<B, P> {
     fn default() -> Self {
-        Band { ring: Vec::new(), tags: Vec::new(), slots: Vec::new(), scratch: P::default() }
+        Band { ring: Vec::new(), off: 0, tags: Vec::new(), slots: Vec::new(), scratch: P::default() }
     }
 }
 
@@ -118,10 +120,23 @@ where
     let anchor = (ky_len / 2) as isize;
     super::vfirst::build_rows_uninit(width, height, |st: &mut Band<B, P>, y, out| {
         if st.tags.is_empty() {
-            st.ring = vec![B::default(); ky_len * width];
+            // The ring starts at the offset that gives its element x the address of the output row's element x
+            // modulo 64 (when ring and output elements have the same size): where the row bytes are a multiple
+            // of 64, every ring row then has the phase of every output row, and a column pass whose stores
+            // start at a cache-line boundary of the output loads whole lines of the ring too (`separable.rs`).
+            let e = std::mem::size_of::<B>().max(1);
+            let extra = 64 / e;
+            st.ring = vec![B::default(); ky_len * width + extra];
+            st.off = if std::mem::size_of::<B>() == std::mem::size_of::<U>() && 64 % e == 0 {
+                let (r, o) = (st.ring.as_ptr() as usize % 64, out.as_ptr() as usize % 64);
+                (o + 64 - r) % 64 / e
+            } else {
+                0
+            };
             st.tags = vec![None; ky_len];
             st.slots = vec![0; ky_len];
         }
+        let ring = &mut st.ring[st.off..st.off + ky_len * width];
         // One division per row: the slots of p, p + 1, … follow by increment and wrap.
         let p0 = y as isize - anchor;
         let mut slot = p0.rem_euclid(ky_len as isize) as usize;
@@ -129,7 +144,7 @@ where
             let p = p0 + j as isize;
             if st.tags[slot] != Some(p) {
                 let src = border.index(p, height);
-                row_pass(&mut st.scratch, src, &mut st.ring[slot * width..(slot + 1) * width]);
+                row_pass(&mut st.scratch, src, &mut ring[slot * width..(slot + 1) * width]);
                 st.tags[slot] = Some(p);
             }
             st.slots[j] = slot;
@@ -138,7 +153,7 @@ where
                 slot = 0;
             }
         }
-        let window = Rows { ring: &st.ring, slots: &st.slots, width };
+        let window = Rows { ring, slots: &st.slots, width };
         col_pass(&window, out);
     })
 }

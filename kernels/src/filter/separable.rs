@@ -195,7 +195,13 @@ mod z512 {
         // SAFETY: AVX-512F is enabled for the whole build (the cfg above).
         let (kv, vinit): ([__m512; N], __m512) =
             unsafe { (std::array::from_fn(|i| _mm512_set1_ps(k[i])), _mm512_set1_ps(init)) };
+        // The first vector at 0, then from the first 64-byte boundary of `dst` on, so that every later store is
+        // one whole cache line (a store across two lines costs about twice as much; the outputs `head..16` are
+        // computed twice, to the same values). When the lines have the phase of `dst` (the column pass over a
+        // ring laid out by `engine::run_image`), their loads are whole lines too.
+        let head = (64 - (dst as usize) % 64) % 64 / 4;
         let mut x = 0;
+        let mut first = head > 0;
         loop {
             let xs = x.min(n_out - L);
             // SAFETY: AVX-512F is in the build; xs + 16 <= n_out <= every line's length (asserted) and the length
@@ -221,7 +227,8 @@ mod z512 {
             if xs + L >= n_out {
                 break;
             }
-            x += L;
+            x = if first { head } else { x + L };
+            first = false;
         }
     }
 }
@@ -497,6 +504,31 @@ mod tests {
         let one = crate::par::with_threads(1, f);
         let three = crate::par::with_threads(3, f);
         assert_eq!(one.as_slice(), three.as_slice());
+    }
+
+    #[test]
+    fn wide_pass_equals_scalar_at_every_output_phase() {
+        // Tolerance: exact. The AVX-512 pass starts its stores at the output's first cache-line boundary (the
+        // first vector at 0, the outputs before the boundary computed twice): every phase of the output against
+        // a 64-byte line (16 f32 offsets into an over-allocated buffer), widths 16..=3·16+3, each pass kind.
+        let kernels: [&[f32]; 4] =
+            [&[0.25, 0.5, 0.25], &[-1.0, 0.0, 1.0], &[0.05, 0.2, 0.5, 0.2, 0.05], &[-0.5, -1.0, 0.0, 1.0, 0.5]];
+        for k in kernels {
+            let sym = symmetry(k);
+            for w in L..=3 * L + 3 {
+                let ls = lines(k.len(), w, 11 + w as u32);
+                let f = |j: usize| ls[j].as_slice();
+                let mut want = vec![0.0; w];
+                pass(SimdLevel::Scalar, k, sym, 0.5, &f, &mut want);
+                let mut buf = vec![f32::NAN; w + 2 * L];
+                for phase in 0..L {
+                    buf.iter_mut().for_each(|v| *v = f32::NAN);
+                    let out = &mut buf[phase..phase + w];
+                    pass(SimdLevel::Wide, k, sym, 0.5, &f, out);
+                    assert_eq!(out, &want[..], "k={k:?} w={w} phase {phase}");
+                }
+            }
+        }
     }
 
     #[test]
