@@ -125,7 +125,9 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     // The ring holds nk + ROWS − 1 rows (ROWS output rows per step), each stored twice (slots s and s + m) so that
     // the rows of a step are contiguous.
     let m = nk + ROWS - 1;
-    let mut ring = vec![0f32; 2 * m * strip];
+    // L spare floats: each strip's ring starts where its column 0 has the phase of the output's column x0 modulo
+    // 64 bytes (see `aligned_starts`).
+    let mut ring_buf = vec![0f32; 2 * m * strip + L];
     let mut pad = vec![0f32; strip + 2 * cx];
     let mut tags: Vec<Option<isize>> = vec![None; m];
     let data = src.as_slice();
@@ -134,6 +136,9 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     for x0 in (0..w).step_by(strip) {
         let x1 = (x0 + strip).min(w);
         let sw = x1 - x0;
+        let phase = (obase + 4 * x0) % 64;
+        let off = (phase + 64 - ring_buf.as_ptr() as usize % 64) % 64 / 4;
+        let ring = &mut ring_buf[off..off + 2 * m * strip];
         tags.iter_mut().for_each(|t| *t = None);
         let mut y = y0;
         while y < y1 {
@@ -221,6 +226,8 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
 trait Sink {
     fn vec(&mut self, x: usize, v: f32x16);
     fn one(&mut self, x: usize, v: f32);
+    /// Address of output 0 (where the vector loops align their stores).
+    fn addr(&self) -> usize;
 }
 
 #[inline(always)]
@@ -269,6 +276,9 @@ impl Sink for Ring<'_> {
         self.a[x] = v;
         self.b[x] = v;
     }
+    fn addr(&self) -> usize {
+        self.a.as_ptr() as usize
+    }
 }
 
 impl Sink for Plain<'_> {
@@ -282,6 +292,9 @@ impl Sink for Plain<'_> {
     #[inline(always)]
     fn one(&mut self, x: usize, v: f32) {
         self.0[x] = MaybeUninit::new(v);
+    }
+    fn addr(&self) -> usize {
+        self.0.as_ptr() as usize
     }
 }
 
@@ -300,6 +313,18 @@ impl Sink for WithDog<'_> {
         self.out[x] = MaybeUninit::new(v);
         self.dog[x] = MaybeUninit::new(v - self.src[x]);
     }
+    fn addr(&self) -> usize {
+        self.out.as_ptr() as usize
+    }
+}
+
+/// Outputs before the first 64-byte boundary at or after the f32 output `addr`: the vector loops make their first
+/// vector at 0 and the next ones from there (the outputs in between computed twice, to the same values), so that
+/// every later store is one whole cache line, and so are the vertical pass's loads of a ring laid out with the
+/// output's phase (`band`).
+#[inline(always)]
+fn aligned_head(addr: usize) -> usize {
+    (64 - addr % 64) % 64 / 4
 }
 
 /// Evaluates `$call` with `$kk = &k[..N]`, `N == k.len()` a constant for the odd lengths up to 31 (those of
@@ -371,7 +396,8 @@ fn fold_rows<const R: usize, S: Sink>(
         }
         return;
     }
-    let mut x = 0;
+    let head = aligned_head(sinks[0].addr());
+    let (mut x, mut first) = (0, head > 0);
     loop {
         let xs = x.min(n - L);
         let kc = f32x16::splat(k[c]);
@@ -388,7 +414,7 @@ fn fold_rows<const R: usize, S: Sink>(
         if xs + L >= n {
             break;
         }
-        x += L;
+        (x, first) = (if first { head } else { x + L }, false);
     }
 }
 
@@ -432,7 +458,8 @@ fn fold(
         }
         return;
     }
-    let mut x = 0;
+    let head = aligned_head(sink.addr());
+    let (mut x, mut first) = (0, head > 0);
     loop {
         let xs = x.min(n - L);
         let mut acc = f32x16::splat(k[c]) * v(c, xs) + f32x16::ZERO;
@@ -445,7 +472,7 @@ fn fold(
         if xs + L >= n {
             break;
         }
-        x += L;
+        (x, first) = (if first { head } else { x + L }, false);
     }
 }
 
