@@ -34,18 +34,20 @@ const L: usize = 32;
 
 /// The prev-frame patch in `i16`: `I` in natural order, `Ix`, `Iy` and their absolute values in paired order,
 /// plus the last mismatch's `d` rows (natural order) for the rare serial replay; `32 × h` each, zero past `w`.
+/// Every row of every buffer starts on a 64-byte boundary, so each row is one whole-cache-line load or store
+/// (a 64-byte access across two lines costs about twice as much).
 #[derive(Default)]
 pub(crate) struct Patch16 {
     w: usize,
     h: usize,
-    i: Vec<i16>,
-    ix: Vec<i16>,
-    iy: Vec<i16>,
-    aix: Vec<i16>,
-    aiy: Vec<i16>,
-    d: Vec<i16>,
+    i: Aligned<i16>,
+    ix: Aligned<i16>,
+    iy: Aligned<i16>,
+    aix: Aligned<i16>,
+    aiy: Aligned<i16>,
+    d: Aligned<i16>,
     /// The last mismatch's pair sums, per row 16 for x then 16 for y (for the replay of the group chain).
-    m: Vec<i32>,
+    m: Aligned<i32>,
     /// `vpermw` index from natural to paired order.
     perm: [i16; L],
     /// `vpermt2w` indices from the interleaved (Ix, Iy) pairs of 32 pixels to Ix / Iy in paired order.
@@ -54,6 +56,40 @@ pub(crate) struct Patch16 {
     /// `vpermt2ps` / `vpermps` indices that lay out the tail pixels' products as (A11, A12, A22, 0) quadruples:
     /// pixels 0..3 of the tail (entries 0, 1), pixels 4..7 (entries 2, 3).
     tidx: [[i32; 16]; 4],
+}
+
+/// A buffer whose elements from `off` on start on a 64-byte boundary (`Vec` gives no such alignment).
+#[derive(Default)]
+struct Aligned<T> {
+    v: Vec<T>,
+    off: usize,
+}
+
+impl<T: Copy + Default> Aligned<T> {
+    /// `n` zeroed (default) elements from a 64-byte boundary on.
+    fn reset(&mut self, n: usize) {
+        let e = std::mem::size_of::<T>();
+        self.v.clear();
+        self.v.resize(n + 64 / e, T::default());
+        self.off = (64 - self.v.as_ptr() as usize % 64) % 64 / e;
+        self.v.truncate(self.off + n);
+    }
+    fn len(&self) -> usize {
+        self.v.len() - self.off
+    }
+}
+
+impl<T> std::ops::Deref for Aligned<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.v[self.off..]
+    }
+}
+
+impl<T> std::ops::DerefMut for Aligned<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.v[self.off..]
+    }
 }
 
 /// Pixel held by lane `j` in paired order for a window whose whole groups end at `full`.
@@ -70,11 +106,9 @@ impl Patch16 {
         }
         (self.w, self.h) = (w, h);
         for v in [&mut self.i, &mut self.ix, &mut self.iy, &mut self.aix, &mut self.aiy, &mut self.d] {
-            v.clear();
-            v.resize(L * h, 0);
+            v.reset(L * h);
         }
-        self.m.clear();
-        self.m.resize(L * h, 0);
+        self.m.reset(L * h);
         let full = w / 8 * 8;
         for j in 0..L {
             let s = paired(j, full);
