@@ -41,3 +41,59 @@ pub fn build_features() -> &'static str {
         "baseline"
     }
 }
+
+/// A buffer whose elements start on a 64-byte boundary (`Vec` gives no such alignment), so that 64-byte vectors
+/// at multiples of 64 bytes from its start are whole cache lines: a `Vec` with the offset of its first aligned
+/// element.
+#[derive(Default)]
+pub(crate) struct Aligned<T> {
+    v: Vec<T>,
+    off: usize,
+}
+
+impl<T: Copy + Default> Aligned<T> {
+    /// `n` zeroed (default) elements from a 64-byte boundary on.
+    pub(crate) fn reset(&mut self, n: usize) {
+        let e = std::mem::size_of::<T>();
+        self.v.clear();
+        self.v.resize(n + 64 / e, T::default());
+        self.off = (64 - self.v.as_ptr() as usize % 64) % 64 / e;
+        self.v.truncate(self.off + n);
+    }
+    pub(crate) fn len(&self) -> usize {
+        self.v.len() - self.off
+    }
+}
+
+impl<T> std::ops::Deref for Aligned<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.v[self.off..]
+    }
+}
+
+impl<T> std::ops::DerefMut for Aligned<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.v[self.off..]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aligned_starts_on_a_cache_line() {
+        let mut a: Aligned<i16> = Aligned::default();
+        assert_eq!(a.len(), 0);
+        for n in [1, 31, 32 * 21, 5] {
+            a[..].fill(9);
+            a.reset(n);
+            assert_eq!((a.len(), a.as_ptr() as usize % 64), (n, 0));
+            assert!(a.iter().all(|&v| v == 0), "reset zeroes");
+        }
+        let mut b: Aligned<i32> = Aligned::default();
+        b.reset(100);
+        assert_eq!((b.len(), b.as_ptr() as usize % 64), (100, 0));
+    }
+}

@@ -24,6 +24,7 @@
 //! Compiled only when the build enables AVX-512BW and AVX-512VL (the workspace builds with `target-cpu=native`).
 
 use super::window::Src;
+use crate::simd::Aligned;
 use core::arch::x86_64::*;
 
 /// Widest (and tallest) window these loops take.
@@ -56,40 +57,6 @@ pub(crate) struct Patch16 {
     /// `vpermt2ps` / `vpermps` indices that lay out the tail pixels' products as (A11, A12, A22, 0) quadruples:
     /// pixels 0..3 of the tail (entries 0, 1), pixels 4..7 (entries 2, 3).
     tidx: [[i32; 16]; 4],
-}
-
-/// A buffer whose elements from `off` on start on a 64-byte boundary (`Vec` gives no such alignment).
-#[derive(Default)]
-struct Aligned<T> {
-    v: Vec<T>,
-    off: usize,
-}
-
-impl<T: Copy + Default> Aligned<T> {
-    /// `n` zeroed (default) elements from a 64-byte boundary on.
-    fn reset(&mut self, n: usize) {
-        let e = std::mem::size_of::<T>();
-        self.v.clear();
-        self.v.resize(n + 64 / e, T::default());
-        self.off = (64 - self.v.as_ptr() as usize % 64) % 64 / e;
-        self.v.truncate(self.off + n);
-    }
-    fn len(&self) -> usize {
-        self.v.len() - self.off
-    }
-}
-
-impl<T> std::ops::Deref for Aligned<T> {
-    type Target = [T];
-    fn deref(&self) -> &[T] {
-        &self.v[self.off..]
-    }
-}
-
-impl<T> std::ops::DerefMut for Aligned<T> {
-    fn deref_mut(&mut self) -> &mut [T] {
-        &mut self.v[self.off..]
-    }
 }
 
 /// Pixel held by lane `j` in paired order for a window whose whole groups end at `full`.
