@@ -16,12 +16,13 @@
 //! kernel length with the line addresses computed from one base pointer (the ring rows are stored twice so any
 //! window of them is contiguous), the vertical pass makes two output rows per step (half the ring loads, which
 //! come from L2 at 1280+ columns), the output is never zero-filled, and the DoG is produced while the blurred
-//! row is in registers instead of in a separate pass over two layers. Measured on 1280×960 (1 thread, loaded
-//! machine, minimum of 25): σ 1.23 (11 taps) 1.8 → 0.95 ms, σ 3.09 (25 taps) 4.0–4.4 → 1.9–2.2 ms against
-//! `gaussian_blur`. Column strips that keep the ring in L1 (RING_FLOATS 4096–8192) measured slower than full
-//! rows, hence the large RING_FLOATS; fusing the multiply-adds (FMA) gave ~10 % on this blur but changes the
-//! output by ulps, so it is not used. Results do not depend on the band layout (every output is the same
-//! expression of the input), hence not on the thread count.
+//! row is in registers instead of in a separate pass over two layers; the vector loops store whole cache lines
+//! from the output's first 64-byte boundary on, over a ring laid out with the output's phase (SIFT −3 % at
+//! 640×480). Measured on 1280×960 (1 thread, loaded machine, minimum of 25): σ 1.23 (11 taps) 1.8 → 0.95 ms,
+//! σ 3.09 (25 taps) 4.0–4.4 → 1.9–2.2 ms against `gaussian_blur`. Column strips that keep the ring in L1
+//! (RING_FLOATS 4096–8192) measured slower than full rows, hence the large RING_FLOATS; fusing the multiply-adds
+//! (FMA) gave 2–10 % on this blur but changes the output by ulps, so it is not used. Results do not depend on the
+//! band layout (every output is the same expression of the input), hence not on the thread count.
 
 use std::mem::MaybeUninit;
 
@@ -126,7 +127,7 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     // the rows of a step are contiguous.
     let m = nk + ROWS - 1;
     // L spare floats: each strip's ring starts where its column 0 has the phase of the output's column x0 modulo
-    // 64 bytes (see `aligned_starts`).
+    // 64 bytes (see [`aligned_head`]).
     let mut ring_buf = vec![0f32; 2 * m * strip + L];
     let mut pad = vec![0f32; strip + 2 * cx];
     let mut tags: Vec<Option<isize>> = vec![None; m];
