@@ -46,15 +46,25 @@ pub fn build_features() -> &'static str {
 /// at multiples of 64 bytes from its start are whole cache lines: a `Vec` with the offset of its first aligned
 /// element.
 #[derive(Default)]
+#[cfg_attr(
+    not(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl")),
+    allow(dead_code) // used by the AVX-512 flow loops (`flow/z512.rs`) and the tests
+)]
 pub(crate) struct Aligned<T> {
     v: Vec<T>,
     off: usize,
 }
 
+#[cfg_attr(
+    not(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl")),
+    allow(dead_code)
+)]
 impl<T: Copy + Default> Aligned<T> {
-    /// `n` zeroed (default) elements from a 64-byte boundary on.
+    /// `n` zeroed (default) elements from a 64-byte boundary on. For element types whose size divides 64 and
+    /// equals their alignment (`i16`, `i32`, `f32`...), which is what makes the offset exact.
     pub(crate) fn reset(&mut self, n: usize) {
         let e = std::mem::size_of::<T>();
+        debug_assert!(e != 0 && 64 % e == 0 && std::mem::align_of::<T>() == e, "Aligned needs size | 64, size = align");
         self.v.clear();
         self.v.resize(n + 64 / e, T::default());
         self.off = (64 - self.v.as_ptr() as usize % 64) % 64 / e;

@@ -510,7 +510,8 @@ mod tests {
     fn wide_pass_equals_scalar_at_every_output_phase() {
         // Tolerance: exact. The AVX-512 pass starts its stores at the output's first cache-line boundary (the
         // first vector at 0, the outputs before the boundary computed twice): every phase of the output against
-        // a 64-byte line (16 f32 offsets into an over-allocated buffer), widths 16..=3·16+3, each pass kind.
+        // a 64-byte line (16 f32 offsets into an over-allocated buffer), widths 16..=3·16+3, symmetric and
+        // antisymmetric kernels (the kinds `folded` runs) of 3 and 5 taps.
         let kernels: [&[f32]; 4] =
             [&[0.25, 0.5, 0.25], &[-1.0, 0.0, 1.0], &[0.05, 0.2, 0.5, 0.2, 0.05], &[-0.5, -1.0, 0.0, 1.0, 0.5]];
         for k in kernels {

@@ -127,7 +127,8 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     // the rows of a step are contiguous.
     let m = nk + ROWS - 1;
     // L spare floats: each strip's ring starts where its column 0 has the phase of the output's column x0 modulo
-    // 64 bytes (see [`aligned_head`]).
+    // 64 bytes (see [`aligned_head`]); later rows of both keep that phase when `w` and `strip` are multiples of 16
+    // (a speed matter only).
     let mut ring_buf = vec![0f32; 2 * m * strip + L];
     let mut pad = vec![0f32; strip + 2 * cx];
     let mut tags: Vec<Option<isize>> = vec![None; m];
