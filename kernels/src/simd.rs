@@ -42,6 +42,26 @@ pub fn build_features() -> &'static str {
     }
 }
 
+/// `s[i..i + 16]` as a vector (panics, like slice indexing, when it runs past `s`).
+#[inline(always)]
+pub(crate) fn ld16(s: &[f32], i: usize) -> wide::f32x16 {
+    let a: [f32; 16] = s[i..i + 16].try_into().unwrap_or([0.0; 16]);
+    wide::f32x16::from(a)
+}
+
+/// Elements of `elem` bytes from address `addr` to the next 64-byte boundary (0 when `addr` is on one): where a
+/// vector loop starts its cache-line-aligned run.
+#[inline(always)]
+pub(crate) fn to_line(addr: usize, elem: usize) -> usize {
+    (64 - addr % 64) % 64 / elem
+}
+
+/// Elements of `elem` bytes to skip from `base` so that the address has `target`'s phase modulo 64 bytes.
+#[inline(always)]
+pub(crate) fn phase_offset(base: usize, target: usize, elem: usize) -> usize {
+    (target % 64 + 64 - base % 64) % 64 / elem
+}
+
 /// A buffer whose elements start on a 64-byte boundary (`Vec` gives no such alignment), so that 64-byte vectors
 /// at multiples of 64 bytes from its start are whole cache lines: a `Vec` with the offset of its first aligned
 /// element.
@@ -67,7 +87,7 @@ impl<T: Copy + Default> Aligned<T> {
         debug_assert!(e != 0 && 64 % e == 0 && std::mem::align_of::<T>() == e, "Aligned needs size | 64, size = align");
         self.v.clear();
         self.v.resize(n + 64 / e, T::default());
-        self.off = (64 - self.v.as_ptr() as usize % 64) % 64 / e;
+        self.off = to_line(self.v.as_ptr() as usize, e);
         self.v.truncate(self.off + n);
     }
     pub(crate) fn len(&self) -> usize {
@@ -91,6 +111,18 @@ impl<T> std::ops::DerefMut for Aligned<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn line_helpers() {
+        // Exact: elements to the next line, and the offset that gives one address another's phase.
+        assert_eq!([0, 4, 60, 63, 64, 80].map(|a| to_line(a, 4)), [0, 15, 1, 0, 0, 12]);
+        assert_eq!(to_line(2, 2), 31);
+        for (base, target) in [(0, 0), (16, 0), (0, 16), (100, 36), (4, 132), (60, 8)] {
+            let off = phase_offset(base, target, 4);
+            assert!(off < 16);
+            assert_eq!((base + 4 * off) % 64, target % 64, "{base} {target}");
+        }
+    }
 
     #[test]
     fn aligned_starts_on_a_cache_line() {

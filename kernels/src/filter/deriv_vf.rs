@@ -193,7 +193,7 @@ fn hpass_taps_d<K: Taps, const N: usize, const D: bool>(delta: i16, t: &[i16], o
     // Vector starts: 0, then the run aligned to the output's cache lines, then one vector ending at `n`
     // (overlaps recompute equal values). Aligned stores never split a line.
     let end = n - L;
-    let head = ((64 - out.as_ptr() as usize % 64) % 64) / 2;
+    let head = crate::simd::to_line(out.as_ptr() as usize, 2);
     let mut x = 0;
     loop {
         let mut s = K::apply(|i| ld16(taps[i], x));
@@ -311,7 +311,7 @@ fn pair_taps<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
     let all: [&[u8]; 6] = std::array::from_fn(|j| &lines[j.min(lines.len() - 1)][..w]);
     // Vector starts: `lo`, then the cache-line-aligned run, then one vector ending at `last` (overlaps allowed).
     let end = last - L;
-    let head = lo + ((64 - (o0.as_ptr() as usize + 2 * lo) % 64) % 64) / 2;
+    let head = lo + crate::simd::to_line(o0.as_ptr() as usize + 2 * lo, 2);
     macro_rules! run {
         ($two:literal, $d:literal) => {{
             let dv = i16x32::splat(e.delta);

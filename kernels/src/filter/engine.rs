@@ -128,8 +128,7 @@ where
             let extra = 64 / e;
             st.ring = vec![B::default(); ky_len * width + extra];
             st.off = if std::mem::size_of::<B>() == std::mem::size_of::<U>() && 64 % e == 0 {
-                let (r, o) = (st.ring.as_ptr() as usize % 64, out.as_ptr() as usize % 64);
-                (o + 64 - r) % 64 / e
+                crate::simd::phase_offset(st.ring.as_ptr() as usize, out.as_ptr() as usize, e)
             } else {
                 0
             };

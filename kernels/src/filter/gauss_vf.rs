@@ -210,7 +210,7 @@ fn hpass_f32_n<const N: usize>(r: &[f32], s: u32, t: &[f32], out: &mut [MaybeUni
     for x in (0..out.len()).step_by(16) {
         // The 2c + 16 inputs of these 16 outputs, as one slice (its length is a constant when N is).
         let win = &t[x..x + 2 * c + 16];
-        let ld = |i: usize| f32x16::from(<[f32; 16]>::try_from(&win[i..i + 16]).unwrap_or([0.0; 16]));
+        let ld = |i: usize| crate::simd::ld16(win, i);
         let mut v = f32x16::splat(r[c]) * ld(c);
         for i in 1..=c {
             v = (ld(c + i) + ld(c - i)).mul_add(f32x16::splat(r[c + i]), v);

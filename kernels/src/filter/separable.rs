@@ -16,7 +16,7 @@
 use super::engine::{self, Rows, Symmetry, symmetry};
 use crate::border::Border;
 use crate::image::{Image, ImageView, Pixel};
-use crate::simd::SimdLevel;
+use crate::simd::{SimdLevel, ld16};
 use std::mem::MaybeUninit;
 use wide::f32x16;
 
@@ -54,12 +54,6 @@ impl Slot for MaybeUninit<f32> {
         // `MaybeUninit<f32>` is `repr(transparent)` over `f32`.
         s.as_mut_ptr().cast()
     }
-}
-
-#[inline(always)]
-fn ld(s: &[f32], i: usize) -> f32x16 {
-    let a: [f32; L] = s[i..i + L].try_into().expect("slice of 16");
-    f32x16::new(a)
 }
 
 /// One 1-D pass over `n` outputs: `out[x] = init + Σ_i k[i]·src(i)[x]`, with `src(i)` the i-th input line, folded
@@ -137,23 +131,23 @@ fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f
     for x in (0..n_out).step_by(L).map(|x| x.min(n_out - L)) {
         let s = match sym {
             Symmetry::Symmetric => {
-                let mut s = kv(c) * ld(lines[c], x) + vinit;
+                let mut s = kv(c) * ld16(lines[c], x) + vinit;
                 for i in 1..=c {
-                    s += kv(c + i) * (ld(lines[c + i], x) + ld(lines[c - i], x));
+                    s += kv(c + i) * (ld16(lines[c + i], x) + ld16(lines[c - i], x));
                 }
                 s
             }
             Symmetry::Antisymmetric => {
                 let mut s = vinit;
                 for i in 1..=c {
-                    s += kv(c + i) * (ld(lines[c + i], x) - ld(lines[c - i], x));
+                    s += kv(c + i) * (ld16(lines[c + i], x) - ld16(lines[c - i], x));
                 }
                 s
             }
             Symmetry::General => {
                 let mut s = vinit;
                 for i in 0..n {
-                    s += kv(i) * ld(lines[i], x);
+                    s += kv(i) * ld16(lines[i], x);
                 }
                 s
             }
@@ -199,7 +193,7 @@ mod z512 {
         // one whole cache line (a store across two lines costs about twice as much; the outputs `head..16` are
         // computed twice, to the same values). When the lines have the phase of `dst` (the column pass over a
         // ring laid out by `engine::run_image`), their loads are whole lines too.
-        let head = (64 - (dst as usize) % 64) % 64 / 4;
+        let head = crate::simd::to_line(dst as usize, 4);
         let mut x = 0;
         let mut first = head > 0;
         loop {

@@ -138,8 +138,7 @@ fn band(src: &Image<f32>, kx: &[f32], ky: &[f32], y0: usize, out: Out<'_>, mut d
     for x0 in (0..w).step_by(strip) {
         let x1 = (x0 + strip).min(w);
         let sw = x1 - x0;
-        let phase = (obase + 4 * x0) % 64;
-        let off = (phase + 64 - ring_buf.as_ptr() as usize % 64) % 64 / 4;
+        let off = crate::simd::phase_offset(ring_buf.as_ptr() as usize, obase + 4 * x0, 4);
         let ring = &mut ring_buf[off..off + 2 * m * strip];
         tags.iter_mut().for_each(|t| *t = None);
         let mut y = y0;
@@ -326,7 +325,7 @@ impl Sink for WithDog<'_> {
 /// output's phase (`band`).
 #[inline(always)]
 fn aligned_head(addr: usize) -> usize {
-    (64 - addr % 64) % 64 / 4
+    crate::simd::to_line(addr, 4)
 }
 
 /// Evaluates `$call` with `$kk = &k[..N]`, `N == k.len()` a constant for the odd lengths up to 31 (those of

@@ -19,8 +19,9 @@
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
-use super::mathf::{LANES, grad_ori_mag, ld16, prefetch_line, round_f32};
+use super::mathf::{LANES, grad_ori_mag, prefetch_line, round_f32};
 use crate::image::Image;
+use crate::simd::ld16;
 
 const D: usize = 4;
 const N: usize = 8;

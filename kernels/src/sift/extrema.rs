@@ -20,8 +20,9 @@ use rayon::prelude::*;
 
 use super::descriptor::Scratch;
 use super::keypoint::KeyPoint;
-use super::mathf::{LANES, grad_ori_mag, ld16, prefetch_line, round_f32, round_f64};
+use super::mathf::{LANES, grad_ori_mag, prefetch_line, round_f32, round_f64};
 use crate::image::Image;
+use crate::simd::ld16;
 
 /// Border (pixels) in which no extremum is looked for (`SIFT_IMG_BORDER`).
 pub(crate) const IMG_BORDER: usize = 5;

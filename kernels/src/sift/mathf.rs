@@ -68,18 +68,11 @@ pub(crate) fn fast_atan2_x16(y: wide::f32x16, x: wide::f32x16) -> wide::f32x16 {
     y.simd_lt(zero).select(f32x16::splat(360.0) - a, a)
 }
 
-/// `s[i..i + 16]` as a vector (panics, like slice indexing, when it runs past `s`).
-#[inline(always)]
-pub(crate) fn ld16(s: &[f32], i: usize) -> wide::f32x16 {
-    let a: [f32; LANES] = s[i..i + LANES].try_into().unwrap_or([0.0; LANES]);
-    wide::f32x16::from(a)
-}
-
 /// For gradient samples (`dx`, `dy`, exponent argument `w`; the common length is used rounded down to a multiple
 /// of [`LANES`]), overwrites `dx` with `ori = fastAtan2(dy, dx)` (degrees) and `dy` with
 /// `mag = sqrt(dx² + dy²)·exp(w)` (OpenCV's `fastAtan2`, `magnitude32f` and `exp32f` passes, fused and in place).
 pub(crate) fn grad_ori_mag(dx: &mut [f32], dy: &mut [f32], w: &[f32]) {
-    let ld = ld16;
+    let ld = crate::simd::ld16;
     let n = dx.len().min(dy.len()).min(w.len()) / LANES * LANES;
     for i in (0..n).step_by(LANES) {
         let (x, y) = (ld(dx, i), ld(dy, i));
