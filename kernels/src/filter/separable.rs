@@ -28,8 +28,8 @@ pub(crate) trait Slot: Send + Sized {
     /// Stores `v`.
     fn put(&mut self, v: f32);
     /// The slots as a raw `f32` pointer (both types have the layout of `f32`), for vector stores only (the
-    /// AVX-512 column pass; other builds never call it).
-    #[cfg_attr(not(target_feature = "avx512f"), allow(dead_code))]
+    /// AVX-512 and AVX2 passes; other builds never call it).
+    #[cfg_attr(not(any(target_feature = "avx512f", target_feature = "avx2")), allow(dead_code))]
     fn f32_ptr(s: &mut [Self]) -> *mut f32;
 }
 
@@ -122,6 +122,10 @@ fn pass_wide_n<const N: usize>(k: &[f32], sym: Symmetry, init: f32, lines: &[&[f
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512f"))]
     if N > 0 && sym != Symmetry::General {
         return z512::folded::<N>(k, sym == Symmetry::Symmetric, init, lines, out);
+    }
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", not(target_feature = "avx512f")))]
+    if N > 0 && sym != Symmetry::General {
+        return z256::folded::<N>(k, sym == Symmetry::Symmetric, init, lines, out);
     }
     let n = k.len();
     let c = n / 2;
@@ -223,6 +227,88 @@ mod z512 {
             }
             x = if first { head } else { x + L };
             first = false;
+        }
+    }
+}
+
+/// The folded passes of [`pass_wide_n`] in AVX2 intrinsics, for builds without AVX-512: 8-lane vectors, the line
+/// pointers hoisted, loop starts on the output's 32-byte boundaries (a 256-bit access within one 32-byte block
+/// never crosses a cache line). `wide`'s `f32x16` on AVX2 is two 256-bit halves per operation with a bounds check
+/// per line and vector, which ran 1.2× slower than OpenCV's f32 Gaussian here. Same multiplies and adds in the same
+/// order as the scalar oracle, so the results are bit-identical.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", not(target_feature = "avx512f")))]
+mod z256 {
+    use super::{L, Slot};
+    use core::arch::x86_64::*;
+
+    /// Lanes of one `__m256`.
+    const V: usize = 8;
+
+    /// `out[x] = k[c]·l[c][x] + init + Σ_i k[c+i]·(l[c+i][x] + l[c−i][x])` (symmetric) or
+    /// `init + Σ_i k[c+i]·(l[c+i][x] − l[c−i][x])` (antisymmetric), `N` taps; `out.len() >= 16` (the engine's
+    /// lane count), the last vector overlapping the previous one.
+    #[inline(always)]
+    pub(super) fn folded<const N: usize>(
+        k: &[f32],
+        symmetric: bool,
+        init: f32,
+        lines: &[&[f32]],
+        out: &mut [impl Slot],
+    ) {
+        let n_out = out.len();
+        assert!(k.len() == N && lines.len() == N && n_out >= L && lines.iter().all(|l| l.len() >= n_out));
+        let c = N / 2;
+        // One scalar load per line pointer (see the AVX-512 version for why the volatile read).
+        // SAFETY: `lines[i]` is a valid, aligned, initialised `&[f32]`; a volatile read of it is a plain read.
+        let p: [*const f32; N] = std::array::from_fn(|i| unsafe { std::ptr::read_volatile(&lines[i]) }.as_ptr());
+        let dst = Slot::f32_ptr(out);
+        // SAFETY: AVX2 is enabled for the whole build (the cfg above).
+        let (kv, vinit): ([__m256; N], __m256) =
+            unsafe { (std::array::from_fn(|i| _mm256_set1_ps(k[i])), _mm256_set1_ps(init)) };
+        // One vector at 0, then pairs of vectors from the first 32-byte boundary of `dst` on (outputs before it
+        // computed twice, to the same values); the last pair overlaps the one before it. Two independent vectors a
+        // step: with one, the step's overhead and the single add chain ran 1.3× slower than `wide`'s f32x16.
+        let head = (32 - dst as usize % 32) % 32 / 4;
+        // SAFETY: AVX2 is in the build; every `at(xs)` below has xs + 8 <= n_out <= every line's length
+        // (asserted) and the length of `out`, whose slots have the layout of f32.
+        // The taps written out (the specialised kernels have N = 3 or 5, c ≤ 2; LLVM kept a loop with the
+        // constants reloaded from the stack otherwise).
+        let at = |xs: usize| unsafe {
+            let pair = |i: usize| {
+                let (a, b) = (_mm256_loadu_ps(p[c + i].add(xs)), _mm256_loadu_ps(p[c - i].add(xs)));
+                _mm256_mul_ps(kv[c + i], if symmetric { _mm256_add_ps(a, b) } else { _mm256_sub_ps(a, b) })
+            };
+            let mut s = if symmetric {
+                _mm256_add_ps(_mm256_mul_ps(kv[c], _mm256_loadu_ps(p[c].add(xs))), vinit)
+            } else {
+                vinit
+            };
+            if c >= 1 {
+                s = _mm256_add_ps(s, pair(1));
+            }
+            if c >= 2 {
+                s = _mm256_add_ps(s, pair(2));
+            }
+            for i in 3..=c {
+                s = _mm256_add_ps(s, pair(i));
+            }
+            s
+        };
+        // SAFETY: as above (n_out >= 16).
+        unsafe { _mm256_storeu_ps(dst, at(0)) };
+        let mut x = head;
+        loop {
+            let xs = x.min(n_out - 2 * V);
+            let (a, b) = (at(xs), at(xs + V));
+            // SAFETY: xs + 16 <= n_out.
+            unsafe {
+                _mm256_storeu_ps(dst.add(xs), a);
+                _mm256_storeu_ps(dst.add(xs + V), b);
+            }
+            if xs + 2 * V >= n_out {
+                break;
+            }
+            x += 2 * V;
         }
     }
 }
@@ -502,9 +588,9 @@ mod tests {
 
     #[test]
     fn wide_pass_equals_scalar_at_every_output_phase() {
-        // Tolerance: exact. The AVX-512 pass starts its stores at the output's first cache-line boundary (the
-        // first vector at 0, the outputs before the boundary computed twice): every phase of the output against
-        // a 64-byte line (16 f32 offsets into an over-allocated buffer), widths 16..=3·16+3, symmetric and
+        // Tolerance: exact. The AVX-512 and AVX2 passes start their stores at the output's first 64- / 32-byte
+        // boundary (the first vector at 0, the outputs before the boundary computed twice): every phase of the
+        // output against a 64-byte line (16 f32 offsets into an over-allocated buffer), widths 16..=3·16+3, symmetric and
         // antisymmetric kernels (the kinds `folded` runs) of 3 and 5 taps.
         let kernels: [&[f32]; 4] =
             [&[0.25, 0.5, 0.25], &[-1.0, 0.0, 1.0], &[0.05, 0.2, 0.5, 0.2, 0.05], &[-0.5, -1.0, 0.0, 1.0, 0.5]];
