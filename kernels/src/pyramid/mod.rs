@@ -22,7 +22,8 @@
 //!
 //! Fast path, u8: vertical pass first over whole source rows in `u16x16` lanes, then the stride-2 horizontal pass
 //! on the 16-bit sums read as `u32` pairs (even column in the low half, odd in the high half), eight outputs per
-//! three loads (with AVX-512BW, `z512.rs`: 32 columns per vertical step, 16 outputs per horizontal step). Integer
+//! three loads (with AVX-512BW, `z512.rs`: 32 columns per vertical step, 16 outputs per horizontal step; with AVX2
+//! and no AVX-512, `z256.rs`: 32 columns and 32 outputs per step, by multiply-adds). Integer
 //! sums are exact, so this equals the horizontal-first scalar oracle bit for bit.
 //! Fast path, f32: OpenCV's order (horizontal first, taps gathered into `f32x8`, then vertical `f32x8`), each source
 //! row filtered once per band through a five-row cache.
@@ -35,6 +36,12 @@
 
 mod down;
 mod up;
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+))]
+mod z256;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
 mod z512;
 

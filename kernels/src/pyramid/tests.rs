@@ -58,8 +58,9 @@ fn both_levels<T: PyrPixel>(v: ImageView<'_, T>, border: Border) -> (Vec<T>, Vec
 
 #[test]
 fn fast_equals_scalar_u8_and_f32() {
-    // u8 lanes: 16 outputs = 32 source pixels; widths up to 3·32 + 3 source pixels cover every tail.
-    for w in 1..=3 * 32 + 3 {
+    // u8 lanes: up to 32 outputs = 64 source pixels per step (`z256.rs`); widths up to 3·64 + 3 source pixels
+    // cover every tail of every path.
+    for w in 1..=3 * 64 + 3 {
         for h in 1..=5 {
             let stride = w + 5;
             let buf = noise(stride * h + 3, (w * 7 + h) as u64);
