@@ -67,18 +67,15 @@ pub(crate) fn phase_offset(base: usize, target: usize, elem: usize) -> usize {
 /// element.
 #[derive(Default)]
 #[cfg_attr(
-    not(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl")),
-    allow(dead_code) // used by the AVX-512 flow loops (`flow/z512.rs`) and the tests
+    not(all(target_arch = "x86_64", target_feature = "avx2")),
+    allow(dead_code) // used by the AVX-512 and AVX2 flow loops (`flow/z512.rs`, `flow/avx2.rs`) and the tests
 )]
 pub(crate) struct Aligned<T> {
     v: Vec<T>,
     off: usize,
 }
 
-#[cfg_attr(
-    not(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl")),
-    allow(dead_code)
-)]
+#[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), allow(dead_code))]
 impl<T: Copy + Default> Aligned<T> {
     /// `n` zeroed (default) elements from a 64-byte boundary on. For element types whose size divides 64 and
     /// equals their alignment (`i16`, `i32`, `f32`...), which is what makes the offset exact.

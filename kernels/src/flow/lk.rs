@@ -34,6 +34,12 @@
 //! and level 0 of both frames is copied into its padded buffer only in the border frame read by windows not
 //! [`inside`] the image: the others read the caller's image directly.
 
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+))]
+use super::avx2::{self, Patch8};
 use super::pyramid::{FlowPyramid, Level, check_win, inside};
 use super::window::{self, Patch, Src};
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
@@ -349,20 +355,32 @@ struct Scratch {
     patch: Patch,
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
     p16: Patch16,
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+    ))]
+    p8: Patch8,
 }
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
 }
 
-/// The window loops a call runs: the scalar oracle, `wide` `i32x8` lanes, or (AVX-512 builds, windows up to
-/// 31 × 31) `i16x32` lanes. All three give bit-identical results.
+/// The window loops a call runs: the scalar oracle, `wide` `i32x8` lanes, or, for windows up to 31 × 31, `i16x32`
+/// lanes (AVX-512 builds, `z512.rs`) or `i16x8` chunks (AVX2 builds, `avx2.rs`). All give bit-identical results.
 #[derive(Clone, Copy, PartialEq)]
 enum Loops {
     Scalar,
     Wide,
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
     Z512,
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+    ))]
+    Avx2,
 }
 
 impl Loops {
@@ -371,6 +389,12 @@ impl Loops {
             SimdLevel::Scalar => Loops::Scalar,
             #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
             SimdLevel::Wide if win.0 <= z512::MAX_WIN && win.1 <= z512::MAX_WIN => Loops::Z512,
+            #[cfg(all(
+                target_arch = "x86_64",
+                target_feature = "avx2",
+                not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+            ))]
+            SimdLevel::Wide if win.0 <= avx2::MAX_WIN && win.1 <= avx2::MAX_WIN => Loops::Avx2,
             SimdLevel::Wide => {
                 let _ = win;
                 Loops::Wide
@@ -444,6 +468,12 @@ impl Ctx<'_> {
         match loops {
             #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
             Loops::Z512 => scratch.p16.prepare(ww, wh),
+            #[cfg(all(
+                target_arch = "x86_64",
+                target_feature = "avx2",
+                not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+            ))]
+            Loops::Avx2 => scratch.p8.prepare(ww, wh),
             _ => patch.prepare(ww, wh),
         }
         for l in (0..=self.max_level).rev() {
@@ -474,6 +504,12 @@ impl Ctx<'_> {
                 }
                 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
                 Loops::Z512 => z512::extract(img, der, wt, &mut scratch.p16),
+                #[cfg(all(
+                    target_arch = "x86_64",
+                    target_feature = "avx2",
+                    not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+                ))]
+                Loops::Avx2 => avx2::extract(img, der, wt, &mut scratch.p8),
             };
             const FLT_SCALE: f32 = 1.0 / (1 << 20) as f32;
             let (a11, a12, a22) = (ia[0] * FLT_SCALE, ia[1] * FLT_SCALE, ia[2] * FLT_SCALE);
@@ -506,6 +542,12 @@ impl Ctx<'_> {
                     Loops::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
                     #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
                     Loops::Z512 => z512::mismatch(jm, wt, &mut scratch.p16),
+                    #[cfg(all(
+                        target_arch = "x86_64",
+                        target_feature = "avx2",
+                        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+                    ))]
+                    Loops::Avx2 => avx2::mismatch(jm, wt, &mut scratch.p8),
                 };
                 let (b1, b2) = (ib1 * FLT_SCALE, ib2 * FLT_SCALE);
                 let delta = Vec2::new((a12 * b2 - a22 * b1) * inv, (a12 * b1 - a11 * b2) * inv);
@@ -536,6 +578,12 @@ impl Ctx<'_> {
                 let s = match loops {
                     #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
                     Loops::Z512 => z512::abs_diff_sum(jm, wt, &scratch.p16),
+                    #[cfg(all(
+                        target_arch = "x86_64",
+                        target_feature = "avx2",
+                        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+                    ))]
+                    Loops::Avx2 => avx2::abs_diff_sum(jm, wt, &scratch.p8),
                     _ => window::abs_diff_sum(jm, wt, patch, ww, wh),
                 };
                 err = s as f32 / (32 * ww * wh) as f32;

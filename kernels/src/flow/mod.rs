@@ -11,10 +11,17 @@
 //! * [`Tracker`] — keeps pyramids between frames and offers a forward-backward check.
 //!
 //! Module map: `pyramid.rs` (levels, padding, Scharr), `window.rs` (the fixed-point window loops, scalar and
-//! `wide`), `z512.rs` (the same loops in AVX-512BW
-//! `i16` lanes, windows up to 31 × 31, compiled when the build has AVX-512), `lk.rs` (the per-point iteration), `tracker.rs` (frame-to-frame state), `sparse.rs` (derivatives only where
-//! the windows of known points read them, for the pyramid `calc_optical_flow_pyr_lk` builds itself).
+//! `wide`), `z512.rs` (the same loops in AVX-512BW `i16` lanes, windows up to 31 × 31, compiled when the build has
+//! AVX-512), `avx2.rs` (the same loops in 128-bit `i16x8` chunks, compiled for AVX2 builds without AVX-512), `lk.rs`
+//! (the per-point iteration), `tracker.rs` (frame-to-frame state), `sparse.rs` (derivatives only where the windows
+//! of known points read them, for the pyramid `calc_optical_flow_pyr_lk` builds itself).
 
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
+))]
+mod avx2;
 mod lk;
 mod pyramid;
 mod sparse;
