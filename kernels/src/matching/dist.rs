@@ -11,7 +11,8 @@
 //!
 //! The tile is 4 queries × 4 trains of `f32x16` accumulators on AVX-512 builds, 2 × 4 of `f32x8` on AVX2 and 2 × 4
 //! of `f32x4` elsewhere (`wide` fixes the instruction set at compile time), so the accumulators, the four train
-//! vectors and one query vector fit in the register file. The scalar oracle ([`knn_scalar_f32`]) sums columns in
+//! vectors and one query vector fit in the register file. AVX2 + FMA builds without AVX-512 run the same 2 × 4
+//! `f32x8` arithmetic written with intrinsics (`avx2.rs`: bit-identical, about 1.4× faster on Zen 1). The scalar oracle ([`knn_scalar_f32`]) sums columns in
 //! order, one pair at a time; the SIMD path sums each lane's columns and then the lanes, so for general floats the
 //! two differ by rounding (relative ~1e-6); for SIFT descriptors (integers, squared sums < 2²⁴) both are exact.
 
@@ -127,12 +128,22 @@ pub(crate) fn knn_hamming(q: &[u64], t: &[u64], words: usize, nq: usize, nt: usi
     out
 }
 
+/// The generic tile loop over one `wide` vector type: `LANES`, the tile shape and `knn_simd_f32`.
+#[cfg(any(
+    test,
+    not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    ))
+))]
 macro_rules! simd_impl {
     ($v:ty, $lanes:expr, $qb:expr, $tb:expr) => {
         /// Lanes of the SIMD vector this build uses.
         pub(crate) const LANES: usize = $lanes;
-        const QB: usize = $qb;
-        const TB: usize = $tb;
+        pub(crate) const QB: usize = $qb;
+        pub(crate) const TB: usize = $tb;
         type V = $v;
 
         #[inline(always)]
@@ -164,58 +175,103 @@ macro_rules! simd_impl {
                 }
             }
         }
+
+        /// SIMD k-best. `q` holds `nq_pad` rows and `t` holds `nt_pad` rows of `w` floats (`w` a multiple of
+        /// [`LANES`], row counts multiples of `ROW_MULTIPLE`); only the first `nq` / `nt` rows are real.
+        pub(crate) fn knn_simd_f32(
+            q: &[f32],
+            t: &[f32],
+            w: usize,
+            nq: usize,
+            nt: usize,
+            k: usize,
+            norm: Norm,
+        ) -> Vec<KBest> {
+            const BAND: usize = 32; // queries per rayon task (a multiple of QB)
+            const CHUNK: usize = 256; // trains per cache block (a multiple of TB)
+            let l1 = norm == Norm::L1;
+            let nt_pad = t.len() / w;
+            let mut out: Vec<KBest> = (0..nq).map(|_| KBest::new(k)).collect();
+            out.par_chunks_mut(BAND).enumerate().for_each(|(bi, band)| {
+                let q0 = bi * BAND;
+                let mut d = [[0f32; TB]; QB];
+                let mut c0 = 0;
+                while c0 < nt {
+                    let c1 = (c0 + CHUNK).min(nt_pad);
+                    let mut qi = 0;
+                    while qi < band.len() {
+                        let qrows = &q[(q0 + qi) * w..(q0 + qi + QB) * w];
+                        let mut tj = c0;
+                        while tj < c1 {
+                            tile(qrows, &t[tj * w..(tj + TB) * w], w, l1, &mut d);
+                            for a in 0..QB.min(band.len() - qi) {
+                                let best = &mut band[qi + a];
+                                for b in 0..TB {
+                                    let j = tj + b;
+                                    if j < nt {
+                                        if l1 {
+                                            best.offer::<false>(d[a][b], j);
+                                        } else {
+                                            best.offer::<true>(d[a][b], j);
+                                        }
+                                    }
+                                }
+                            }
+                            tj += TB;
+                        }
+                        qi += QB;
+                    }
+                    c0 = c1;
+                }
+            });
+            out
+        }
     };
 }
 
-#[cfg(target_feature = "avx512f")]
-simd_impl!(wide::f32x16, 16, 4, 4);
-#[cfg(all(not(target_feature = "avx512f"), target_feature = "avx2"))]
-simd_impl!(wide::f32x8, 8, 2, 4);
-#[cfg(not(any(target_feature = "avx512f", target_feature = "avx2")))]
-simd_impl!(wide::f32x4, 4, 2, 4);
+/// The tile loop over `wide` vectors: the SIMD path of builds without AVX2 + FMA (or with AVX-512), and in AVX2
+/// test builds the `f32x8` oracle that `avx2.rs` must equal bit for bit.
+#[cfg(any(
+    test,
+    not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    ))
+))]
+pub(crate) mod wide_tile {
+    use super::{KBest, Norm};
+    use rayon::prelude::*;
+
+    #[cfg(target_feature = "avx512f")]
+    simd_impl!(wide::f32x16, 16, 4, 4);
+    #[cfg(all(not(target_feature = "avx512f"), target_feature = "avx2"))]
+    simd_impl!(wide::f32x8, 8, 2, 4);
+    #[cfg(not(any(target_feature = "avx512f", target_feature = "avx2")))]
+    simd_impl!(wide::f32x4, 4, 2, 4);
+}
+
+// AVX2 + FMA without AVX-512: the intrinsics tile loop (same arithmetic as the `f32x8` tile with FMA).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")))]
+mod avx2;
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma",
+    not(target_feature = "avx512f")
+))]
+use avx2 as simd_path;
+#[cfg(not(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma",
+    not(target_feature = "avx512f")
+)))]
+use wide_tile as simd_path;
+
+pub(crate) use simd_path::{LANES, knn_simd_f32};
+use simd_path::{QB, TB};
 
 /// Row-count multiple the SIMD path needs for queries and trains (padding rows are ignored).
 pub(crate) const ROW_MULTIPLE: usize = if QB > TB { QB } else { TB };
-
-/// SIMD k-best. `q` holds `nq_pad` rows and `t` holds `nt_pad` rows of `w` floats (`w` a multiple of [`LANES`],
-/// row counts multiples of [`ROW_MULTIPLE`]); only the first `nq` / `nt` rows are real.
-pub(crate) fn knn_simd_f32(q: &[f32], t: &[f32], w: usize, nq: usize, nt: usize, k: usize, norm: Norm) -> Vec<KBest> {
-    const BAND: usize = 32; // queries per rayon task (a multiple of QB)
-    const CHUNK: usize = 256; // trains per cache block (a multiple of TB)
-    let l1 = norm == Norm::L1;
-    let nt_pad = t.len() / w;
-    let mut out: Vec<KBest> = (0..nq).map(|_| KBest::new(k)).collect();
-    out.par_chunks_mut(BAND).enumerate().for_each(|(bi, band)| {
-        let q0 = bi * BAND;
-        let mut d = [[0f32; TB]; QB];
-        let mut c0 = 0;
-        while c0 < nt {
-            let c1 = (c0 + CHUNK).min(nt_pad);
-            let mut qi = 0;
-            while qi < band.len() {
-                let qrows = &q[(q0 + qi) * w..(q0 + qi + QB) * w];
-                let mut tj = c0;
-                while tj < c1 {
-                    tile(qrows, &t[tj * w..(tj + TB) * w], w, l1, &mut d);
-                    for a in 0..QB.min(band.len() - qi) {
-                        let best = &mut band[qi + a];
-                        for b in 0..TB {
-                            let j = tj + b;
-                            if j < nt {
-                                if l1 {
-                                    best.offer::<false>(d[a][b], j);
-                                } else {
-                                    best.offer::<true>(d[a][b], j);
-                                }
-                            }
-                        }
-                    }
-                    tj += TB;
-                }
-                qi += QB;
-            }
-            c0 = c1;
-        }
-    });
-    out
-}

@@ -83,6 +83,43 @@ fn simd_close_to_scalar_on_general_floats() {
     }
 }
 
+/// The build's SIMD path equals the generic `wide` tile loop bit for bit: on AVX2 + FMA builds this compares the
+/// intrinsics loop of `dist/avx2.rs` with the `f32x8` loop it replaced, on general floats (where the summation
+/// order shows in the low bits), over every width 1..=3·LANES+3, an odd query count past one band, and train
+/// counts that end inside a tile and past one cache chunk.
+#[test]
+fn simd_path_equals_wide_tile_bit_for_bit() {
+    let pack = |v: &Image<f32>, wp: usize| {
+        let rows = v.height().div_ceil(dist::ROW_MULTIPLE) * dist::ROW_MULTIPLE;
+        let mut out = vec![0f32; rows * wp];
+        for y in 0..v.height() {
+            out[y * wp..y * wp + v.width()].copy_from_slice(v.row(y));
+        }
+        out
+    };
+    let bits = |b: &[dist::KBest]| -> Vec<(Vec<u32>, Vec<usize>)> {
+        b.iter().map(|b| (b.dist.iter().map(|d| d.to_bits()).collect(), b.idx.clone())).collect()
+    };
+    for w in 1..=3 * LANES + 3 {
+        let wp = w.div_ceil(LANES) * LANES;
+        for (nq, nt) in [(1, 1), (3, 5), (35, 7), (4, 263)] {
+            let mk = |h: usize, seed: u64| {
+                let n = noise(w * h, seed);
+                Image::from_vec(w, h, n.into_iter().map(|v| f32::from(v) * 0.0137 - 1.1).collect()).unwrap()
+            };
+            let (q, t) = (mk(nq, w as u64 * 3 + 1), mk(nt, w as u64 * 5 + 2));
+            let (pq, pt) = (pack(&q, wp), pack(&t, wp));
+            for norm in [Norm::L2, Norm::L1] {
+                for k in [1, 2, 3] {
+                    let got = dist::knn_simd_f32(&pq, &pt, wp, nq, nt, k, norm);
+                    let want = dist::wide_tile::knn_simd_f32(&pq, &pt, wp, nq, nt, k, norm);
+                    assert_eq!(bits(&got), bits(&want), "w {w} nq {nq} nt {nt} {norm:?} k {k}");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn strided_views_and_threads_give_the_same_result() {
     let (w, nq, nt) = (40, 70, 150);
