@@ -251,99 +251,76 @@ fn tiny_images_and_extreme_points_do_not_panic() {
     }
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-#[test]
-fn z512_loops_equal_scalar() {
-    // Every width 1..=31 (every tail length, 0..=3 whole groups), heights 1..=5 and the tallest 31, odd strides and
-    // offsets. Full-range noise (derivatives up to ±4080) makes the tail bound fail, so the serial replay runs;
-    // low-contrast inputs keep it exact, so the integer tail runs.
-    use super::z512::{self, Patch16};
-    let mut pa = Patch::default();
-    let mut pz = Patch16::default();
-    for w in 1..=z512::MAX_WIN {
-        for h in (1..=5).chain([z512::MAX_WIN]) {
-            for (amp, seed) in [(16i16, 0u64), (1, 5)] {
-                let stride = w + 20 + (w % 3);
-                let rows = h + 2;
-                let soft =
-                    |v: Vec<u8>| -> Vec<u8> { if amp == 1 { v.iter().map(|&x| 120 + x / 32).collect() } else { v } };
-                let img = soft(noise(stride * rows, (w * 31 + h) as u64 + seed));
-                let nxt = soft(noise(stride * rows, (w * 37 + h) as u64 + 1 + seed));
-                let der: Vec<i16> = noise(2 * stride * rows, (w + h) as u64 + seed)
-                    .iter()
-                    .zip(noise(2 * stride * rows, 77 + seed))
-                    .map(|(&a, b)| (i16::from(a) - i16::from(b)) * amp)
-                    .collect();
-                for (k, (a, b)) in [(0.0f32, 0.0f32), (0.3, 0.7), (0.999, 0.001), (0.5, 0.5)].into_iter().enumerate() {
-                    let wt = window::weights(a, b);
-                    let at = 1 + k;
-                    let si = Src { buf: &img, stride, at };
-                    let sd = Src { buf: &der, stride: 2 * stride, at: 2 * at };
-                    pa.prepare(w, h);
-                    pz.prepare(w, h);
-                    window::extract_scalar(si, sd, wt, &mut pa, w, h);
-                    let sa = window::a_sums(&pa, w, h, false);
-                    let sz = z512::extract(si, sd, wt, &mut pz);
-                    assert_eq!(sa.map(f32::to_bits), sz.map(f32::to_bits), "A sums {w}×{h} amp {amp}");
-                    let sn = Src { buf: &nxt, stride, at: at + 1 };
-                    let (b1s, b2s) = window::mismatch_scalar(sn, wt, &pa, w, h);
-                    let (b1z, b2z) = z512::mismatch(sn, wt, &mut pz);
-                    assert_eq!((b1s.to_bits(), b2s.to_bits()), (b1z.to_bits(), b2z.to_bits()), "b {w}×{h} amp {amp}");
-                    assert_eq!(window::abs_diff_sum(sn, wt, &pa, w, h), z512::abs_diff_sum(sn, wt, &pz), "err {w}×{h}");
+/// A test that the window loops of module `$m` (with patch type `$patch`) equal the scalar oracle bit for bit:
+/// every width 1..=MAX_WIN (every tail length, 0..=3 whole groups), heights 1..=5 and the tallest, odd strides and
+/// offsets. Full-range noise (derivatives up to ±4080) makes the tail bound fail, so the serial replay runs;
+/// low-contrast inputs keep it exact, so the integer tail runs.
+#[cfg(all(target_arch = "x86_64", any(target_feature = "avx2", target_feature = "avx512bw")))]
+macro_rules! loops_equal_scalar {
+    ($name:ident, $m:ident, $patch:ty) => {
+        #[test]
+        fn $name() {
+            use super::$m;
+            let mut pa = Patch::default();
+            let mut pz = <$patch>::default();
+            for w in 1..=$m::MAX_WIN {
+                for h in (1..=5).chain([$m::MAX_WIN]) {
+                    for (amp, seed) in [(16i16, 0u64), (1, 5)] {
+                        let stride = w + 20 + (w % 3);
+                        let rows = h + 2;
+                        let soft = |v: Vec<u8>| -> Vec<u8> {
+                            if amp == 1 { v.iter().map(|&x| 120 + x / 32).collect() } else { v }
+                        };
+                        let img = soft(noise(stride * rows, (w * 31 + h) as u64 + seed));
+                        let nxt = soft(noise(stride * rows, (w * 37 + h) as u64 + 1 + seed));
+                        let der: Vec<i16> = noise(2 * stride * rows, (w + h) as u64 + seed)
+                            .iter()
+                            .zip(noise(2 * stride * rows, 77 + seed))
+                            .map(|(&a, b)| (i16::from(a) - i16::from(b)) * amp)
+                            .collect();
+                        for (k, (a, b)) in
+                            [(0.0f32, 0.0f32), (0.3, 0.7), (0.999, 0.001), (0.5, 0.5)].into_iter().enumerate()
+                        {
+                            let wt = window::weights(a, b);
+                            let at = 1 + k;
+                            let si = Src { buf: &img, stride, at };
+                            let sd = Src { buf: &der, stride: 2 * stride, at: 2 * at };
+                            pa.prepare(w, h);
+                            pz.prepare(w, h);
+                            window::extract_scalar(si, sd, wt, &mut pa, w, h);
+                            let sa = window::a_sums(&pa, w, h, false);
+                            let sz = $m::extract(si, sd, wt, &mut pz);
+                            assert_eq!(sa.map(f32::to_bits), sz.map(f32::to_bits), "A sums {w}×{h} amp {amp}");
+                            let sn = Src { buf: &nxt, stride, at: at + 1 };
+                            let (b1s, b2s) = window::mismatch_scalar(sn, wt, &pa, w, h);
+                            let (b1z, b2z) = $m::mismatch(sn, wt, &mut pz);
+                            assert_eq!(
+                                (b1s.to_bits(), b2s.to_bits()),
+                                (b1z.to_bits(), b2z.to_bits()),
+                                "b {w}×{h} amp {amp}"
+                            );
+                            assert_eq!(
+                                window::abs_diff_sum(sn, wt, &pa, w, h),
+                                $m::abs_diff_sum(sn, wt, &pz),
+                                "err {w}×{h}"
+                            );
+                        }
+                    }
                 }
             }
         }
-    }
+    };
 }
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
+loops_equal_scalar!(z512_loops_equal_scalar, z512, z512::Patch16);
 
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
     not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
 ))]
-#[test]
-fn avx2_loops_equal_scalar() {
-    // As `z512_loops_equal_scalar` for the AVX2 chunks. Every width 1..=31 (every tail length, 0..=3 whole groups), heights 1..=5 and the tallest 31, odd strides and
-    // offsets. Full-range noise (derivatives up to ±4080) makes the tail bound fail, so the serial replay runs;
-    // low-contrast inputs keep it exact, so the integer tail runs.
-    use super::avx2::{self, Patch8};
-    let mut pa = Patch::default();
-    let mut pz = Patch8::default();
-    for w in 1..=avx2::MAX_WIN {
-        for h in (1..=5).chain([avx2::MAX_WIN]) {
-            for (amp, seed) in [(16i16, 0u64), (1, 5)] {
-                let stride = w + 20 + (w % 3);
-                let rows = h + 2;
-                let soft =
-                    |v: Vec<u8>| -> Vec<u8> { if amp == 1 { v.iter().map(|&x| 120 + x / 32).collect() } else { v } };
-                let img = soft(noise(stride * rows, (w * 31 + h) as u64 + seed));
-                let nxt = soft(noise(stride * rows, (w * 37 + h) as u64 + 1 + seed));
-                let der: Vec<i16> = noise(2 * stride * rows, (w + h) as u64 + seed)
-                    .iter()
-                    .zip(noise(2 * stride * rows, 77 + seed))
-                    .map(|(&a, b)| (i16::from(a) - i16::from(b)) * amp)
-                    .collect();
-                for (k, (a, b)) in [(0.0f32, 0.0f32), (0.3, 0.7), (0.999, 0.001), (0.5, 0.5)].into_iter().enumerate() {
-                    let wt = window::weights(a, b);
-                    let at = 1 + k;
-                    let si = Src { buf: &img, stride, at };
-                    let sd = Src { buf: &der, stride: 2 * stride, at: 2 * at };
-                    pa.prepare(w, h);
-                    pz.prepare(w, h);
-                    window::extract_scalar(si, sd, wt, &mut pa, w, h);
-                    let sa = window::a_sums(&pa, w, h, false);
-                    let sz = avx2::extract(si, sd, wt, &mut pz);
-                    assert_eq!(sa.map(f32::to_bits), sz.map(f32::to_bits), "A sums {w}×{h} amp {amp}");
-                    let sn = Src { buf: &nxt, stride, at: at + 1 };
-                    let (b1s, b2s) = window::mismatch_scalar(sn, wt, &pa, w, h);
-                    let (b1z, b2z) = avx2::mismatch(sn, wt, &mut pz);
-                    assert_eq!((b1s.to_bits(), b2s.to_bits()), (b1z.to_bits(), b2z.to_bits()), "b {w}×{h} amp {amp}");
-                    assert_eq!(window::abs_diff_sum(sn, wt, &pa, w, h), avx2::abs_diff_sum(sn, wt, &pz), "err {w}×{h}");
-                }
-            }
-        }
-    }
-}
+loops_equal_scalar!(avx2_loops_equal_scalar, avx2, avx2::Patch8);
 
 #[test]
 fn scharr_segments_equal_whole_rows() {
