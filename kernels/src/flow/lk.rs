@@ -34,16 +34,18 @@
 //! and level 0 of both frames is copied into its padded buffer only in the border frame read by windows not
 //! [`inside`] the image: the others read the caller's image directly.
 
+// The intrinsics window loops of this build: AVX-512BW (`z512.rs`) or, without it, AVX2 (`avx2.rs`); both have
+// the same interface, and every AVX-512BW build also has AVX2, so the code below needs one cfg.
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
     not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
 ))]
-use super::avx2::{self, Patch8};
+use super::avx2::{self as fast, Patch8 as FastPatch};
 use super::pyramid::{FlowPyramid, Level, check_win, inside};
 use super::window::{self, Patch, Src};
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-use super::z512::{self, Patch16};
+use super::z512::{self as fast, Patch16 as FastPatch};
 use crate::criteria::TermCriteria;
 use crate::error::{Error, Result, check_finite};
 use crate::image::ImageView;
@@ -353,14 +355,8 @@ thread_local! {
 #[derive(Default)]
 struct Scratch {
     patch: Patch,
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-    p16: Patch16,
-    #[cfg(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-    ))]
-    p8: Patch8,
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    fast: FastPatch,
 }
 
 thread_local! {
@@ -373,28 +369,17 @@ thread_local! {
 enum Loops {
     Scalar,
     Wide,
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-    Z512,
-    #[cfg(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-    ))]
-    Avx2,
+    /// `fast`: `z512.rs` or `avx2.rs`, whichever the build has.
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    Fast,
 }
 
 impl Loops {
     fn pick(level: SimdLevel, win: (usize, usize)) -> Loops {
         match level {
             SimdLevel::Scalar => Loops::Scalar,
-            #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-            SimdLevel::Wide if win.0 <= z512::MAX_WIN && win.1 <= z512::MAX_WIN => Loops::Z512,
-            #[cfg(all(
-                target_arch = "x86_64",
-                target_feature = "avx2",
-                not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-            ))]
-            SimdLevel::Wide if win.0 <= avx2::MAX_WIN && win.1 <= avx2::MAX_WIN => Loops::Avx2,
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+            SimdLevel::Wide if win.0 <= fast::MAX_WIN && win.1 <= fast::MAX_WIN => Loops::Fast,
             SimdLevel::Wide => {
                 let _ = win;
                 Loops::Wide
@@ -466,14 +451,8 @@ impl Ctx<'_> {
         let loops = Loops::pick(self.level, r.win);
         let patch = &mut scratch.patch;
         match loops {
-            #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-            Loops::Z512 => scratch.p16.prepare(ww, wh),
-            #[cfg(all(
-                target_arch = "x86_64",
-                target_feature = "avx2",
-                not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-            ))]
-            Loops::Avx2 => scratch.p8.prepare(ww, wh),
+            #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+            Loops::Fast => scratch.fast.prepare(ww, wh),
             _ => patch.prepare(ww, wh),
         }
         for l in (0..=self.max_level).rev() {
@@ -502,14 +481,8 @@ impl Ctx<'_> {
                     window::extract_fast(img, der, wt, patch, ww, wh);
                     window::a_sums(patch, ww, wh, true)
                 }
-                #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-                Loops::Z512 => z512::extract(img, der, wt, &mut scratch.p16),
-                #[cfg(all(
-                    target_arch = "x86_64",
-                    target_feature = "avx2",
-                    not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-                ))]
-                Loops::Avx2 => avx2::extract(img, der, wt, &mut scratch.p8),
+                #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+                Loops::Fast => fast::extract(img, der, wt, &mut scratch.fast),
             };
             const FLT_SCALE: f32 = 1.0 / (1 << 20) as f32;
             let (a11, a12, a22) = (ia[0] * FLT_SCALE, ia[1] * FLT_SCALE, ia[2] * FLT_SCALE);
@@ -540,14 +513,8 @@ impl Ctx<'_> {
                 let (ib1, ib2) = match loops {
                     Loops::Scalar => window::mismatch_scalar(jm, wt, patch, ww, wh),
                     Loops::Wide => window::mismatch_fast(jm, wt, patch, ww, wh),
-                    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-                    Loops::Z512 => z512::mismatch(jm, wt, &mut scratch.p16),
-                    #[cfg(all(
-                        target_arch = "x86_64",
-                        target_feature = "avx2",
-                        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-                    ))]
-                    Loops::Avx2 => avx2::mismatch(jm, wt, &mut scratch.p8),
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+                    Loops::Fast => fast::mismatch(jm, wt, &mut scratch.fast),
                 };
                 let (b1, b2) = (ib1 * FLT_SCALE, ib2 * FLT_SCALE);
                 let delta = Vec2::new((a12 * b2 - a22 * b1) * inv, (a12 * b1 - a11 * b2) * inv);
@@ -576,14 +543,8 @@ impl Ctx<'_> {
                 let wt = window::weights(q.x - iq.0 as f32, q.y - iq.1 as f32);
                 let jm = self.img_src(1, l, ln, self.next.pad, iq);
                 let s = match loops {
-                    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
-                    Loops::Z512 => z512::abs_diff_sum(jm, wt, &scratch.p16),
-                    #[cfg(all(
-                        target_arch = "x86_64",
-                        target_feature = "avx2",
-                        not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
-                    ))]
-                    Loops::Avx2 => avx2::abs_diff_sum(jm, wt, &scratch.p8),
+                    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+                    Loops::Fast => fast::abs_diff_sum(jm, wt, &scratch.fast),
                     _ => window::abs_diff_sum(jm, wt, patch, ww, wh),
                 };
                 err = s as f32 / (32 * ww * wh) as f32;

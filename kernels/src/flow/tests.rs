@@ -255,7 +255,7 @@ fn tiny_images_and_extreme_points_do_not_panic() {
 /// every width 1..=MAX_WIN (every tail length, 0..=3 whole groups), heights 1..=5 and the tallest, odd strides and
 /// offsets. Full-range noise (derivatives up to ±4080) makes the tail bound fail, so the serial replay runs;
 /// low-contrast inputs keep it exact, so the integer tail runs.
-#[cfg(all(target_arch = "x86_64", any(target_feature = "avx2", target_feature = "avx512bw")))]
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 macro_rules! loops_equal_scalar {
     ($name:ident, $m:ident, $patch:ty) => {
         #[test]

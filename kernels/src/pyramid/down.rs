@@ -16,7 +16,8 @@ use wide::{f32x8, u8x16, u16x16, u32x8};
     not(all(target_feature = "avx512bw", target_feature = "avx512vl"))
 ))]
 use super::z256 as zfast;
-/// The intrinsics rows of the u8 band: AVX-512BW where the build has it, else AVX2.
+/// The intrinsics rows of the u8 band: AVX-512BW where the build has it, else AVX2 (every AVX-512BW build also
+/// has AVX2, so the call sites need only `target_feature = "avx2"`).
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw", target_feature = "avx512vl"))]
 use super::z512 as zfast;
 
@@ -86,15 +87,9 @@ fn band_rows_u8(
     let idx = |p: isize, n: usize| border.index(p, n).unwrap_or(0);
     for (i, y) in rows.enumerate() {
         let r: [&[u8]; 5] = std::array::from_fn(|k| src.row(idx(2 * y as isize + k as isize - 2, h)));
-        #[cfg(all(
-            target_arch = "x86_64",
-            any(target_feature = "avx2", all(target_feature = "avx512bw", target_feature = "avx512vl"))
-        ))]
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
         let n0 = zfast::vertical(r, vp);
-        #[cfg(not(all(
-            target_arch = "x86_64",
-            any(target_feature = "avx2", all(target_feature = "avx512bw", target_feature = "avx512vl"))
-        )))]
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
         let n0 = 0;
         let n = w / 16 * 16;
         for x in (n0..n).step_by(16) {
@@ -110,15 +105,9 @@ fn band_rows_u8(
         let (c, d) = (vp[2 + idx(w as isize, w)], vp[2 + idx(w as isize + 1, w)]);
         (vp[0], vp[1], vp[w + 2], vp[w + 3]) = (a, b, c, d);
         let out = &mut band[i * stride + x_off..i * stride + x_off + dw];
-        #[cfg(all(
-            target_arch = "x86_64",
-            any(target_feature = "avx2", all(target_feature = "avx512bw", target_feature = "avx512vl"))
-        ))]
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
         let h0 = zfast::horizontal(vp, out);
-        #[cfg(not(all(
-            target_arch = "x86_64",
-            any(target_feature = "avx2", all(target_feature = "avx512bw", target_feature = "avx512vl"))
-        )))]
+        #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2")))]
         let h0 = 0;
         let n = dw / 8 * 8;
         for x in (h0..n).step_by(8) {
