@@ -4,7 +4,7 @@
 //! cargo run --release -p peregrine-kernels --example match_timing -- [Q.npy T.npy] [--runs N] [--threads T]
 //! ```
 //! Always times the bench's `bf_knn_match_2000x5000` inputs (2000 × 5000 seeded 128-float integer descriptors,
-//! the LCG of `src/cli/kernels.rs`); with two f32 `.npy` descriptor files (rows = descriptors) it times those too
+//! the LCG of `src/cli/kernels.rs`), and the same plus 0.5 (non-integers: the f32 path); with two f32 `.npy` descriptor files (rows = descriptors) it times those too
 //! (e.g. SIFT descriptors of the bench image and of the image resized 1.5×). Prints the minimum and median wall
 //! time of `runs` calls (after a warm-up) inside a `T`-thread pool, the minimum CPU time of the pool thread (all
 //! of the work at 1 thread: steadier than the wall clock on a loaded machine), and a checksum of every (train, distance bits)
@@ -87,6 +87,8 @@ fn main() {
     }
     let runs = runs.max(1);
     time("bench", &lcg_descriptors(2000, 1, 1.0, 0.0), &lcg_descriptors(5000, 2, 1.0, 0.0), runs, threads);
+    // The same values + 0.5: not integers, so AVX2 builds take the f32 path instead of the exact integer one.
+    time("bench+0.5", &lcg_descriptors(2000, 1, 1.0, 0.5), &lcg_descriptors(5000, 2, 1.0, 0.5), runs, threads);
     if let [qf, tf] = &files[..] {
         let load = |p: &str| match io::read_npy(p).expect("readable .npy") {
             io::AnyImage::F32(img) => img,

@@ -12,7 +12,9 @@
 //! The tile is 4 queries × 4 trains of `f32x16` accumulators on AVX-512 builds, 2 × 4 of `f32x8` on AVX2 and 2 × 4
 //! of `f32x4` elsewhere (`wide` fixes the instruction set at compile time), so the accumulators, the four train
 //! vectors and one query vector fit in the register file. AVX2 + FMA builds without AVX-512 run the same 2 × 4
-//! `f32x8` arithmetic written with intrinsics (`avx2.rs`: bit-identical, about 1.4× faster on Zen 1). The scalar oracle ([`knn_scalar_f32`]) sums columns in
+//! `f32x8` arithmetic written with intrinsics (`avx2.rs`: bit-identical, about 1.4× faster on Zen 1), and sum
+//! integer-valued descriptors whose sums are exact in f32 (SIFT's) exactly in i16/i32 (`knn_exact_int`: the same
+//! integers, so the same distances, another 1.5×). The scalar oracle ([`knn_scalar_f32`]) sums columns in
 //! order, one pair at a time; the SIMD path sums each lane's columns and then the lanes, so for general floats the
 //! two differ by rounding (relative ~1e-6); for SIFT descriptors (integers, squared sums < 2²⁴) both are exact.
 
@@ -270,7 +272,30 @@ use avx2 as simd_path;
 )))]
 use wide_tile as simd_path;
 
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma",
+    not(target_feature = "avx512f")
+))]
+pub(crate) use avx2::knn_exact_int;
 pub(crate) use simd_path::{LANES, knn_simd_f32};
+
+/// The exact integer path of AVX2 builds (`avx2.rs`); other builds always use the `f32` path.
+#[cfg(not(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma",
+    not(target_feature = "avx512f")
+)))]
+pub(crate) fn knn_exact_int(
+    _q: crate::image::ImageView<'_, f32>,
+    _t: crate::image::ImageView<'_, f32>,
+    _k: usize,
+    _norm: Norm,
+) -> Option<Vec<KBest>> {
+    None
+}
 use simd_path::{QB, TB};
 
 /// Row-count multiple the SIMD path needs for queries and trains (padding rows are ignored).

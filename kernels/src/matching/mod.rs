@@ -26,7 +26,9 @@
 //! root is taken before the comparison, like OpenCV, so that two squared distances that round to the same root
 //! tie exactly as they do there. SIFT descriptors hold integers below 256, so every squared sum is an exact
 //! integer below 2²⁴ and the distances equal OpenCV's bit for bit; for general floats the summation order
-//! differs (tolerance 1e-4 relative on distances, same neighbours unless two distances are that close).
+//! differs (tolerance 1e-4 relative on distances, same neighbours unless two distances are that close). AVX2 builds
+//! sum such integer descriptors (every value an integer, spread small enough that every sum is exact in f32)
+//! exactly in i16/i32 instead: the same distances, bit for bit, as the f32 paths give them.
 //!
 //! **Parallelism.** Queries are split into bands of 32 on the rayon pool; each query's candidates are visited in
 //! increasing train order whatever the band, so results do not depend on the thread count.
@@ -121,6 +123,8 @@ fn knn_f32_rows(q: ImageView<'_, f32>, t: ImageView<'_, f32>, k: usize, norm: No
     let best = if simd::level() == SimdLevel::Scalar {
         let pack = |v: ImageView<'_, f32>| v.rows().flatten().copied().collect::<Vec<f32>>();
         dist::knn_scalar_f32(&pack(q), &pack(t), w, k, norm)
+    } else if let Some(best) = dist::knn_exact_int(q, t, k, norm) {
+        best
     } else {
         let wp = w.div_ceil(dist::LANES) * dist::LANES;
         let pack = |v: ImageView<'_, f32>| {

@@ -120,6 +120,70 @@ fn simd_path_equals_wide_tile_bit_for_bit() {
     }
 }
 
+/// Whether this build has the exact integer path (AVX2 + FMA without AVX-512).
+const INT_PATH: bool =
+    cfg!(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")));
+
+/// The exact integer path (taken on AVX2 builds when every value is an integer and the spread keeps the sums
+/// exact) equals the `f32` SIMD path and the scalar oracle bit for bit: every width 1..=51 (the `i16` tile has 16
+/// lanes), negative values far from zero, and spreads at the guard's limit, where the squared sums come within
+/// one of 2²⁴ (an `i16`/`i32` overflow or an inexact `f32` sum would show).
+#[test]
+fn exact_integer_path_equals_f32_path_and_scalar() {
+    let pack = |v: &Image<f32>, wp: usize| {
+        let rows = v.height().div_ceil(dist::ROW_MULTIPLE) * dist::ROW_MULTIPLE;
+        let mut out = vec![0f32; rows * wp];
+        for y in 0..v.height() {
+            out[y * wp..y * wp + v.width()].copy_from_slice(v.row(y));
+        }
+        out
+    };
+    let lists = |b: Vec<dist::KBest>| -> Vec<Vec<DMatch>> {
+        b.into_iter().enumerate().map(|(i, b)| b.into_matches(i)).collect()
+    };
+    for w in 1..=51usize {
+        // The largest spread the L2 guard accepts, and an offset that puts the values below zero.
+        let r_max = (((1u32 << 24) - 1) as f64 / w as f64).sqrt() as u32;
+        for (r, off) in [(3u32, 0.0f32), (255, 0.0), (r_max, -1.0e6), (r_max.min(300), 12345.0)] {
+            let (nq, nt) = (7, 37);
+            // Values are mostly 0 or r (sums near the bound), with some in between.
+            let mk = |h: usize, seed: u64| {
+                let n = noise(w * h, seed);
+                let v = n.into_iter().map(|b| match b % 4 {
+                    0 => 0.0,
+                    1 => r as f32,
+                    _ => f32::from(b) % (r as f32 + 1.0),
+                });
+                Image::from_vec(w, h, v.map(|x| x + off).collect()).unwrap()
+            };
+            let (q, t) = (mk(nq, w as u64 * 7 + u64::from(r)), mk(nt, w as u64 * 11 + u64::from(r) + 1));
+            let wp = w.div_ceil(LANES) * LANES;
+            for norm in [Norm::L2, Norm::L1] {
+                for k in [1, 2] {
+                    let Some(exact) = dist::knn_exact_int(q.view(), t.view(), k, norm) else {
+                        if INT_PATH {
+                            panic!("w {w} r {r}: the integer path must take these values");
+                        }
+                        continue;
+                    };
+                    let exact = lists(exact);
+                    let simd = lists(dist::knn_simd_f32(&pack(&q, wp), &pack(&t, wp), wp, nq, nt, k, norm));
+                    assert_eq!(exact, simd, "w {w} r {r} off {off} {norm:?} k {k}");
+                    assert_eq!(exact, scalar(&q, &t, k, norm), "w {w} r {r} off {off} {norm:?} k {k}");
+                }
+            }
+        }
+    }
+    // Outside the guard: a non-integer value, or a spread one past the limit.
+    let q = img_f32(128, 4, 1, 200);
+    let mut t = img_f32(128, 4, 2, 200);
+    assert_eq!(dist::knn_exact_int(q.view(), t.view(), 1, Norm::L2).is_some(), INT_PATH);
+    t.row_mut(1)[3] = 0.5;
+    assert!(dist::knn_exact_int(q.view(), t.view(), 1, Norm::L2).is_none());
+    t.row_mut(1)[3] = 363.0; // 128 · 363² > 2²⁴ (the values start at 0)
+    assert!(dist::knn_exact_int(q.view(), t.view(), 1, Norm::L2).is_none());
+}
+
 #[test]
 fn strided_views_and_threads_give_the_same_result() {
     let (w, nq, nt) = (40, 70, 150);
