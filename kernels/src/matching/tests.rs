@@ -83,20 +83,22 @@ fn simd_close_to_scalar_on_general_floats() {
     }
 }
 
+/// `v`'s rows packed `wp` floats apart (zero padding) into a row count the SIMD paths accept.
+fn pack(v: &Image<f32>, wp: usize) -> Vec<f32> {
+    let rows = v.height().div_ceil(dist::ROW_MULTIPLE) * dist::ROW_MULTIPLE;
+    let mut out = vec![0f32; rows * wp];
+    for y in 0..v.height() {
+        out[y * wp..y * wp + v.width()].copy_from_slice(v.row(y));
+    }
+    out
+}
+
 /// The build's SIMD path equals the generic `wide` tile loop bit for bit: on AVX2 + FMA builds this compares the
 /// intrinsics loop of `dist/avx2.rs` with the `f32x8` loop it replaced, on general floats (where the summation
 /// order shows in the low bits), over every width 1..=3·LANES+3, an odd query count past one band, and train
 /// counts that end inside a tile and past one cache chunk.
 #[test]
 fn simd_path_equals_wide_tile_bit_for_bit() {
-    let pack = |v: &Image<f32>, wp: usize| {
-        let rows = v.height().div_ceil(dist::ROW_MULTIPLE) * dist::ROW_MULTIPLE;
-        let mut out = vec![0f32; rows * wp];
-        for y in 0..v.height() {
-            out[y * wp..y * wp + v.width()].copy_from_slice(v.row(y));
-        }
-        out
-    };
     let bits = |b: &[dist::KBest]| -> Vec<(Vec<u32>, Vec<usize>)> {
         b.iter().map(|b| (b.dist.iter().map(|d| d.to_bits()).collect(), b.idx.clone())).collect()
     };
@@ -130,14 +132,6 @@ const INT_PATH: bool =
 /// one of 2²⁴ (an `i16`/`i32` overflow or an inexact `f32` sum would show).
 #[test]
 fn exact_integer_path_equals_f32_path_and_scalar() {
-    let pack = |v: &Image<f32>, wp: usize| {
-        let rows = v.height().div_ceil(dist::ROW_MULTIPLE) * dist::ROW_MULTIPLE;
-        let mut out = vec![0f32; rows * wp];
-        for y in 0..v.height() {
-            out[y * wp..y * wp + v.width()].copy_from_slice(v.row(y));
-        }
-        out
-    };
     let lists = |b: Vec<dist::KBest>| -> Vec<Vec<DMatch>> {
         b.into_iter().enumerate().map(|(i, b)| b.into_matches(i)).collect()
     };
