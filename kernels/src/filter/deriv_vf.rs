@@ -533,12 +533,13 @@ fn pick_two_pass(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
     Some((v, taps_fn!(kx, hpass_taps, HPass)))
 }
 
-/// Images of at least this many pixels take the one-pass [`pair_taps`]; smaller ones too when the vertical taps
-/// are adds (|k| ≤ 2), else the two-pass kernels. Measured (medians of interleaved runs, native build): at
-/// 1920×1080, where input and output (3 bytes a pixel) stream through L3, one pass is 13 % faster for Sobel and
-/// Scharr; at 640×480 (cache resident) one pass equals the two-pass Sobel but is 7–9 % slower for Scharr, whose
-/// vertical taps are multiplies that one pass repeats per horizontal shift. The cut sits where 3 bytes a pixel
-/// pass this machine's 2 MB L2 with margin.
+/// Images of at least this many pixels take the one-pass [`pair_taps`], smaller ones the two-pass kernels.
+/// Measured (medians of interleaved runs, native builds): at 1920×1080, where input and output (3 bytes a pixel)
+/// stream through L3, one pass is 13 % faster for Sobel and Scharr on the AVX-512 Intel machine and 10–15 % faster
+/// for Sobel (Scharr equal) on the AVX2 Zen 1; at 640×480 one pass equals two passes for Sobel on the Intel
+/// machine but is 20–25 % slower on Zen 1, and 7–9 % slower for Scharr on the Intel machine (its vertical taps are
+/// multiplies that one pass repeats per horizontal shift) and ~30 % slower on Zen 1. The cut sits where 3 bytes a
+/// pixel pass the Intel machine's 2 MB L2 with margin.
 const ONE_PASS_MIN_PIXELS: usize = 1 << 20;
 
 /// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
@@ -550,12 +551,25 @@ pub(crate) fn filter_u8_i16(
     post: Option<(f32, f32)>,
     border: Border,
 ) -> Image<i16> {
+    let one_pass = src.width() * src.height() >= ONE_PASS_MIN_PIXELS;
+    filter_u8_i16_with(src, kx, ky, delta, post, border, one_pass)
+}
+
+/// [`filter_u8_i16`] with the choice of the one-pass kernels (for constant Sobel/Scharr pairs) made by the caller.
+fn filter_u8_i16_with(
+    src: ImageView<'_, u8>,
+    kx: &[i16],
+    ky: &[i16],
+    delta: i16,
+    post: Option<(f32, f32)>,
+    border: Border,
+    one_pass: bool,
+) -> Image<i16> {
     let (sx, sy) = (symmetry(kx), symmetry(ky));
     let (lo, hi) = (kx.len() / 2, kx.len() - 1 - kx.len() / 2);
     let cval = border.value().round_ties_even().clamp(0.0, 255.0) as u8;
     let vconst = fold(ky, sy, 0, |_| i16::from(cval));
-    let (w, h) = src.size();
-    let one_pass = w * h >= ONE_PASS_MIN_PIXELS || ky.iter().all(|k| k.abs() <= 2);
+    let w = src.width();
     if let (None, Some(pair), true) = (post, pick(ky, kx), one_pass) {
         let e = Edge::new(kx, ky, border, vconst, delta, w);
         return vfirst::run_pairs(src, ky.len(), border, cval, |lines: &[&[u8]], o0, o1| pair(&e, lines, o0, o1));
@@ -600,4 +614,57 @@ pub(crate) fn filter_u8_i16(
         |lines: &[&[u8]], out: &mut [i16]| vpass(ky, sy, lines, out),
         |t: &[i16], out: &mut [MaybeUninit<i16>]| hpass(kx, sx, delta, post, t, out),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simd::SimdLevel;
+    use crate::test_util::noise;
+
+    #[test]
+    fn one_pass_and_two_pass_equal_the_scalar_oracle() {
+        // Tolerance: exact (integer sums that fit i16 in either order). Both paths for every constant
+        // Sobel/Scharr pair the one-pass kernels specialise, on small images (which take the two-pass kernels in
+        // use): widths 0..=3·32+5 (the scalar rows narrower than one vector plus the reach, tails, overlapping
+        // last vectors), heights 1..=5 (odd row pairs), an offset strided view, every border, delta 0 and not.
+        let pairs: [(&[i64], &[i64]); 6] = [
+            (&[-1, 0, 1], &[1, 2, 1]),
+            (&[1, 2, 1], &[-1, 0, 1]),
+            (&[-1, 0, 1], &[3, 10, 3]),
+            (&[1, -2, 1], &[1, 2, 1]),
+            (&[-1, -2, 0, 2, 1], &[1, 4, 6, 4, 1]),
+            (&[1, 4, 6, 4, 1], &[1, 0, -2, 0, 1]),
+        ];
+        let borders = [Border::Reflect101, Border::Reflect, Border::Replicate, Border::Constant(250.0)];
+        for (kx, ky) in pairs {
+            let (kx16, ky16): (Vec<i16>, Vec<i16>) =
+                (kx.iter().map(|&v| v as i16).collect(), ky.iter().map(|&v| v as i16).collect());
+            assert!(pick(&ky16, &kx16).is_some(), "{kx:?} {ky:?} has a one-pass kernel");
+            for w in 0..=3 * L + 5 {
+                for h in 1..=5 {
+                    let stride = w + 3;
+                    let buf = noise(stride * h + 1, (w * 7 + h) as u64);
+                    let v = ImageView::new(&buf[1..], w, h, stride).unwrap();
+                    for border in borders {
+                        for delta in [0i16, -3] {
+                            let want = super::super::deriv_int::filter_u8_i16(
+                                SimdLevel::Scalar,
+                                v,
+                                kx,
+                                ky,
+                                i64::from(delta),
+                                None,
+                                border,
+                            );
+                            for one_pass in [false, true] {
+                                let got = filter_u8_i16_with(v, &kx16, &ky16, delta, None, border, one_pass);
+                                assert_eq!(got, want, "{kx:?} {ky:?} {w}×{h} {border:?} δ {delta} one {one_pass}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
