@@ -37,6 +37,23 @@ use crate::filter::{gaussian_kernel, gaussian_ksize_for_sigma};
 use crate::image::Image;
 use crate::{Depth, par};
 
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")))]
+mod avx2;
+
+/// Tests only: when set, the `wide` loops run where the AVX2 ones would (to compare and time the two).
+#[cfg(test)]
+static WIDE_ONLY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether the AVX2 loops may run (always, outside tests).
+#[inline(always)]
+#[allow(dead_code)] // unused in builds without the AVX2 loops
+fn avx2_on() -> bool {
+    #[cfg(test)]
+    return !WIDE_ONLY.load(std::sync::atomic::Ordering::Relaxed);
+    #[cfg(not(test))]
+    true
+}
+
 const L: usize = 16;
 /// Output rows per step of the vertical pass (each ring row loaded once for all of them).
 const ROWS: usize = 2;
@@ -366,6 +383,15 @@ fn hpass(k: &[f32], line: &[f32], n: usize, sink: &mut impl Sink) {
 #[inline(always)]
 fn vpass_rows<const R: usize, S: Sink>(k: &[f32], rows: &[f32], stride: usize, n: usize, sinks: &mut [S; R]) {
     assert!(n <= stride && rows.len() >= (k.len() + R - 2) * stride + n);
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    ))]
+    if avx2_on() && avx2::vpass_rows(k, rows, stride, n, sinks) {
+        return;
+    }
     let p = rows.as_ptr();
     // SAFETY: line j <= |k| + R − 2 and x + 16 <= n, so every element read is below (|k| + R − 2)·stride + n <=
     // rows.len() (asserted).
@@ -516,6 +542,28 @@ mod tests {
     }
 
     #[test]
+    fn fast_loops_equal_wide_loops() {
+        // Tolerance: exact. Where the build has the AVX2 loops, they against the `wide` ones, for every kernel
+        // length of SIFT's default sigmas (11, 13, 17, 21, 27 taps) and a few more (7, 31, 41), over widths around
+        // the vector steps (16 and 32 outputs) and a row count that leaves a one-row last step.
+        let sizes = [(16, 3), (17, 4), (31, 5), (32, 7), (33, 2), (47, 9), (64, 5), (97, 11), (1283, 7)];
+        for (w, h) in sizes {
+            for sigma in [0.8, 1.2262735, 1.5450850, 1.9465878, 2.4525057, 3.0901699, 3.6, 5.0] {
+                let src = noise(w, h, (w * 7 + h) as u32);
+                let run = |wide: bool| {
+                    WIDE_ONLY.store(wide, std::sync::atomic::Ordering::Relaxed);
+                    let (a, d) = blur(&src, sigma, true, &Pool::default()).unwrap();
+                    WIDE_ONLY.store(false, std::sync::atomic::Ordering::Relaxed);
+                    (a, d.unwrap())
+                };
+                let (a, b) = (run(false), run(true));
+                assert_eq!(a.0.as_slice(), b.0.as_slice(), "{w}x{h} sigma {sigma}");
+                assert_eq!(a.1.as_slice(), b.1.as_slice(), "dog {w}x{h} sigma {sigma}");
+            }
+        }
+    }
+
+    #[test]
     fn threads_do_not_change_the_result() {
         let src = noise(333, 250, 5);
         let f = || blur(&src, 2.0, true, &Pool::default()).unwrap();
@@ -553,8 +601,15 @@ mod timing {
                     let (a, d) = blur(&src, sigma, dog, &pool).unwrap();
                     pool.give([a].into_iter().chain(d));
                 };
-                let b = par::with_threads(1, || t(&|| run(false)));
-                let c = par::with_threads(1, || t(&|| run(true)));
+                let (mut b, mut c, mut bw, mut cw) = (f64::MAX, f64::MAX, f64::MAX, f64::MAX);
+                for _ in 0..3 {
+                    for (wide, b, c) in [(false, &mut b, &mut c), (true, &mut bw, &mut cw)] {
+                        WIDE_ONLY.store(wide, std::sync::atomic::Ordering::Relaxed);
+                        *b = b.min(par::with_threads(1, || t(&|| run(false))));
+                        *c = c.min(par::with_threads(1, || t(&|| run(true))));
+                    }
+                }
+                WIDE_ONLY.store(false, std::sync::atomic::Ordering::Relaxed);
                 let copy = par::with_threads(1, || {
                     t(&|| {
                         let mut v = pool.take(w * h);
@@ -563,7 +618,8 @@ mod timing {
                     })
                 });
                 println!(
-                    "{w}x{h} sigma {sigma}: sift blur {b:.2} ms, with dog {c:.2} ms; a copy of the image {copy:.2} ms"
+                    "{w}x{h} sigma {sigma}: sift blur {b:.2} ms, with dog {c:.2} ms (wide loops {bw:.2}, {cw:.2}); \
+                     a copy of the image {copy:.2} ms"
                 );
             }
         }
