@@ -316,6 +316,10 @@ fn prepare(win: &Window<'_>, s: &mut Samples) -> usize {
 ///
 /// The same f32 operations as OpenCV's scalar loop, so the same values, 16 samples at a time.
 #[inline]
+#[cfg_attr(
+    all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")),
+    allow(dead_code)
+)]
 fn votes(s: &Samples, k0: usize, len: usize, ori: f32, wts: &mut [[f32; LANES]; 8], base: &mut [usize; LANES]) {
     use wide::f32x16;
     if k0 >= len {
@@ -369,6 +373,10 @@ fn votes(s: &Samples, k0: usize, len: usize, ori: f32, wts: &mut [[f32; LANES]; 
 /// sample: each histogram still sums every bin's votes in its own sample order (OpenCV's order), and the `K`
 /// independent read-modify-write chains overlap in the CPU where one window's consecutive votes to the same bin
 /// would wait on each other.
+#[cfg_attr(
+    all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")),
+    allow(dead_code)
+)]
 fn accumulate<const K: usize>(sets: [&Samples; K], lens: [usize; K], oris: [f32; K], hist: &mut [[f32; HL]; K]) {
     let mut wts = [[[0f32; LANES]; 8]; K];
     let mut base = [[0usize; LANES]; K];
@@ -384,6 +392,102 @@ fn accumulate<const K: usize>(sets: [&Samples; K], lens: [usize; K], oris: [f32;
                 let b = base[k][t].min(MAX_BASE);
                 for (v, off) in OFF.iter().enumerate() {
                     hist[k][b + off] += wts[k][v][t];
+                }
+            }
+        }
+    }
+}
+
+/// The AVX2 form of [`votes`] and [`accumulate`]: the same f32 operations on 8-lane vectors, and the weights
+/// written as the (orientation, orientation + 1) pairs that [`accumulate`]'s votes add to adjacent bins, so that
+/// each pair of votes is one 64-bit load of weights and one 64-bit read-modify-write of the histogram (the bins
+/// and each bin's order of additions are those of [`accumulate`]).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")))]
+mod avx2 {
+    use super::{D, HL, MAX_BASE, N, Samples};
+    use std::arch::x86_64::*;
+
+    /// Offsets of the 4 vote pairs from the base bin: the (row, column) corners of [`super::OFF`].
+    const PAIR: [usize; 4] = [0, N + 2, (D + 2) * (N + 2), (D + 3) * (N + 2)];
+
+    /// [`super::votes`] of 8 samples from `k` (`rem` of them real, the rest vote +0.0 at base 0): pair `p` of
+    /// sample `t` into `wp[p][2t..2t + 2]`, the base bin into `base[t]`.
+    #[inline(always)]
+    fn votes8(s: &Samples, k: usize, rem: usize, ori: f32, wp: &mut [[f32; 16]; 4], base: &mut [i32; 8]) {
+        let (y, rb, cb, x) = (&s.y[k..k + 8], &s.rbin[k..k + 8], &s.cbin[k..k + 8], &s.x[k..k + 8]);
+        // SAFETY: AVX2 intrinsics (enabled by the module's cfg); every load and store is of 8 f32 / i32 inside the
+        // 8-element slices above or the 16-element rows of `wp` (offsets 0 and 8).
+        unsafe {
+            let s1 = |v: f32| _mm256_set1_ps(v);
+            let mag = _mm256_loadu_ps(y.as_ptr());
+            let (rbin, cbin) = (_mm256_loadu_ps(rb.as_ptr()), _mm256_loadu_ps(cb.as_ptr()));
+            let obin = _mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(x.as_ptr()), s1(ori)), s1(N as f32 / 360.0));
+            let (r0, c0, o0) = (_mm256_floor_ps(rbin), _mm256_floor_ps(cbin), _mm256_floor_ps(obin));
+            let (rbin, cbin, obin) = (_mm256_sub_ps(rbin, r0), _mm256_sub_ps(cbin, c0), _mm256_sub_ps(obin, o0));
+            let n8 = s1(N as f32);
+            let zero = _mm256_setzero_ps();
+            let o0 = _mm256_blendv_ps(o0, _mm256_add_ps(o0, n8), _mm256_cmp_ps::<_CMP_LT_OQ>(o0, zero));
+            let o0 = _mm256_blendv_ps(o0, _mm256_sub_ps(o0, n8), _mm256_cmp_ps::<_CMP_GE_OQ>(o0, n8));
+            let one = s1(1.0);
+            let idx = _mm256_add_ps(
+                _mm256_mul_ps(
+                    _mm256_add_ps(_mm256_mul_ps(_mm256_add_ps(r0, one), s1((D + 2) as f32)), _mm256_add_ps(c0, one)),
+                    s1((N + 2) as f32),
+                ),
+                o0,
+            );
+            let lane = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+            let valid = _mm256_cmp_ps::<_CMP_LT_OQ>(lane, s1(rem as f32));
+            let idx = _mm256_and_ps(valid, idx);
+            let v_r1 = _mm256_mul_ps(mag, rbin);
+            let v_r0 = _mm256_sub_ps(mag, v_r1);
+            let v_rc11 = _mm256_mul_ps(v_r1, cbin);
+            let v_rc10 = _mm256_sub_ps(v_r1, v_rc11);
+            let v_rc01 = _mm256_mul_ps(v_r0, cbin);
+            let v_rc00 = _mm256_sub_ps(v_r0, v_rc01);
+            let corners = [v_rc00, v_rc01, v_rc10, v_rc11];
+            for (dst, v) in wp.iter_mut().zip(corners) {
+                let v1 = _mm256_and_ps(valid, _mm256_mul_ps(v, obin));
+                let v0 = _mm256_and_ps(valid, _mm256_sub_ps(v, _mm256_mul_ps(v, obin)));
+                // (v0, v1) of samples 0, 1, 4, 5 and 2, 3, 6, 7, then in sample order.
+                let (lo, hi) = (_mm256_unpacklo_ps(v0, v1), _mm256_unpackhi_ps(v0, v1));
+                _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_permute2f128_ps::<0x20>(lo, hi));
+                _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_permute2f128_ps::<0x31>(lo, hi));
+            }
+            // Exact small integers (the invalid lanes are 0), so the plain conversion is exact.
+            let bi = _mm256_max_epi32(_mm256_cvttps_epi32(idx), _mm256_setzero_si256());
+            _mm256_storeu_si256(base.as_mut_ptr().cast(), bi);
+        }
+    }
+
+    /// [`super::accumulate`] with the pair layout of [`votes8`].
+    pub(super) fn accumulate<const K: usize>(
+        sets: [&Samples; K],
+        lens: [usize; K],
+        oris: [f32; K],
+        hist: &mut [[f32; HL]; K],
+    ) {
+        let mut wp = [[[0f32; 16]; 4]; K];
+        let mut base = [[0i32; 8]; K];
+        let n = lens.iter().copied().max().unwrap_or(0);
+        for k0 in (0..n).step_by(8) {
+            for k in 0..K {
+                if k0 < lens[k] {
+                    votes8(sets[k], k0, lens[k] - k0, oris[k], &mut wp[k], &mut base[k]);
+                } else {
+                    wp[k] = [[0.0; 16]; 4];
+                    base[k] = [0; 8];
+                }
+            }
+            for t in 0..8 {
+                for k in 0..K {
+                    // Real samples have base ≤ 287; the clamp only bounds what the compiler must check.
+                    let b = (base[k][t] as usize).min(MAX_BASE);
+                    for (w, off) in wp[k].iter().zip(PAIR) {
+                        let (h, w) = (&mut hist[k][b + off..b + off + 2], &w[2 * t..2 * t + 2]);
+                        h[0] += w[0];
+                        h[1] += w[1];
+                    }
                 }
             }
         }
@@ -446,6 +550,19 @@ fn group<const K: usize>(wins: &[Window<'_>], sets: &mut [Samples; GROUP], out: 
     }
     let mut hist = [[0f32; HL]; K];
     let refs: [&Samples; K] = std::array::from_fn(|k| &sets[k]);
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    ))]
+    avx2::accumulate(refs, lens, oris, &mut hist);
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    )))]
     accumulate(refs, lens, oris, &mut hist);
     for (h, d) in hist.iter_mut().zip(out.chunks_mut(DESCRIPTOR_SIZE)) {
         finish(h, d);
