@@ -120,6 +120,12 @@ mod avx2 {
     use super::{EPS, LANES, P1, P3, P5, P7};
     use std::arch::x86_64::*;
 
+    /// `wide`'s split of ln 2 for the range reduction of `exp`, written as `wide` writes it.
+    #[allow(clippy::excessive_precision)]
+    const LN2_HI: f32 = 0.693359375;
+    #[allow(clippy::excessive_precision)]
+    const LN2_LO: f32 = -2.12194440e-4;
+
     /// `fastAtan2(y, x)` and `sqrt(x² + y²)·exp(w)` of 8 lanes, `exp` for `w` in [−87, 88] only.
     #[inline(always)]
     fn ori_mag(x: __m256, y: __m256, w: __m256) -> (__m256, __m256) {
@@ -143,8 +149,8 @@ mod avx2 {
                 w,
                 s(std::f32::consts::LOG2_E),
             ));
-            let t = _mm256_fnmadd_ps(r, s(0.693359375), w);
-            let t = _mm256_fnmadd_ps(r, s(-2.12194440e-4), t);
+            let t = _mm256_fnmadd_ps(r, s(LN2_HI), w);
+            let t = _mm256_fnmadd_ps(r, s(LN2_LO), t);
             let t2 = _mm256_mul_ps(t, t);
             let t4 = _mm256_mul_ps(t2, t2);
             let lo = _mm256_fmadd_ps(s(1.0 / 6.0), t, s(1.0 / 2.0));
