@@ -31,6 +31,20 @@ fn ld8(s: &[u8], i: usize) -> i16x32 {
     i16x32::new(std::array::from_fn(|k| i16::from(a[k])))
 }
 
+/// [`ld8`] without the bounds check, for [`pair_vec`]'s inner loop (the check of each of its 8–20 loads was a
+/// third of the loop's instructions).
+///
+/// # Safety
+/// `i + 32 <= s.len()`.
+#[inline(always)]
+unsafe fn ld8_in(s: &[u8], i: usize) -> i16x32 {
+    debug_assert!(i + L <= s.len());
+    // SAFETY: the caller guarantees `i + 32 <= s.len()`, so the 32 bytes from `i` are inside `s`; `[u8; 32]` has
+    // alignment 1.
+    let a: &[u8; L] = unsafe { &*s.as_ptr().add(i).cast::<[u8; L]>() };
+    i16x32::new(std::array::from_fn(|k| i16::from(a[k])))
+}
+
 #[inline(always)]
 fn ld16(s: &[i16], i: usize) -> i16x32 {
     let a: [i16; L] = s[i..i + L].try_into().expect("32 i16");
@@ -390,7 +404,9 @@ fn pair_vec<KY: Taps, const NY: usize, KX: Taps, const NX: usize, const TWO: boo
         let xi = x + i - NX / 2;
         let mut v = [i16x32::ZERO; 6];
         for (j, v) in v.iter_mut().enumerate().take(NY + usize::from(TWO)) {
-            *v = ld8(l[j], xi);
+            // SAFETY: `pair_taps` calls with `NX/2 <= x <= end = w − hi − 32` (`hi = NX − 1 − NX/2`) and every
+            // line of `l` cut to exactly `w`, so `0 <= xi` and `xi + 32 <= end + hi + 32 = w`.
+            *v = unsafe { ld8_in(l[j], xi) };
         }
         r0[i] = KY::apply(|j| v[j]);
         if TWO {
@@ -542,6 +558,16 @@ fn pick_two_pass(ky: &[i16], kx: &[i16]) -> Option<(VPass2, HPass)> {
 /// pixel pass the Intel machine's 2 MB L2 with margin.
 const ONE_PASS_MIN_PIXELS: usize = 1 << 20;
 
+/// Whether an image of `pixels` pixels takes the one-pass kernels. AVX2 builds for CPUs with VAES and without
+/// AVX-512 (`-C target-cpu=native` on AMD Zen 3 and later, whose 256-bit units are full width, unlike Zen 1's)
+/// take them at every size: on the Zen 3 machine, with the unchecked loads of [`pair_vec`], one pass was 8 % faster
+/// than two for the 640×480 Sobel and 2 % for Scharr, and 19 % / 7 % at 1080p (interleaved A/B, 12 rounds of
+/// 41-run medians: Sobel 0.0345 against 0.0376 ms, 0.193 against 0.238 ms; Scharr 0.0376 against 0.0382 ms,
+/// 0.221 against 0.239 ms). Other builds cut at [`ONE_PASS_MIN_PIXELS`].
+fn one_pass_for(pixels: usize) -> bool {
+    cfg!(all(target_feature = "vaes", not(target_feature = "avx512bw"))) || pixels >= ONE_PASS_MIN_PIXELS
+}
+
 /// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
 pub(crate) fn filter_u8_i16(
     src: ImageView<'_, u8>,
@@ -551,7 +577,7 @@ pub(crate) fn filter_u8_i16(
     post: Option<(f32, f32)>,
     border: Border,
 ) -> Image<i16> {
-    let one_pass = src.width() * src.height() >= ONE_PASS_MIN_PIXELS;
+    let one_pass = one_pass_for(src.width() * src.height());
     filter_u8_i16_with(src, kx, ky, delta, post, border, one_pass)
 }
 
