@@ -149,7 +149,8 @@ pub(crate) fn filter_u8_i16(
         let kx16: Vec<i16> = kx.iter().map(|&v| v as i16).collect();
         let ky16: Vec<i16> = ky.iter().map(|&v| v as i16).collect();
         if level == SimdLevel::Wide {
-            return super::deriv_vf::filter_u8_i16(src, &kx16, &ky16, delta as i16, post, border);
+            let one_pass = super::deriv_vf::one_pass_for(w * h);
+            return super::deriv_vf::filter_u8_i16(src, &kx16, &ky16, delta as i16, post, border, one_pass);
         }
         let mut out = Image::<i16>::new(w, h);
         let row = |pad: &mut Vec<i16>, y: Option<usize>, buf: &mut [i16]| {

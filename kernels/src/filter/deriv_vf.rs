@@ -564,25 +564,13 @@ const ONE_PASS_MIN_PIXELS: usize = 1 << 20;
 /// than two for the 640×480 Sobel and 2 % for Scharr, and 19 % / 7 % at 1080p (interleaved A/B, 12 rounds of
 /// 41-run medians: Sobel 0.0345 against 0.0376 ms, 0.193 against 0.238 ms; Scharr 0.0376 against 0.0382 ms,
 /// 0.221 against 0.239 ms). Other builds cut at [`ONE_PASS_MIN_PIXELS`].
-fn one_pass_for(pixels: usize) -> bool {
+pub(crate) fn one_pass_for(pixels: usize) -> bool {
     cfg!(all(target_feature = "vaes", not(target_feature = "avx512bw"))) || pixels >= ONE_PASS_MIN_PIXELS
 }
 
-/// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller).
+/// `u8 → i16` separable filter with i16 kernels whose every partial sum fits i16 (checked by the caller);
+/// `one_pass` picks the one-pass kernels for constant Sobel/Scharr pairs (the callers pass [`one_pass_for`]).
 pub(crate) fn filter_u8_i16(
-    src: ImageView<'_, u8>,
-    kx: &[i16],
-    ky: &[i16],
-    delta: i16,
-    post: Option<(f32, f32)>,
-    border: Border,
-) -> Image<i16> {
-    let one_pass = one_pass_for(src.width() * src.height());
-    filter_u8_i16_with(src, kx, ky, delta, post, border, one_pass)
-}
-
-/// [`filter_u8_i16`] with the choice of the one-pass kernels (for constant Sobel/Scharr pairs) made by the caller.
-fn filter_u8_i16_with(
     src: ImageView<'_, u8>,
     kx: &[i16],
     ky: &[i16],
@@ -684,7 +672,7 @@ mod tests {
                                 border,
                             );
                             for one_pass in [false, true] {
-                                let got = filter_u8_i16_with(v, &kx16, &ky16, delta, None, border, one_pass);
+                                let got = filter_u8_i16(v, &kx16, &ky16, delta, None, border, one_pass);
                                 assert_eq!(got, want, "{kx:?} {ky:?} {w}×{h} {border:?} δ {delta} one {one_pass}");
                             }
                         }
