@@ -23,8 +23,8 @@
 //!
 //! The sums use `u16` lanes when OpenCV does (preFilterCap <= 31 and blockSize <= 21, where no sum can reach 2^15;
 //! intermediate wrapping cancels), `i32` otherwise. For `u16` with 32 or 64 disparities an AVX-512BW build runs
-//! `z512`'s row pass; everything else runs the portable row pass `row`, whose loops over disparities the compiler
-//! vectorises and which `bm::tests` checks `z512` against.
+//! `z512`'s row pass and an AVX2 build without AVX-512BW `z256`'s; everything else runs the portable row pass `row`,
+//! whose loops over disparities the compiler vectorises and which `bm::tests` checks both against.
 
 use rayon::prelude::*;
 
@@ -38,8 +38,8 @@ pub(crate) trait Acc: Copy + Default + Send + Sync + Ord {
     const MAX: Self;
     /// `v` clamped to the lane's range (so that `s <= saturating_from_i32(t)` equals `s as i32 <= t`).
     fn saturating_from_i32(v: i32) -> Self;
-    /// `v` as `u16` lanes when `Self` is `u16` (for the AVX-512 row pass).
-    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx512bw")), allow(dead_code))]
+    /// `v` as `u16` lanes when `Self` is `u16` (for the AVX-512 and AVX2 row passes).
+    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), allow(dead_code))]
     fn as_u16_mut(v: &mut [Self]) -> Option<&mut [u16]>;
 }
 impl Acc for u16 {
@@ -116,8 +116,8 @@ pub(crate) struct Geometry {
     pub y1: usize,
     /// Keep the cost at each pixel's winner (for the left–right check).
     pub need_cost: bool,
-    /// Use the AVX-512 row pass where the build has it (`false`: the portable pass, for tests).
-    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx512bw")), allow(dead_code))]
+    /// Use the AVX-512 or AVX2 row pass where the build has it (`false`: the portable pass, for tests).
+    #[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx2")), allow(dead_code))]
     pub simd: bool,
 }
 
@@ -223,6 +223,20 @@ fn band<A: Acc>(g: &Geometry, left: &[u8], right: &[u8], b0: usize, b1: usize, d
             } else if nd == 32 {
                 // SAFETY: as above.
                 unsafe { super::z512::row::<1>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
+                continue;
+            }
+        }
+        #[cfg(all(target_arch = "x86_64", target_feature = "avx2", not(target_feature = "avx512bw")))]
+        if g.simd
+            && let Some(v16) = A::as_u16_mut(&mut vsad)
+        {
+            if nd == 64 {
+                // SAFETY: this build enables AVX2 (the cfg above).
+                unsafe { super::z256::row::<4>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
+                continue;
+            } else if nd == 32 {
+                // SAFETY: as above.
+                unsafe { super::z256::row::<2>(g, v16, &mut vtext, src.as_ref(), drow, crow) };
                 continue;
             }
         }

@@ -27,6 +27,8 @@
 
 mod matching;
 mod prefilter;
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", not(target_feature = "avx512bw")))]
+mod z256;
 #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
 mod z512;
 
