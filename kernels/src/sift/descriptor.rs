@@ -236,6 +236,22 @@ fn gather(
         let (fs, fc) = (fi * sin_t, fi * cos_t);
         let (vfs, vfc) = (f32x16::splat(fs), f32x16::splat(fc));
         let (lo, hi) = (s.row_lo[(i - ilo) as usize] as i64, s.row_hi[(i - ilo) as usize] as i64);
+        // The lines of the row below the row GATHER_AHEAD rows further down (the first this window reads of
+        // them): asked for now, so that they arrive from L2 or further before that row's loads need them.
+        let ia = i + GATHER_AHEAD;
+        if ia <= ihi {
+            let (plo, phi) = (s.row_lo[(ia - ilo) as usize] as i64 - 1, s.row_hi[(ia - ilo) as usize] as i64 + 1);
+            if plo <= phi {
+                let row = (pty + ia + 1) as usize * cols;
+                let (a, b) = (row + (ptx + plo) as usize, row + (ptx + phi) as usize);
+                let mut k = a;
+                while k <= b {
+                    prefetch_line(&data[k]);
+                    k += 16;
+                }
+                prefetch_line(&data[b]);
+            }
+        }
         // The exact f32 bin tests on the bracket, 16 columns at a time; the accepted columns are one run.
         let (mut first, mut last) = (i64::MAX, i64::MIN);
         let mut j0 = lo;
@@ -289,6 +305,9 @@ fn gather(
     }
     n
 }
+
+/// Window rows ahead at which [`gather`] prefetches the image lines a row will first read.
+const GATHER_AHEAD: i64 = 4;
 
 /// Length of the histogram with its border cells and the orientation wrap bins.
 const HL: usize = (D + 2) * (D + 2) * (N + 2);
