@@ -79,6 +79,8 @@ fn is_extremum(prev: &[f32], cur: &[f32], next: &[f32], w: usize, i: usize, val:
     }
 }
 
+/// Window rows ahead at which [`orientation_hist`] prefetches the image row a window row will first read.
+const ORI_AHEAD: i64 = 4;
 /// Columns ahead of the scan at which [`scan_row`] prefetches the next row.
 const PREFETCH_AHEAD: usize = 128;
 /// Rows below the scanned one that [`scan_row`] prefetches in the Gaussian layer: the largest orientation window
@@ -367,6 +369,16 @@ fn orientation_hist(
         let vscale = f32x16::splat(expf_scale);
         for i in ilo..=ihi {
             let k0 = (y0 + i) as usize * w + (x0 + jlo) as usize;
+            // The row this window will first read ORI_AHEAD rows further down, asked for now (a hint only).
+            if i + ORI_AHEAD <= ihi {
+                let a = k0 + (ORI_AHEAD as usize + 1) * w - 1;
+                let mut k = a;
+                while k <= a + run + 1 {
+                    prefetch_line(&data[k]);
+                    k += LANES;
+                }
+                prefetch_line(&data[a + run + 1]);
+            }
             let ii = (i * i) as i32;
             // 16 samples at a time, reading past the run (its lanes are overwritten or padding) except where the
             // reads would leave the image; there, one by one.
