@@ -402,6 +402,67 @@ fn decide<A: Acc>(g: &Geometry, sad: &[A], minsad: A) -> (i16, i32) {
     subpixel(g, mind, ms, p, n)
 }
 
+/// The body of the SIMD row passes (`z512::row`, `z256::row`): `$n` vectors of `$lanes` `u16` disparities each,
+/// `$zero` / `$add` / `$sub` the vector zero, add and subtract; the expanding module provides `column!`, `load` and
+/// `decide`. Updates every column of `vsad` and `vtext` when `src` is given, runs the horizontal window and writes
+/// the accepted pixels into `drow` / `crow` at `lofs + x`.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+macro_rules! simd_row {
+    ($n:expr, $lanes:expr, $zero:expr, $add:ident, $sub:ident, $g:expr, $vsad:expr, $vtext:expr, $src:expr, $drow:expr,
+     $crow:expr) => {{
+        let (g, vsad, vtext, src, drow, crow): (
+            &Geometry,
+            &mut [u16],
+            &mut [i32],
+            Option<&RowSrc<'_>>,
+            &mut [i16],
+            &mut [i32],
+        ) = ($g, $vsad, $vtext, $src, $drow, $crow);
+        let win = 2 * g.w2 + 1;
+        let cap = g.cap;
+        let tab = |v: u8| (i32::from(v) - cap).abs();
+        // Column j's texture sum, moved down a row when `src` is given.
+        macro_rules! text {
+            ($j:expr) => {{
+                let j = $j;
+                if let Some(s) = src {
+                    let lc = s.lcol[j];
+                    vtext[j] += tab(s.ln[lc]) - tab(s.lo[lc]);
+                }
+                vtext[j]
+            }};
+        }
+        let mut sad = [$zero; $n];
+        let mut tsum = 0i32;
+        for j in 0..win {
+            let v = column!($n, &mut *vsad, j, src);
+            for k in 0..$n {
+                sad[k] = $add(sad[k], v[k]);
+            }
+            tsum += text!(j);
+        }
+        for x in 0..g.width1 {
+            let ja = x + win;
+            let a = column!($n, &mut *vsad, ja, src);
+            for (k, sk) in sad.iter_mut().enumerate() {
+                *sk = $sub($add(*sk, a[k]), load(vsad, (x * $n + k) * $lanes));
+            }
+            tsum += text!(ja) - vtext[x];
+            if tsum < g.texture_threshold {
+                continue;
+            }
+            let (unique, dv, cv) = decide::<{ $n }>(g, &sad);
+            let xo = g.lofs + x;
+            drow[xo] = if unique { dv } else { drow[xo] };
+            if let Some(c) = crow.get_mut(xo) {
+                *c = if unique { cv } else { *c };
+            }
+        }
+    }};
+}
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+pub(super) use simd_row;
+
 /// Sub-pixel step from the winner `mind`, its cost `ms` and the costs `p`, `n` at `mind + 1`, `mind − 1` (mirrored
 /// at the ends): `(disp16, ms)`.
 #[inline]

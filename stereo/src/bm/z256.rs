@@ -17,7 +17,7 @@
 
 use core::arch::x86_64::*;
 
-use super::matching::{Geometry, RowSrc, subpixel};
+use super::matching::{Geometry, RowSrc, simd_row, subpixel};
 
 /// 32 bytes of `s` from `at`.
 #[inline]
@@ -156,44 +156,5 @@ pub(super) fn row<const V: usize>(
     drow: &mut [i16],
     crow: &mut [i32],
 ) {
-    let win = 2 * g.w2 + 1;
-    let cap = g.cap;
-    let tab = |v: u8| (i32::from(v) - cap).abs();
-    // Column j's texture sum, moved down a row when `src` is given.
-    macro_rules! text {
-        ($j:expr) => {{
-            let j = $j;
-            if let Some(s) = src {
-                let lc = s.lcol[j];
-                vtext[j] += tab(s.ln[lc]) - tab(s.lo[lc]);
-            }
-            vtext[j]
-        }};
-    }
-    let mut sad = [_mm256_setzero_si256(); V];
-    let mut tsum = 0i32;
-    for j in 0..win {
-        let v = column!(V, &mut *vsad, j, src);
-        for k in 0..V {
-            sad[k] = _mm256_add_epi16(sad[k], v[k]);
-        }
-        tsum += text!(j);
-    }
-    for x in 0..g.width1 {
-        let ja = x + win;
-        let a = column!(V, &mut *vsad, ja, src);
-        for (k, sk) in sad.iter_mut().enumerate() {
-            *sk = _mm256_sub_epi16(_mm256_add_epi16(*sk, a[k]), load(vsad, (x * V + k) * 16));
-        }
-        tsum += text!(ja) - vtext[x];
-        if tsum < g.texture_threshold {
-            continue;
-        }
-        let (unique, dv, cv) = decide::<V>(g, &sad);
-        let xo = g.lofs + x;
-        drow[xo] = if unique { dv } else { drow[xo] };
-        if let Some(c) = crow.get_mut(xo) {
-            *c = if unique { cv } else { *c };
-        }
-    }
+    simd_row!(V, 16, _mm256_setzero_si256(), _mm256_add_epi16, _mm256_sub_epi16, g, vsad, vtext, src, drow, crow)
 }
