@@ -402,6 +402,25 @@ fn decide<A: Acc>(g: &Geometry, sad: &[A], minsad: A) -> (i16, i32) {
     subpixel(g, mind, ms, p, n)
 }
 
+/// 32 bytes of `s` from `at` (for the SIMD row passes).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(super) fn load32(s: &[u8], at: usize) -> core::arch::x86_64::__m256i {
+    let s = &s[at..at + 32];
+    // SAFETY: `s` holds 32 bytes; unaligned loads are allowed.
+    unsafe { core::arch::x86_64::_mm256_loadu_si256(s.as_ptr().cast()) }
+}
+
+/// |a − b| of 32 bytes (for the SIMD row passes).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline]
+#[target_feature(enable = "avx2")]
+pub(super) fn absdiff8(a: core::arch::x86_64::__m256i, b: core::arch::x86_64::__m256i) -> core::arch::x86_64::__m256i {
+    use core::arch::x86_64::{_mm256_or_si256, _mm256_subs_epu8};
+    _mm256_or_si256(_mm256_subs_epu8(a, b), _mm256_subs_epu8(b, a))
+}
+
 /// The body of the SIMD row passes (`z512::row`, `z256::row`): `$n` vectors of `$lanes` `u16` disparities each,
 /// `$zero` / `$add` / `$sub` the vector zero, add and subtract; the expanding module provides `column!`, `load` and
 /// `decide`. Updates every column of `vsad` and `vtext` when `src` is given, runs the horizontal window and writes

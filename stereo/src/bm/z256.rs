@@ -17,16 +17,7 @@
 
 use core::arch::x86_64::*;
 
-use super::matching::{Geometry, RowSrc, simd_row, subpixel};
-
-/// 32 bytes of `s` from `at`.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn load32(s: &[u8], at: usize) -> __m256i {
-    let s = &s[at..at + 32];
-    // SAFETY: `s` holds 32 bytes; unaligned loads are allowed.
-    unsafe { _mm256_loadu_si256(s.as_ptr().cast()) }
-}
+use super::matching::{Geometry, RowSrc, absdiff8, load32, simd_row, subpixel};
 
 /// 16 `u16` of `v` from `at`.
 #[inline]
@@ -44,13 +35,6 @@ fn store(v: &mut [u16], at: usize, x: __m256i) {
     let s = &mut v[at..at + 16];
     // SAFETY: `s` holds 16 u16 = 32 bytes; unaligned stores are allowed.
     unsafe { _mm256_storeu_si256(s.as_mut_ptr().cast(), x) }
-}
-
-/// |a − b| of 32 bytes.
-#[inline]
-#[target_feature(enable = "avx2")]
-fn absdiff8(a: __m256i, b: __m256i) -> __m256i {
-    _mm256_or_si256(_mm256_subs_epu8(a, b), _mm256_subs_epu8(b, a))
 }
 
 /// The 32 lane bits (in lane order) of two 16-lane compare results `a` (lanes 0..16) and `b` (16..32).

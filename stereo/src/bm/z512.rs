@@ -15,16 +15,7 @@
 
 use core::arch::x86_64::*;
 
-use super::matching::{Geometry, RowSrc, simd_row, subpixel};
-
-/// 32 bytes of `s` from `at` as a 256-bit vector.
-#[inline]
-#[target_feature(enable = "avx512f,avx512bw")]
-fn load32(s: &[u8], at: usize) -> __m256i {
-    let s = &s[at..at + 32];
-    // SAFETY: `s` holds 32 bytes; unaligned loads are allowed.
-    unsafe { _mm256_loadu_si256(s.as_ptr().cast()) }
-}
+use super::matching::{Geometry, RowSrc, absdiff8, load32, simd_row, subpixel};
 
 /// 32 `u16` of `v` from `at`.
 #[inline]
@@ -42,13 +33,6 @@ fn store(v: &mut [u16], at: usize, x: __m512i) {
     let s = &mut v[at..at + 32];
     // SAFETY: `s` holds 32 u16 = 64 bytes; unaligned stores are allowed.
     unsafe { _mm512_storeu_si512(s.as_mut_ptr().cast(), x) }
-}
-
-/// |a − b| of 32 bytes.
-#[inline]
-#[target_feature(enable = "avx512f,avx512bw")]
-fn absdiff8(a: __m256i, b: __m256i) -> __m256i {
-    _mm256_or_si256(_mm256_subs_epu8(a, b), _mm256_subs_epu8(b, a))
 }
 
 /// Column `j`'s vertical window sums (`[__m512i; K]`), moved down a row and stored back when `src` is given.
