@@ -397,9 +397,8 @@ fn decide<A: Acc>(g: &Geometry, sad: &[A], minsad: A) -> (i16, i32) {
             return (INVALID_MARK, 0);
         }
     }
-    let p = sad[if mind + 1 >= nd { nd - 2 } else { mind + 1 }].to_i32();
-    let n = sad[if mind == 0 { 1 } else { mind - 1 }].to_i32();
-    subpixel(g, mind, ms, p, n)
+    let (pi, ni) = neighbours(mind, nd);
+    subpixel(g, mind, ms, sad[pi].to_i32(), sad[ni].to_i32())
 }
 
 /// 32 bytes of `s` from `at` (for the SIMD row passes).
@@ -481,6 +480,22 @@ macro_rules! simd_row {
 }
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 pub(super) use simd_row;
+
+/// The costs the sub-pixel step reads, as disparity indices: `(mind + 1, mind − 1)`, mirrored at the ends.
+#[inline]
+pub(crate) fn neighbours(mind: usize, nd: usize) -> (usize, usize) {
+    (if mind + 1 >= nd { nd - 2 } else { mind + 1 }, if mind == 0 { 1 } else { mind - 1 })
+}
+
+/// Uniqueness from `le`, the bit mask of the disparities whose cost is within the threshold: true when none of them
+/// lies outside `[mind − 1, mind + 1]` (`nd` ≤ 64).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+#[inline]
+pub(super) fn unique_outside(le: u64, mind: usize, nd: usize) -> bool {
+    let (lo, hi) = (mind.saturating_sub(1), (mind + 1).min(nd - 1));
+    let inside = (u64::MAX >> (63 - (hi - lo))) << lo;
+    le & !inside == 0
+}
 
 /// Sub-pixel step from the winner `mind`, its cost `ms` and the costs `p`, `n` at `mind + 1`, `mind − 1` (mirrored
 /// at the ends): `(disp16, ms)`.

@@ -17,7 +17,7 @@
 
 use core::arch::x86_64::*;
 
-use super::matching::{Geometry, RowSrc, absdiff8, load32, simd_row, subpixel};
+use super::matching::{Geometry, RowSrc, absdiff8, load32, neighbours, simd_row, subpixel, unique_outside};
 
 /// 16 `u16` of `v` from `at`.
 #[inline]
@@ -114,12 +114,9 @@ fn decide<const V: usize>(g: &Geometry, sad: &[__m256i; V]) -> (bool, i16, i32) 
         for k in 0..V / 2 {
             le |= mask32(le_v(sad[2 * k]), le_v(sad[2 * k + 1])) << (32 * k);
         }
-        let (lo, hi) = (mind.saturating_sub(1), (mind + 1).min(nd - 1));
-        let inside = (u64::MAX >> (63 - (hi - lo))) << lo;
-        unique = le & !inside == 0;
+        unique = unique_outside(le, mind, nd);
     }
-    let pi = if mind + 1 >= nd { nd - 2 } else { mind + 1 };
-    let ni = if mind == 0 { 1 } else { mind - 1 };
+    let (pi, ni) = neighbours(mind, nd);
     let mut lanes = [0u16; 64];
     for (k, &s) in sad.iter().enumerate() {
         store(&mut lanes, 16 * k, s);

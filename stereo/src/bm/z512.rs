@@ -15,7 +15,7 @@
 
 use core::arch::x86_64::*;
 
-use super::matching::{Geometry, RowSrc, absdiff8, load32, simd_row, subpixel};
+use super::matching::{Geometry, RowSrc, absdiff8, load32, neighbours, simd_row, subpixel, unique_outside};
 
 /// 32 `u16` of `v` from `at`.
 #[inline]
@@ -97,14 +97,11 @@ fn decide<const K: usize>(g: &Geometry, sad: &[__m512i; K]) -> (bool, i16, i32) 
         for (k, &s) in sad.iter().enumerate() {
             le |= u64::from(_mm512_cmple_epu16_mask(s, tv)) << (32 * k);
         }
-        let (lo, hi) = (mind.saturating_sub(1), (mind + 1).min(nd - 1));
-        let inside = (u64::MAX >> (63 - (hi - lo))) << lo;
-        unique = le & !inside == 0;
+        unique = unique_outside(le, mind, nd);
     }
     // sad[mind + 1] and sad[mind − 1] (mirrored at the ends) by one lane permute into lanes 0 and 1 (reading them
     // back from a stored copy measured slower: the narrow loads wait for the wide stores).
-    let pi = if mind + 1 >= nd { nd - 2 } else { mind + 1 };
-    let ni = if mind == 0 { 1 } else { mind - 1 };
+    let (pi, ni) = neighbours(mind, nd);
     let idx = _mm512_zextsi128_si512(_mm_cvtsi32_si128((pi | ni << 16) as i32));
     let pn =
         if K == 1 { _mm512_permutexvar_epi16(idx, sad[0]) } else { _mm512_permutex2var_epi16(sad[0], idx, sad[K - 1]) };
