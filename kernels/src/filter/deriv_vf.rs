@@ -331,6 +331,11 @@ fn pair_taps<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
             let dv = i16x32::splat(e.delta);
             let mut x = lo;
             loop {
+                // The lines this pair is first to read (the others were read by the row pair above).
+                prefetch(all[NY - 1], x + AHEAD);
+                if $two {
+                    prefetch(all[NY], x + AHEAD);
+                }
                 let (s0, s1) = pair_vec::<KY, NY, KX, NX, $two, $d>(&all, x, dv);
                 put_vec(o0, x, s0);
                 if let Some(o1) = o1.as_deref_mut() {
@@ -433,6 +438,26 @@ fn put_vec(o: &mut [MaybeUninit<i16>], x: usize, v: i16x32) {
     unsafe { o.as_mut_ptr().cast::<i16x32>().write_unaligned(v) };
 }
 
+/// How far ahead along a source line the row-pair loops ask for data: 256 bytes (4 cache lines, 8 vectors).
+/// The hardware prefetchers leave the two lines each row pair is first to read late: on the Zen 1 machine
+/// (interleaved runs, 11 rounds of 201-run medians, 1920×1080) prefetching them 256 bytes ahead made the one-pass
+/// Sobel 0.880 → 0.786 ms and Scharr 0.947 → 0.850 ms (faster in 8 and 10 of 11 rounds); 128 bytes gained half
+/// of that, 384–1024 bytes the same as 256. At 640×480 (two passes, L2-resident) the change is within noise.
+const AHEAD: usize = 256;
+
+/// A prefetch hint for `s[at]`, which may lie past the end of `s` (a hint never faults and reads nothing).
+#[inline(always)]
+fn prefetch(s: &[u8], at: usize) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: `_mm_prefetch` only hints the cache; it dereferences nothing, so any address is sound, and
+    // `wrapping_add` forms the address without the in-bounds requirement of `add`.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(s.as_ptr().wrapping_add(at).cast())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (s, at);
+}
+
 /// The fused pair kernel when both kernels are among the constant Sobel/Scharr taps (equal lengths, as Sobel and
 /// Scharr always build them).
 fn pick(ky: &[i16], kx: &[i16]) -> Option<Pair> {
@@ -482,6 +507,8 @@ fn vpass2_taps<K: Taps, const N: usize>(lines: &[&[u8]], o0: &mut [i16], o1: Opt
             let o1 = &mut o1[..n];
             let at1 = |j: usize, x: usize| if j + 1 < N { ld8(a[j + 1], x) } else { ld8(last, x) };
             for (c, (p, q)) in o0.chunks_exact_mut(L).zip(o1.chunks_exact_mut(L)).enumerate() {
+                prefetch(a[N - 1], c * L + AHEAD);
+                prefetch(last, c * L + AHEAD);
                 let s0 = K::apply(|j| ld8(a[j], c * L));
                 let s1 = K::apply(|j| at1(j, c * L));
                 p.copy_from_slice(&s0.to_array());
@@ -510,6 +537,8 @@ fn vpass2_sym3_mul<const A: i16, const B: i16>(lines: &[&[u8]], o0: &mut [i16], 
             let o1 = &mut o1[..n];
             for (c, (p, q)) in o0.chunks_exact_mut(L).zip(o1.chunks_exact_mut(L)).enumerate() {
                 let x = c * L;
+                prefetch(a[2], x + AHEAD);
+                prefetch(d, x + AHEAD);
                 let (r0, r1, r2, r3) = (ld8(a[0], x), ld8(a[1], x), ld8(a[2], x), ld8(d, x));
                 p.copy_from_slice(&((r0 + r2) * ka + r1 * kb).to_array());
                 q.copy_from_slice(&((r1 + r3) * ka + r2 * kb).to_array());
