@@ -326,16 +326,24 @@ fn pair_taps<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
     // Vector starts: `lo`, then the cache-line-aligned run, then one vector ending at `last` (overlaps allowed).
     let end = last - L;
     let head = lo + crate::simd::to_line(o0.as_ptr() as usize + 2 * lo, 2);
+    // `ROWS_AHEAD` lines past the newest line of this step, a line being `step` bytes on from the one before it:
+    // the image stride inside the image; at a border row the guess may point elsewhere, which a hint tolerates.
+    let newest = all[NY - 1 + usize::from(two)];
+    let step = (newest.as_ptr() as usize).wrapping_sub(all[NY - 2 + usize::from(two)].as_ptr() as usize);
+    let ahead = newest.as_ptr().wrapping_add(step.wrapping_mul(ROWS_AHEAD));
     macro_rules! run {
         ($two:literal, $d:literal) => {{
             let dv = i16x32::splat(e.delta);
             let mut x = lo;
             loop {
-                // The lines this pair is first to read (the others were read by the row pair above).
+                // The lines this pair is first to read (the others were read by the row pair above), and into L2
+                // the two that the pair after next will be first to read.
                 prefetch(all[NY - 1], x + AHEAD);
                 if $two {
                     prefetch(all[NY], x + AHEAD);
                 }
+                hint::<T1>(ahead.wrapping_add(x));
+                hint::<T1>(ahead.wrapping_add(step).wrapping_add(x));
                 let (s0, s1) = pair_vec::<KY, NY, KX, NX, $two, $d>(&all, x, dv);
                 put_vec(o0, x, s0);
                 if let Some(o1) = o1.as_deref_mut() {
@@ -445,17 +453,34 @@ fn put_vec(o: &mut [MaybeUninit<i16>], x: usize, v: i16x32) {
 /// of that, 384–1024 bytes the same as 256. At 640×480 (two passes, L2-resident) the change is within noise.
 const AHEAD: usize = 256;
 
-/// A prefetch hint for `s[at]`, which may lie past the end of `s` (a hint never faults and reads nothing).
+/// How many lines past the newest line of a row pair the one-pass loop asks L2 for (the lines of the pair after
+/// next). On the Zen 1 machine, on top of [`AHEAD`] (interleaved, 11 rounds of 201-run medians, 1920×1080, one
+/// thread): Sobel 0.868 → 0.796 ms and Scharr 0.951 → 0.901 ms, faster in 10 of 11 rounds each; 1 or 4 lines gave
+/// the same within noise.
+const ROWS_AHEAD: usize = 2;
+
+/// `_mm_prefetch` hints: into every cache level, into L2 and below.
+const T0: i32 = 3;
+const T1: i32 = 2;
+
+/// A prefetch hint `H` for the address `p`, which may lie outside any object (a hint never faults and reads
+/// nothing into registers).
 #[inline(always)]
-fn prefetch(s: &[u8], at: usize) {
+fn hint<const H: i32>(p: *const u8) {
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: `_mm_prefetch` only hints the cache; it dereferences nothing, so any address is sound, and
-    // `wrapping_add` forms the address without the in-bounds requirement of `add`.
+    // SAFETY: `_mm_prefetch` only hints the cache; it dereferences nothing, so any address is sound.
     unsafe {
-        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(s.as_ptr().wrapping_add(at).cast())
+        std::arch::x86_64::_mm_prefetch::<H>(p.cast())
     };
     #[cfg(not(target_arch = "x86_64"))]
-    let _ = (s, at);
+    let _ = p;
+}
+
+/// [`hint`] into L1 for `s[at]`, which may lie past the end of `s` (`wrapping_add` forms the address without the
+/// in-bounds requirement of `add`).
+#[inline(always)]
+fn prefetch(s: &[u8], at: usize) {
+    hint::<T0>(s.as_ptr().wrapping_add(at));
 }
 
 /// The fused pair kernel when both kernels are among the constant Sobel/Scharr taps (equal lengths, as Sobel and
