@@ -126,7 +126,20 @@ fn lut_row(row: &[u8], lut: &[u8; 256], out: &mut Vec<u8>) {
         }
         chunks.remainder()
     };
-    out.extend(row.iter().map(|&s| lut[s as usize]));
+    // Eight pixels a step: one 8-byte load, eight lookups, one 8-byte store (a byte store per pixel was two thirds
+    // of `equalize_hist` on the Zen 1 machine).
+    let mut chunks = row.chunks_exact(8);
+    for c in &mut chunks {
+        out.extend_from_slice(&lut8(c, lut));
+    }
+    out.extend(chunks.remainder().iter().map(|&s| lut[s as usize]));
+}
+
+/// `lut[s]` for the 8 bytes `s` of `c`, from one 8-byte load.
+#[inline(always)]
+fn lut8(c: &[u8], lut: &[u8; 256]) -> [u8; 8] {
+    let v = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+    (0..8).fold(0u64, |o, k| o | u64::from(lut[((v >> (8 * k)) & 0xFF) as usize]) << (8 * k)).to_le_bytes()
 }
 
 /// Equalizes the histogram of an 8-bit image (OpenCV `equalizeHist`).
@@ -157,7 +170,13 @@ pub fn equalize_hist(src: ImageView<'_, u8>) -> Result<Image<u8>> {
     let mut out = Image::<u8>::new(w, src.height());
     par::row_bands(out.as_mut_slice(), w, |rows, band| {
         for (i, y) in rows.enumerate() {
-            for (d, &s) in band[i * w..(i + 1) * w].iter_mut().zip(src.row(y)) {
+            let (d, r) = (&mut band[i * w..(i + 1) * w], src.row(y));
+            let mut dc = d.chunks_exact_mut(8);
+            let mut rc = r.chunks_exact(8);
+            for (d, c) in (&mut dc).zip(&mut rc) {
+                d.copy_from_slice(&lut8(c, &lut));
+            }
+            for (d, &s) in dc.into_remainder().iter_mut().zip(rc.remainder()) {
                 *d = lut[s as usize];
             }
         }
