@@ -42,6 +42,24 @@ pub fn build_features() -> &'static str {
     }
 }
 
+/// [`prefetch`] hints (`_mm_prefetch`'s): into every cache level, into L2 and below, for writing.
+pub(crate) const HINT_T0: i32 = 3;
+pub(crate) const HINT_T1: i32 = 2;
+pub(crate) const HINT_ET0: i32 = 7;
+
+/// A cache prefetch hint `H` for the address `p`, which may lie outside any object: a hint dereferences nothing,
+/// never faults and changes no value (nothing off x86-64).
+#[inline(always)]
+pub(crate) fn prefetch<const H: i32>(p: *const u8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: `_mm_prefetch` only hints the cache; it dereferences nothing, so any address is sound.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<H>(p.cast())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// `s[i..i + 16]` as a vector (panics, like slice indexing, when it runs past `s`).
 #[inline(always)]
 pub(crate) fn ld16(s: &[f32], i: usize) -> wide::f32x16 {

@@ -342,8 +342,8 @@ fn pair_taps<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
                 if $two {
                     prefetch(all[NY], x + AHEAD);
                 }
-                hint::<T1>(ahead.wrapping_add(x));
-                hint::<T1>(ahead.wrapping_add(step).wrapping_add(x));
+                crate::simd::prefetch::<{ crate::simd::HINT_T1 }>(ahead.wrapping_add(x));
+                crate::simd::prefetch::<{ crate::simd::HINT_T1 }>(ahead.wrapping_add(step).wrapping_add(x));
                 let (s0, s1) = pair_vec::<KY, NY, KX, NX, $two, $d>(&all, x, dv);
                 put_vec(o0, x, s0);
                 if let Some(o1) = o1.as_deref_mut() {
@@ -459,28 +459,11 @@ const AHEAD: usize = 256;
 /// the same within noise.
 const ROWS_AHEAD: usize = 2;
 
-/// `_mm_prefetch` hints: into every cache level, into L2 and below.
-const T0: i32 = 3;
-const T1: i32 = 2;
-
-/// A prefetch hint `H` for the address `p`, which may lie outside any object (a hint never faults and reads
-/// nothing into registers).
-#[inline(always)]
-fn hint<const H: i32>(p: *const u8) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: `_mm_prefetch` only hints the cache; it dereferences nothing, so any address is sound.
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<H>(p.cast())
-    };
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
-}
-
-/// [`hint`] into L1 for `s[at]`, which may lie past the end of `s` (`wrapping_add` forms the address without the
+/// [`simd::prefetch`](crate::simd::prefetch) into L1 for `s[at]`, which may lie past the end of `s` (`wrapping_add` forms the address without the
 /// in-bounds requirement of `add`).
 #[inline(always)]
 fn prefetch(s: &[u8], at: usize) {
-    hint::<T0>(s.as_ptr().wrapping_add(at));
+    crate::simd::prefetch::<{ crate::simd::HINT_T0 }>(s.as_ptr().wrapping_add(at));
 }
 
 /// The fused pair kernel when both kernels are among the constant Sobel/Scharr taps (equal lengths, as Sobel and

@@ -217,30 +217,16 @@ mod avx2 {
     }
 }
 
-/// A cache prefetch hint for the line holding `v` (no effect on results; nothing off x86-64).
+/// A cache prefetch hint for the line holding `v` (no effect on results).
 #[inline(always)]
 pub(crate) fn prefetch_line(v: &f32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        // SAFETY: a prefetch is only a hint and cannot fault; the pointer comes from a reference.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>((v as *const f32).cast::<i8>()) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = v;
+    crate::simd::prefetch::<{ crate::simd::HINT_T0 }>((v as *const f32).cast());
 }
 
 /// A write-intent prefetch of the cache line at address `a` (a hint: never faults, changes no value).
 #[inline(always)]
 pub(crate) fn prefetch_write(a: usize) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_ET0, _mm_prefetch};
-        // SAFETY: a prefetch is only a hint; it does not dereference the address and cannot fault.
-        unsafe { _mm_prefetch::<_MM_HINT_ET0>(a as *const i8) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = a;
+    crate::simd::prefetch::<{ crate::simd::HINT_ET0 }>(a as *const u8);
 }
 
 #[cfg(test)]
