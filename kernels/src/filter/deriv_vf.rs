@@ -95,6 +95,8 @@ fn hpass_wide_n<const N: usize>(
 
 /// A kernel fixed at compile time: products by ±1 and 2 become adds, subtractions and shifts.
 trait Taps {
+    /// As the horizontal kernel of [`pair_taps`]: whether it runs across first ([`pair_vec_across`]).
+    const ACROSS_FIRST: bool = false;
     /// `Σ k[i]·at(i)`, folded by the kernel's symmetry.
     fn apply(at: impl Fn(usize) -> i16x32) -> i16x32;
 }
@@ -122,6 +124,7 @@ impl<const A: i16, const B: i16> Taps for Sym3<A, B> {
 /// `[−A, 0, A]`.
 struct Anti3<const A: i16>;
 impl<const A: i16> Taps for Anti3<A> {
+    const ACROSS_FIRST: bool = true;
     #[inline(always)]
     fn apply(at: impl Fn(usize) -> i16x32) -> i16x32 {
         mulc::<A>(at(2) - at(0))
@@ -295,8 +298,9 @@ type Pair = fn(&Edge<'_>, &[&[u8]], &mut [MaybeUninit<i16>], Option<&mut [MaybeU
 
 /// Both passes of constant kernels over one or two output rows, without an intermediate row.
 ///
-/// Each output vector is `KX` over `NX` shifted vertical sums, each `KY` over the source lines at that shift, so
-/// source loads and output stores interleave in one loop and nothing else touches memory. The shifted loads of the
+/// Each output vector is `KX` over `NX` shifted vertical sums, each `KY` over the source lines at that shift
+/// (for `KX = [−1, 0, 1]` the other way round: `KY` over each line's horizontal difference, [`pair_vec_across`]),
+/// so source loads and output stores interleave in one loop and nothing else touches memory. The shifted loads of the
 /// same lines hit L1; the second row of a pair shares the loads of the `NY − 1` lines it has in common with the
 /// first. The first `lo` and last `hi` columns come from one vector each ([`edges`]); rows narrower than one vector
 /// plus the reach go through the scalar [`Edge::px`]. The output stores start on a cache line where the row allows.
@@ -344,7 +348,11 @@ fn pair_taps<KY: Taps, const NY: usize, KX: Taps, const NX: usize>(
                 }
                 crate::simd::prefetch::<{ crate::simd::HINT_T1 }>(ahead.wrapping_add(x));
                 crate::simd::prefetch::<{ crate::simd::HINT_T1 }>(ahead.wrapping_add(step).wrapping_add(x));
-                let (s0, s1) = pair_vec::<KY, NY, KX, NX, $two, $d>(&all, x, dv);
+                let (s0, s1) = if KX::ACROSS_FIRST {
+                    pair_vec_across::<KY, NY, KX, NX, $two, $d>(&all, x, dv)
+                } else {
+                    pair_vec::<KY, NY, KX, NX, $two, $d>(&all, x, dv)
+                };
                 put_vec(o0, x, s0);
                 if let Some(o1) = o1.as_deref_mut() {
                     put_vec(o1, x, s1);
@@ -427,6 +435,30 @@ fn pair_vec<KY: Taps, const NY: usize, KX: Taps, const NX: usize, const TWO: boo
         }
     }
     let (s0, s1) = (KX::apply(|i| r0[i]), KX::apply(|i| r1[i]));
+    if D { (s0 + dv, s1 + dv) } else { (s0, s1) }
+}
+
+/// [`pair_vec`] with the passes the other way round, for `KX = [−1, 0, 1]` (the `dx` Sobel and Scharr of ksize 3):
+/// `KX` along each source line (one subtraction of two shifted loads), then `KY` down the results, so that `KY`
+/// is applied once a row instead of at each of `KX`'s two shifts. The same integer sums (every partial sum of
+/// either order fits i16: the caller's bound), so the same outputs. On the Zen 1 machine at 1920×1080 (one pass,
+/// interleaved, 11 rounds of 201-run medians, one thread) Scharr went 0.874 → 0.795 ms and Sobel 0.753 → 0.696 ms,
+/// faster in 11 of 11 rounds each. Across first measured slower for the other kernels tried (Sobel dx 5 equal;
+/// dy 5, dxx 3 and 5, dyy 3 25–40 % slower), which stay down first.
+#[inline(always)]
+fn pair_vec_across<KY: Taps, const NY: usize, KX: Taps, const NX: usize, const TWO: bool, const D: bool>(
+    l: &[&[u8]; 6],
+    x: usize,
+    dv: i16x32,
+) -> (i16x32, i16x32) {
+    let mut h = [i16x32::ZERO; 6];
+    for (j, h) in h.iter_mut().enumerate().take(NY + usize::from(TWO)) {
+        // SAFETY: as in `pair_vec`: `NX/2 <= x <= w − hi − 32` and the lines are `w` long, so the shifted loads
+        // `x + i − NX/2` for `i < NX` stay inside the line.
+        *h = KX::apply(|i| unsafe { ld8_in(l[j], x + i - NX / 2) });
+    }
+    let s0 = KY::apply(|j| h[j]);
+    let s1 = if TWO { KY::apply(|j| h[j + 1]) } else { i16x32::ZERO };
     if D { (s0 + dv, s1 + dv) } else { (s0, s1) }
 }
 
@@ -679,10 +711,11 @@ mod tests {
         // Sobel/Scharr pair the one-pass kernels specialise, on small images (which take the two-pass kernels in
         // use): widths 0..=3·32+5 (the scalar rows narrower than one vector plus the reach, tails, overlapping
         // last vectors), heights 1..=5 (odd row pairs), an offset strided view, every border, delta 0 and not.
-        let pairs: [(&[i64], &[i64]); 6] = [
+        let pairs: [(&[i64], &[i64]); 7] = [
             (&[-1, 0, 1], &[1, 2, 1]),
             (&[1, 2, 1], &[-1, 0, 1]),
             (&[-1, 0, 1], &[3, 10, 3]),
+            (&[3, 10, 3], &[-1, 0, 1]),
             (&[1, -2, 1], &[1, 2, 1]),
             (&[-1, -2, 0, 2, 1], &[1, 4, 6, 4, 1]),
             (&[1, 4, 6, 4, 1], &[1, 0, -2, 0, 1]),
