@@ -13,9 +13,11 @@
 //!
 //! Fast path: the histogram uses four interleaved sub-histograms fed from 8-byte loads (breaking the
 //! store-to-load dependency on runs of equal pixels) and the bands run in parallel; the LUT is applied with AVX-512
-//! VBMI byte permutes where the build has them (64 pixels per step, see `lut_row`), else with plain indexing. On one
-//! thread the output is written once, without a zero-fill first. The scalar oracle is one
+//! VBMI byte permutes where the build has them (64 pixels per step, see `lut_into`), else 8 pixels a step from one
+//! load. The output is written once, without a zero-fill first. The scalar oracle is one
 //! histogram, one pass.
+
+use std::mem::MaybeUninit;
 
 use crate::error::Result;
 use crate::image::{Image, ImageView};
@@ -102,37 +104,45 @@ fn equalize_lut(hist: &[u32; 256], total: u64) -> Option<[u8; 256]> {
     Some(lut)
 }
 
-/// Appends `lut[s]` for every pixel `s` of `row` to `out`. With AVX-512 VBMI in the build, 64 pixels at a time by
-/// two 128-entry byte permutes (`vpermt2b`, the low seven index bits) and a blend on the top bit; the same table
-/// lookup, so the same bytes.
-fn lut_row(row: &[u8], lut: &[u8; 256], out: &mut Vec<u8>) {
+/// Writes `lut[s]` for every pixel `s` of `row` into `out` (of the same length; every element is written). With
+/// AVX-512 VBMI in the build, 64 pixels at a time by two 128-entry byte permutes (`vpermt2b`, the low seven index
+/// bits) and a blend on the top bit; the same table lookup, so the same bytes. Then 8 pixels a step ([`lut8`]).
+fn lut_into(row: &[u8], lut: &[u8; 256], out: &mut [MaybeUninit<u8>]) {
+    assert_eq!(row.len(), out.len());
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512vbmi", target_feature = "avx512bw"))]
-    let row = {
+    let (row, out) = {
         use core::arch::x86_64::*;
         // SAFETY: the four loads read lut[0..64], [64..128], [128..192], [192..256], inside the 256-byte table.
         let t = [0usize, 64, 128, 192].map(|o| unsafe { _mm512_loadu_si512(lut.as_ptr().add(o).cast()) });
-        let mut chunks = row.chunks_exact(64);
-        for c in &mut chunks {
-            let mut a = [0u8; 64];
-            // SAFETY: AVX-512 F/BW/VBMI are enabled for the whole build (the cfg above); `c` and `a` are 64 bytes.
+        let mut oc = out.chunks_exact_mut(64);
+        let mut rc = row.chunks_exact(64);
+        for (o, c) in (&mut oc).zip(&mut rc) {
+            // SAFETY: AVX-512 F/BW/VBMI are enabled for the whole build (the cfg above); `c` and `o` are 64 bytes
+            // (a store into `MaybeUninit<u8>` slots initialises them).
             unsafe {
                 let idx = _mm512_loadu_si512(c.as_ptr().cast());
                 let lo = _mm512_permutex2var_epi8(t[0], idx, t[1]);
                 let hi = _mm512_permutex2var_epi8(t[2], idx, t[3]);
                 let r = _mm512_mask_blend_epi8(_mm512_movepi8_mask(idx), lo, hi);
-                _mm512_storeu_si512(a.as_mut_ptr().cast(), r);
+                _mm512_storeu_si512(o.as_mut_ptr().cast(), r);
             }
-            out.extend_from_slice(&a);
         }
-        chunks.remainder()
+        (rc.remainder(), oc.into_remainder())
     };
-    // Eight pixels a step: one 8-byte load, eight lookups, one 8-byte store (a byte store per pixel was two thirds
-    // of `equalize_hist` on the Zen 1 machine).
-    let mut chunks = row.chunks_exact(8);
-    for c in &mut chunks {
-        out.extend_from_slice(&lut8(c, lut));
+    // Eight pixels a step: one 8-byte load, eight lookups, one 8-byte store. On the Zen 1 machine writing into the
+    // output slice (instead of appending to a Vec, whose capacity checks and spills were half the loop) made
+    // `equalize_hist` 0.351 → 0.284 ms at 640×480 and 2.34 → 1.92 ms at 1080p (one thread, 11 interleaved rounds
+    // of 1001-run medians, faster in 11 of 11).
+    let mut oc = out.chunks_exact_mut(8);
+    let mut rc = row.chunks_exact(8);
+    for (o, c) in (&mut oc).zip(&mut rc) {
+        for (o, v) in o.iter_mut().zip(lut8(c, lut)) {
+            o.write(v);
+        }
     }
-    out.extend(chunks.remainder().iter().map(|&s| lut[s as usize]));
+    for (o, &s) in oc.into_remainder().iter_mut().zip(rc.remainder()) {
+        o.write(lut[s as usize]);
+    }
 }
 
 /// `lut[s]` for the 8 bytes `s` of `c`, from one 8-byte load.
@@ -158,30 +168,19 @@ pub fn equalize_hist(src: ImageView<'_, u8>) -> Result<Image<u8>> {
     let Some(lut) = equalize_lut(&hist, total) else {
         return Ok(src.to_image());
     };
-    let w = src.width();
-    if par::threads() <= 1 {
-        // One thread: write the output once (no zero-fill first).
-        let mut data = Vec::with_capacity(w * src.height());
-        for r in src.rows() {
-            lut_row(r, &lut, &mut data);
-        }
-        return Image::from_vec(w, src.height(), data);
-    }
-    let mut out = Image::<u8>::new(w, src.height());
-    par::row_bands(out.as_mut_slice(), w, |rows, band| {
-        for (i, y) in rows.enumerate() {
-            let (d, r) = (&mut band[i * w..(i + 1) * w], src.row(y));
-            let mut dc = d.chunks_exact_mut(8);
-            let mut rc = r.chunks_exact(8);
-            for (d, c) in (&mut dc).zip(&mut rc) {
-                d.copy_from_slice(&lut8(c, &lut));
-            }
-            for (d, &s) in dc.into_remainder().iter_mut().zip(rc.remainder()) {
-                *d = lut[s as usize];
-            }
+    let (w, n) = (src.width(), src.width() * src.height());
+    // The output is written once, into uninitialised capacity (no zero-fill first), in row bands (in parallel when
+    // the pool has more than one thread).
+    let mut data: Vec<u8> = Vec::with_capacity(n);
+    par::row_bands(&mut data.spare_capacity_mut()[..n], w, |rows, band| {
+        for (y, d) in rows.zip(band.chunks_exact_mut(w)) {
+            lut_into(src.row(y), &lut, d);
         }
     });
-    Ok(out)
+    // SAFETY: `row_bands` hands every row of the n = w·h slots to the closure exactly once (bands of whole rows
+    // covering the slice), and `lut_into` writes every element of each row.
+    unsafe { data.set_len(n) };
+    Image::from_vec(w, src.height(), data)
 }
 
 #[cfg(test)]
@@ -223,14 +222,16 @@ mod tests {
     }
 
     #[test]
-    fn lut_row_equals_indexing() {
-        // Tolerance: exact. Every byte value through a scrambled table, lengths around the 64-byte chunks.
+    fn lut_into_equals_indexing() {
+        // Tolerance: exact. Every byte value through a scrambled table, lengths around the 8- and 64-byte chunks.
         let lut: [u8; 256] = std::array::from_fn(|i| (i as u8).wrapping_mul(167).wrapping_add(13));
-        for n in [0, 1, 63, 64, 65, 200, 256, 333] {
+        for n in [0, 1, 7, 8, 9, 63, 64, 65, 200, 256, 333] {
             let row: Vec<u8> = (0..n).map(|i| (i * 7 + n) as u8).collect();
-            let mut got = vec![9u8];
-            lut_row(&row, &lut, &mut got);
-            let want: Vec<u8> = std::iter::once(9).chain(row.iter().map(|&s| lut[s as usize])).collect();
+            let mut out = vec![MaybeUninit::new(9u8); n];
+            lut_into(&row, &lut, &mut out);
+            // SAFETY: every element was initialised by `vec!` (and then written by `lut_into`).
+            let got: Vec<u8> = out.iter().map(|v| unsafe { v.assume_init() }).collect();
+            let want: Vec<u8> = row.iter().map(|&s| lut[s as usize]).collect();
             assert_eq!(got, want, "n = {n}");
         }
     }
