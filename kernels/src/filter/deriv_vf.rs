@@ -39,10 +39,36 @@ fn ld8(s: &[u8], i: usize) -> i16x32 {
 #[inline(always)]
 unsafe fn ld8_in(s: &[u8], i: usize) -> i16x32 {
     debug_assert!(i + L <= s.len());
-    // SAFETY: the caller guarantees `i + 32 <= s.len()`, so the 32 bytes from `i` are inside `s`; `[u8; 32]` has
-    // alignment 1.
-    let a: &[u8; L] = unsafe { &*s.as_ptr().add(i).cast::<[u8; L]>() };
-    i16x32::new(std::array::from_fn(|k| i16::from(a[k])))
+    // Written as the widening loads themselves where the build has them: from the portable form (32 byte loads
+    // gathered into a vector), LLVM sometimes merged the overlapping shifted loads of `pair_vec_across` into
+    // byte shuffles and broadcasts, which made the one-pass 1080p Sobel/Scharr 25–35 % slower in a build where only
+    // unrelated code had changed (Zen 1, interleaved A/B).
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
+    // SAFETY: the caller guarantees `i + 32 <= s.len()`: the unaligned 32-byte load stays inside `s`; AVX-512 BW
+    // is in the build; `i16x32` is one `__m512i` of 32 i16 lanes in order, like the widened bytes.
+    return unsafe {
+        use core::arch::x86_64::*;
+        let v = _mm512_cvtepu8_epi16(_mm256_loadu_si256(s.as_ptr().add(i).cast()));
+        std::mem::transmute::<__m512i, i16x32>(v)
+    };
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", not(target_feature = "avx512bw")))]
+    // SAFETY: the caller guarantees `i + 32 <= s.len()`: both unaligned 16-byte loads stay inside `s`; AVX2 is in
+    // the build; without AVX-512 `i16x32` is `repr(C)` of two `i16x16` (each one `__m256i`), 64 bytes of i16
+    // lanes in order, as `[__m256i; 2]` is.
+    return unsafe {
+        use core::arch::x86_64::*;
+        let p = s.as_ptr().add(i);
+        let lo = _mm256_cvtepu8_epi16(_mm_loadu_si128(p.cast()));
+        let hi = _mm256_cvtepu8_epi16(_mm_loadu_si128(p.add(16).cast()));
+        std::mem::transmute::<[__m256i; 2], i16x32>([lo, hi])
+    };
+    #[allow(unreachable_code)]
+    {
+        // SAFETY: the caller guarantees `i + 32 <= s.len()`, so the 32 bytes from `i` are inside `s`; `[u8; 32]`
+        // has alignment 1.
+        let a: &[u8; L] = unsafe { &*s.as_ptr().add(i).cast::<[u8; L]>() };
+        i16x32::new(std::array::from_fn(|k| i16::from(a[k])))
+    }
 }
 
 #[inline(always)]
