@@ -41,7 +41,7 @@ unsafe fn ld8_in(s: &[u8], i: usize) -> i16x32 {
     debug_assert!(i + L <= s.len());
     // Written as the widening loads themselves where the build has them: from the portable form (32 byte loads
     // gathered into a vector), LLVM sometimes merged the overlapping shifted loads of `pair_vec_across` into
-    // byte shuffles and broadcasts, which made the one-pass 1080p Sobel/Scharr 25–35 % slower in a build where only
+    // byte shuffles and broadcasts, which made the one-pass 1080p Sobel/Scharr 24–37 % slower in a build where only
     // unrelated code had changed (Zen 1, interleaved A/B).
     #[cfg(all(target_arch = "x86_64", target_feature = "avx512bw"))]
     // SAFETY: the caller guarantees `i + 32 <= s.len()`: the unaligned 32-byte load stays inside `s`; AVX-512 BW
@@ -470,7 +470,7 @@ fn pair_vec<KY: Taps, const NY: usize, KX: Taps, const NX: usize, const TWO: boo
 /// either order fits i16: the caller's bound), so the same outputs. On the Zen 1 machine at 1920×1080 (one pass,
 /// interleaved, 11 rounds of 201-run medians, one thread) Scharr went 0.874 → 0.795 ms and Sobel 0.753 → 0.696 ms,
 /// faster in 11 of 11 rounds each. Across first measured slower for the other kernels tried (Sobel dx 5 equal;
-/// dy 5, dxx 3 and 5, dyy 3 25–40 % slower), which stay down first.
+/// dy 5, dxx 3 and 5, dyy 3 26–40 % slower), which stay down first.
 #[inline(always)]
 fn pair_vec_across<KY: Taps, const NY: usize, KX: Taps, const NX: usize, const TWO: bool, const D: bool>(
     l: &[&[u8]; 6],
