@@ -517,8 +517,8 @@ const AHEAD: usize = 256;
 /// the same within noise.
 const ROWS_AHEAD: usize = 2;
 
-/// [`simd::prefetch`](crate::simd::prefetch) into L1 for `s[at]`, which may lie past the end of `s` (`wrapping_add` forms the address without the
-/// in-bounds requirement of `add`).
+/// [`simd::prefetch`](crate::simd::prefetch) into L1 for `s[at]`, which may lie past the end of `s`
+/// (`wrapping_add` forms the address without the in-bounds requirement of `add`).
 #[inline(always)]
 fn prefetch(s: &[u8], at: usize) {
     crate::simd::prefetch::<{ crate::simd::HINT_T0 }>(s.as_ptr().wrapping_add(at));
