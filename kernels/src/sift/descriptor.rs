@@ -429,8 +429,12 @@ mod avx2 {
     /// Offsets of the 4 vote pairs from the base bin: the (row, column) corners of [`super::OFF`].
     const PAIR: [usize; 4] = [0, N + 2, (D + 2) * (N + 2), (D + 3) * (N + 2)];
 
+    /// Where the vote pair of sample `t` lies in a row of `wp`: the in-lane unpacks of [`votes8`] put samples 0, 1,
+    /// 4, 5 in the first vector and 2, 3, 6, 7 in the second.
+    const SLOT: [usize; 8] = [0, 2, 8, 10, 4, 6, 12, 14];
+
     /// [`super::votes`] of 8 samples from `k` (`rem` of them real, the rest vote +0.0 at base 0): pair `p` of
-    /// sample `t` into `wp[p][2t..2t + 2]`, the base bin into `base[t]`.
+    /// sample `t` into `wp[p][SLOT[t]..SLOT[t] + 2]`, the base bin into `base[t]`.
     #[inline(always)]
     fn votes8(s: &Samples, k: usize, rem: usize, ori: f32, wp: &mut [[f32; 16]; 4], base: &mut [i32; 8]) {
         let (y, rb, cb, x) = (&s.y[k..k + 8], &s.rbin[k..k + 8], &s.cbin[k..k + 8], &s.x[k..k + 8]);
@@ -468,10 +472,10 @@ mod avx2 {
             for (dst, v) in wp.iter_mut().zip(corners) {
                 let v1 = _mm256_and_ps(valid, _mm256_mul_ps(v, obin));
                 let v0 = _mm256_and_ps(valid, _mm256_sub_ps(v, _mm256_mul_ps(v, obin)));
-                // (v0, v1) of samples 0, 1, 4, 5 and 2, 3, 6, 7, then in sample order.
-                let (lo, hi) = (_mm256_unpacklo_ps(v0, v1), _mm256_unpackhi_ps(v0, v1));
-                _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_permute2f128_ps::<0x20>(lo, hi));
-                _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_permute2f128_ps::<0x31>(lo, hi));
+                // (v0, v1) of samples 0, 1, 4, 5 and 2, 3, 6, 7, stored as they are (the pair of sample t is at
+                // SLOT[t]): no cross-lane permute, which costs 8 µops a vector on Zen 1.
+                _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_unpacklo_ps(v0, v1));
+                _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_unpackhi_ps(v0, v1));
             }
             // Exact small integers (the invalid lanes are 0), so the plain conversion is exact.
             let bi = _mm256_max_epi32(_mm256_cvttps_epi32(idx), _mm256_setzero_si256());
@@ -503,7 +507,7 @@ mod avx2 {
                     // Real samples have base ≤ 287; the clamp only bounds what the compiler must check.
                     let b = (base[k][t] as usize).min(MAX_BASE);
                     for (w, off) in wp[k].iter().zip(PAIR) {
-                        let (h, w) = (&mut hist[k][b + off..b + off + 2], &w[2 * t..2 * t + 2]);
+                        let (h, w) = (&mut hist[k][b + off..b + off + 2], &w[SLOT[t]..SLOT[t] + 2]);
                         h[0] += w[0];
                         h[1] += w[1];
                     }
