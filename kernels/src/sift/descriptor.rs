@@ -326,6 +326,12 @@ fn prepare(win: &Window<'_>, s: &mut Samples) -> usize {
     let padded = len.div_ceil(LANES) * LANES;
     // The padding lanes hold stale values; their results are never read.
     grad_ori_mag(&mut s.x[..padded], &mut s.y[..padded], &s.w[..padded]);
+    // Up to the next multiple of 8, the AVX2 votes read zeros past the samples: magnitude 0 and bins 0, whose
+    // votes are +0.0 at an in-range base (so they need no lane mask).
+    let pad8 = len.div_ceil(8) * 8;
+    for v in [&mut s.x, &mut s.y, &mut s.rbin, &mut s.cbin] {
+        v[len..pad8].fill(0.0);
+    }
     len
 }
 
@@ -433,10 +439,12 @@ mod avx2 {
     /// 4, 5 in the first vector and 2, 3, 6, 7 in the second.
     const SLOT: [usize; 8] = [0, 2, 8, 10, 4, 6, 12, 14];
 
-    /// [`super::votes`] of 8 samples from `k` (`rem` of them real, the rest vote +0.0 at base 0): pair `p` of
-    /// sample `t` into `wp[p][SLOT[t]..SLOT[t] + 2]`, the base bin into `base[t]`.
+    /// [`super::votes`] of samples `k..k + 8`: pair `p` of sample `t` into `wp[p][SLOT[t]..SLOT[t] + 2]`, the base
+    /// bin, clamped to [0, MAX_BASE], into `base[t]`. Lanes past the samples read the zeros [`super::prepare`]
+    /// leaves there and vote +0.0 (which leaves every bin as it is: the bins' values are never −0.0) at an
+    /// in-range base, so no lane is masked.
     #[inline(always)]
-    fn votes8(s: &Samples, k: usize, rem: usize, ori: f32, wp: &mut [[f32; 16]; 4], base: &mut [i32; 8]) {
+    fn votes8(s: &Samples, k: usize, ori: f32, wp: &mut [[f32; 16]; 4], base: &mut [i32; 8]) {
         let (y, rb, cb, x) = (&s.y[k..k + 8], &s.rbin[k..k + 8], &s.cbin[k..k + 8], &s.x[k..k + 8]);
         // SAFETY: AVX2 intrinsics (enabled by the module's cfg); every load and store is of 8 f32 / i32 inside the
         // 8-element slices above or the 16-element rows of `wp` (offsets 0 and 8).
@@ -459,9 +467,6 @@ mod avx2 {
                 ),
                 o0,
             );
-            let lane = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
-            let valid = _mm256_cmp_ps::<_CMP_LT_OQ>(lane, s1(rem as f32));
-            let idx = _mm256_and_ps(valid, idx);
             let v_r1 = _mm256_mul_ps(mag, rbin);
             let v_r0 = _mm256_sub_ps(mag, v_r1);
             let v_rc11 = _mm256_mul_ps(v_r1, cbin);
@@ -470,15 +475,17 @@ mod avx2 {
             let v_rc00 = _mm256_sub_ps(v_r0, v_rc01);
             let corners = [v_rc00, v_rc01, v_rc10, v_rc11];
             for (dst, v) in wp.iter_mut().zip(corners) {
-                let v1 = _mm256_and_ps(valid, _mm256_mul_ps(v, obin));
-                let v0 = _mm256_and_ps(valid, _mm256_sub_ps(v, _mm256_mul_ps(v, obin)));
+                let v1 = _mm256_mul_ps(v, obin);
+                let v0 = _mm256_sub_ps(v, v1);
                 // (v0, v1) of samples 0, 1, 4, 5 and 2, 3, 6, 7, stored as they are (the pair of sample t is at
                 // SLOT[t]): no cross-lane permute, which costs 8 µops a vector on Zen 1.
                 _mm256_storeu_ps(dst.as_mut_ptr(), _mm256_unpacklo_ps(v0, v1));
                 _mm256_storeu_ps(dst.as_mut_ptr().add(8), _mm256_unpackhi_ps(v0, v1));
             }
-            // Exact small integers (the invalid lanes are 0), so the plain conversion is exact.
+            // Exact small integers (≤ 287 for every lane, the zero padding included), so the plain conversion is
+            // exact; the clamp is what makes [`accumulate`]'s unchecked indexing sound whatever the floats.
             let bi = _mm256_max_epi32(_mm256_cvttps_epi32(idx), _mm256_setzero_si256());
+            let bi = _mm256_min_epi32(bi, _mm256_set1_epi32(MAX_BASE as i32));
             _mm256_storeu_si256(base.as_mut_ptr().cast(), bi);
         }
     }
@@ -496,7 +503,7 @@ mod avx2 {
         for k0 in (0..n).step_by(8) {
             for k in 0..K {
                 if k0 < lens[k] {
-                    votes8(sets[k], k0, lens[k] - k0, oris[k], &mut wp[k], &mut base[k]);
+                    votes8(sets[k], k0, oris[k], &mut wp[k], &mut base[k]);
                 } else {
                     wp[k] = [[0.0; 16]; 4];
                     base[k] = [0; 8];
@@ -504,12 +511,16 @@ mod avx2 {
             }
             for t in 0..8 {
                 for k in 0..K {
-                    // Real samples have base ≤ 287; the clamp only bounds what the compiler must check.
-                    let b = (base[k][t] as usize).min(MAX_BASE);
+                    let b = base[k][t] as usize;
+                    let h = hist[k].as_mut_ptr();
                     for (w, off) in wp[k].iter().zip(PAIR) {
-                        let (h, w) = (&mut hist[k][b + off..b + off + 2], &w[SLOT[t]..SLOT[t] + 2]);
-                        h[0] += w[0];
-                        h[1] += w[1];
+                        let w = &w[SLOT[t]..SLOT[t] + 2];
+                        // SAFETY: b ≤ MAX_BASE (votes8 clamps it; the zeroed entries are 0) and off + 1 ≤ OFF[7],
+                        // so b + off + 1 ≤ MAX_BASE + OFF[7] = HL − 1: both bins lie inside `hist[k]`.
+                        unsafe {
+                            *h.add(b + off) += w[0];
+                            *h.add(b + off + 1) += w[1];
+                        }
                     }
                 }
             }
