@@ -226,8 +226,14 @@ fn gather(
     s.ensure(cap.div_ceil(LANES) * LANES + LANES);
     use wide::f32x16;
     let iota = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
-    let (vcos, vsin, vhalf, vh, vexp) =
-        (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(half), f32x16::splat(0.5), f32x16::splat(exp_scale));
+    let (vcos, vsin, vhalf, vh) = (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(half), f32x16::splat(0.5));
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    )))]
+    let vexp = f32x16::splat(exp_scale);
     let (vm1, vd) = (f32x16::splat(-1.0), f32x16::splat(D as f32));
     row_brackets(ilo, ihi, jlo0, jhi0, cos_t, sin_t, &mut s.row_lo, &mut s.row_hi);
     let mut n = 0;
@@ -278,6 +284,19 @@ fn gather(
         }
         let len = (hi - lo + 1) as usize;
         let k0 = (pty + i) as usize * cols + (ptx + lo) as usize;
+        #[cfg(all(
+            target_arch = "x86_64",
+            target_feature = "avx2",
+            target_feature = "fma",
+            not(target_feature = "avx512f")
+        ))]
+        avx2_gather::row(data, cols, k0, len, lo, [fs, fc, cos_t, sin_t, exp_scale], n, s);
+        #[cfg(not(all(
+            target_arch = "x86_64",
+            target_feature = "avx2",
+            target_feature = "fma",
+            not(target_feature = "avx512f")
+        )))]
         // 16 samples at a time; a block may run past the row's run (its extra lanes are overwritten by the next
         // row or left as padding), except near the end of the image, where the reads would leave it.
         for t0 in (0..len).step_by(LANES) {
@@ -304,6 +323,64 @@ fn gather(
         n += len;
     }
     n
+}
+
+/// The AVX2 form of [`gather`]'s row fill: 8 samples a step, on raw pointers. The `wide` loop's bounds checks and
+/// the pointers it kept reloading from the stack (16 general registers do not hold five buffers, the image and
+/// their bounds) cost more than its vector arithmetic.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")))]
+mod avx2_gather {
+    use super::{D, Samples};
+    use std::arch::x86_64::*;
+
+    /// Samples `o..o + len` of `s` from the `len` image pixels at flat indices `k0..` (window columns `j0..`):
+    /// the same f32 operations as the `wide` loop of [`super::gather`] (`g = [fi·sin_t, fi·cos_t, cos_t, sin_t,
+    /// exp_scale]` of the row), so the same values. Up to 7 values past the samples are written (padding, or
+    /// overwritten by the next row).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn row(data: &[f32], cols: usize, k0: usize, len: usize, j0: i64, g: [f32; 5], o: usize, s: &mut Samples) {
+        let [fs, fc, cos_t, sin_t, exp_scale] = g;
+        let end = o + len.div_ceil(8) * 8;
+        assert!([s.x.len(), s.y.len(), s.rbin.len(), s.cbin.len(), s.w.len()].iter().all(|&l| end <= l));
+        // Every sample has its four neighbours inside the image, so the first one's upper neighbour exists.
+        assert!(k0 > cols && k0 + len + cols <= data.len());
+        let p = data.as_ptr();
+        let (px, py, pr, pc, pw) =
+            (s.x.as_mut_ptr(), s.y.as_mut_ptr(), s.rbin.as_mut_ptr(), s.cbin.as_mut_ptr(), s.w.as_mut_ptr());
+        // SAFETY: AVX2 (this module's cfg). Stores: `o + t0 + 8 <= end` <= every buffer's length (asserted).
+        // Loads: from `k − cols >= k0 − cols >= 1` up to `k + cols + 7 < data.len()` (tested before the vector
+        // loads; the near-the-end blocks go one sample at a time through checked indexing).
+        unsafe {
+            let v = _mm256_set1_ps;
+            let iota = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+            let (vcos, vsin, vfs, vfc) = (v(cos_t), v(sin_t), v(fs), v(fc));
+            let (vhalf, vh, vexp) = (v((D / 2) as f32), v(0.5), v(exp_scale));
+            let mut t0 = 0;
+            while t0 < len {
+                let (k, oo) = (k0 + t0, o + t0);
+                if k + cols + 8 <= data.len() {
+                    let x = _mm256_sub_ps(_mm256_loadu_ps(p.add(k + 1)), _mm256_loadu_ps(p.add(k - 1)));
+                    let y = _mm256_sub_ps(_mm256_loadu_ps(p.add(k - cols)), _mm256_loadu_ps(p.add(k + cols)));
+                    _mm256_storeu_ps(px.add(oo), x);
+                    _mm256_storeu_ps(py.add(oo), y);
+                } else {
+                    for t in 0..8.min(len - t0) {
+                        *px.add(oo + t) = data[k + t + 1] - data[k + t - 1];
+                        *py.add(oo + t) = data[k + t - cols] - data[k + t + cols];
+                    }
+                }
+                let fj = _mm256_add_ps(v((j0 + t0 as i64) as f32), iota);
+                let c_rot = _mm256_sub_ps(_mm256_mul_ps(fj, vcos), vfs);
+                let r_rot = _mm256_add_ps(_mm256_mul_ps(fj, vsin), vfc);
+                _mm256_storeu_ps(pr.add(oo), _mm256_sub_ps(_mm256_add_ps(r_rot, vhalf), vh));
+                _mm256_storeu_ps(pc.add(oo), _mm256_sub_ps(_mm256_add_ps(c_rot, vhalf), vh));
+                let r2 = _mm256_add_ps(_mm256_mul_ps(c_rot, c_rot), _mm256_mul_ps(r_rot, r_rot));
+                _mm256_storeu_ps(pw.add(oo), _mm256_mul_ps(r2, vexp));
+                t0 += 8;
+            }
+        }
+    }
 }
 
 /// Window rows ahead at which [`gather`] prefetches the image lines a row will first read.
