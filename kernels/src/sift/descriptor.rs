@@ -15,7 +15,8 @@
 //! accumulated in raster order. Speed without changing a value: the accepted samples of each window row are one run
 //! of columns (the bin tests are monotone in the column), found at its two ends and filled with straight-line code
 //! instead of testing every pixel of the square window; gradients, angles and magnitudes, then the trilinear weights,
-//! are computed 16 samples at a time (`wide`), and only the histogram votes stay scalar, in sample order. The float descriptors are therefore integers 0..255, norm about 512.
+//! are computed 16 samples at a time (`wide`; 8 a step in AVX2 intrinsics on AVX2 builds without AVX-512), and only
+//! the histogram votes stay scalar, in sample order. The float descriptors are integers 0..255, norm about 512.
 //! Known differences: OpenCV's first ‖v‖² is a 16-lane FMA sum on AVX-512 builds (here a plain sequential sum),
 //! and its `exp32f` is its own polynomial; both move the result by an ulp, which at most flips a rounding.
 
