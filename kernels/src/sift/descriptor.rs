@@ -340,7 +340,16 @@ mod avx2_gather {
     /// overwritten by the next row).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn row(data: &[f32], cols: usize, k0: usize, len: usize, j0: i64, g: [f32; 5], o: usize, s: &mut Samples) {
+    pub(super) fn row(
+        data: &[f32],
+        cols: usize,
+        k0: usize,
+        len: usize,
+        j0: i64,
+        g: [f32; 5],
+        o: usize,
+        s: &mut Samples,
+    ) {
         let [fs, fc, cos_t, sin_t, exp_scale] = g;
         let end = o + len.div_ceil(8) * 8;
         assert!([s.x.len(), s.y.len(), s.rbin.len(), s.cbin.len(), s.w.len()].iter().all(|&l| end <= l));
