@@ -228,13 +228,6 @@ fn gather(
     use wide::f32x16;
     let iota = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
     let (vcos, vsin, vhalf, vh) = (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(half), f32x16::splat(0.5));
-    #[cfg(not(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        target_feature = "fma",
-        not(target_feature = "avx512f")
-    )))]
-    let vexp = f32x16::splat(exp_scale);
     let (vm1, vd) = (f32x16::splat(-1.0), f32x16::splat(D as f32));
     row_brackets(ilo, ihi, jlo0, jhi0, cos_t, sin_t, &mut s.row_lo, &mut s.row_hi);
     let mut n = 0;
@@ -285,48 +278,74 @@ fn gather(
         }
         let len = (hi - lo + 1) as usize;
         let k0 = (pty + i) as usize * cols + (ptx + lo) as usize;
-        #[cfg(all(
-            target_arch = "x86_64",
-            target_feature = "avx2",
-            target_feature = "fma",
-            not(target_feature = "avx512f")
-        ))]
-        avx2_gather::row(data, cols, k0, len, lo, [fs, fc, cos_t, sin_t, exp_scale], n, s);
-        #[cfg(not(all(
-            target_arch = "x86_64",
-            target_feature = "avx2",
-            target_feature = "fma",
-            not(target_feature = "avx512f")
-        )))]
-        // 16 samples at a time; a block may run past the row's run (its extra lanes are overwritten by the next
-        // row or left as padding), except near the end of the image, where the reads would leave it.
-        for t0 in (0..len).step_by(LANES) {
-            let (k, o) = (k0 + t0, n + t0);
-            if k + cols + LANES <= data.len() {
-                let ld = |a: usize| ld16(data, a);
-                let x = ld(k + 1) - ld(k - 1);
-                let y = ld(k - cols) - ld(k + cols);
-                s.x[o..o + LANES].copy_from_slice(&x.to_array());
-                s.y[o..o + LANES].copy_from_slice(&y.to_array());
-            } else {
-                for t in 0..LANES.min(len - t0) {
-                    s.x[o + t] = data[k + t + 1] - data[k + t - 1];
-                    s.y[o + t] = data[k + t - cols] - data[k + t + cols];
-                }
-            }
-            let fj = f32x16::splat((lo + t0 as i64) as f32) + iota;
-            let c_rot = fj * vcos - vfs;
-            let r_rot = fj * vsin + vfc;
-            s.rbin[o..o + LANES].copy_from_slice(&(r_rot + vhalf - vh).to_array());
-            s.cbin[o..o + LANES].copy_from_slice(&(c_rot + vhalf - vh).to_array());
-            s.w[o..o + LANES].copy_from_slice(&((c_rot * c_rot + r_rot * r_rot) * vexp).to_array());
-        }
+        fill_row(data, cols, k0, len, lo, [fs, fc, cos_t, sin_t, exp_scale], n, s);
         n += len;
     }
     n
 }
 
-/// The AVX2 form of [`gather`]'s row fill: 8 samples a step, on raw pointers. The `wide` loop's bounds checks and
+/// Samples `o..o + len` of `s` from the `len` image pixels of one window row run, at flat indices `k0..` (window
+/// columns `j0..`; `g = [fi·sin_t, fi·cos_t, cos_t, sin_t, exp_scale]` of the row): gradients into `x`, `y`, bin
+/// coordinates into `rbin`, `cbin` and the Gaussian exponent into `w`. Up to 15 values past the samples may be
+/// written (padding, or overwritten by the next row).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fill_row(data: &[f32], cols: usize, k0: usize, len: usize, j0: i64, g: [f32; 5], o: usize, s: &mut Samples) {
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    ))]
+    avx2_gather::row(data, cols, k0, len, j0, g, o, s);
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    )))]
+    fill_row_wide(data, cols, k0, len, j0, g, o, s);
+}
+
+/// [`fill_row`] on `wide` vectors, 16 samples a step.
+#[cfg_attr(
+    all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")),
+    allow(dead_code)
+)]
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fill_row_wide(data: &[f32], cols: usize, k0: usize, len: usize, j0: i64, g: [f32; 5], o: usize, s: &mut Samples) {
+    use wide::f32x16;
+    let [fs, fc, cos_t, sin_t, exp_scale] = g;
+    let iota = f32x16::from(std::array::from_fn::<f32, LANES, _>(|t| t as f32));
+    let (vcos, vsin, vfs, vfc) = (f32x16::splat(cos_t), f32x16::splat(sin_t), f32x16::splat(fs), f32x16::splat(fc));
+    let (vhalf, vh, vexp) = (f32x16::splat((D / 2) as f32), f32x16::splat(0.5), f32x16::splat(exp_scale));
+    // 16 samples at a time; a block may run past the row's run (its extra lanes are overwritten by the next
+    // row or left as padding), except near the end of the image, where the reads would leave it.
+    for t0 in (0..len).step_by(LANES) {
+        let (k, o) = (k0 + t0, o + t0);
+        if k + cols + LANES <= data.len() {
+            let ld = |a: usize| ld16(data, a);
+            let x = ld(k + 1) - ld(k - 1);
+            let y = ld(k - cols) - ld(k + cols);
+            s.x[o..o + LANES].copy_from_slice(&x.to_array());
+            s.y[o..o + LANES].copy_from_slice(&y.to_array());
+        } else {
+            for t in 0..LANES.min(len - t0) {
+                s.x[o + t] = data[k + t + 1] - data[k + t - 1];
+                s.y[o + t] = data[k + t - cols] - data[k + t + cols];
+            }
+        }
+        let fj = f32x16::splat((j0 + t0 as i64) as f32) + iota;
+        let c_rot = fj * vcos - vfs;
+        let r_rot = fj * vsin + vfc;
+        s.rbin[o..o + LANES].copy_from_slice(&(r_rot + vhalf - vh).to_array());
+        s.cbin[o..o + LANES].copy_from_slice(&(c_rot + vhalf - vh).to_array());
+        s.w[o..o + LANES].copy_from_slice(&((c_rot * c_rot + r_rot * r_rot) * vexp).to_array());
+    }
+}
+
+/// The AVX2 form of [`fill_row`]: 8 samples a step, on raw pointers. The `wide` loop's bounds checks and
 /// the pointers it kept reloading from the stack (16 general registers do not hold five buffers, the image and
 /// their bounds) cost more than its vector arithmetic.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma", not(target_feature = "avx512f")))]
@@ -335,7 +354,7 @@ mod avx2_gather {
     use std::arch::x86_64::*;
 
     /// Samples `o..o + len` of `s` from the `len` image pixels at flat indices `k0..` (window columns `j0..`):
-    /// the same f32 operations as the `wide` loop of [`super::gather`] (`g = [fi·sin_t, fi·cos_t, cos_t, sin_t,
+    /// the same f32 operations as [`super::fill_row_wide`] (`g = [fi·sin_t, fi·cos_t, cos_t, sin_t,
     /// exp_scale]` of the row), so the same values. Up to 7 values past the samples are written (padding, or
     /// overwritten by the next row).
     #[inline(always)]
@@ -765,6 +784,36 @@ mod tests {
                 let g: Vec<u32> = got[..len].iter().map(|v| v.to_bits()).collect();
                 let w: Vec<u32> = want.iter().map(|v| v.to_bits()).collect();
                 assert_eq!(g, w, "case {n}: ori {ori} scl {scl} at ({ptx}, {pty})");
+            }
+        }
+    }
+
+    /// Where the build has the AVX2 row fill: it against the `wide` one, bit for bit, for runs around the 8- and
+    /// 16-sample steps, at an output offset and next to the image's last row (the one-by-one reads).
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma",
+        not(target_feature = "avx512f")
+    ))]
+    #[test]
+    fn avx2_fill_equals_wide_fill() {
+        let (cols, rows) = (70usize, 9usize);
+        let data: Vec<f32> = (0..cols * rows).map(|i| ((i * 7919) % 251) as f32 * 0.37).collect();
+        let g = [0.3f32, -1.7, 0.21, -0.13, -0.125];
+        for len in [1usize, 7, 8, 9, 15, 16, 17, 33, 60] {
+            for (row, o) in [(1usize, 0usize), (4, 5), (rows - 2, 3)] {
+                // On the second-to-last row the run ends at the last column with four neighbours.
+                let k0 = row * cols + if row == rows - 2 { cols - 1 - len } else { 2 };
+                let (mut a, mut b) = (Samples::default(), Samples::default());
+                a.ensure(o + len.div_ceil(LANES) * LANES + LANES);
+                b.ensure(o + len.div_ceil(LANES) * LANES + LANES);
+                avx2_gather::row(&data, cols, k0, len, -7, g, o, &mut a);
+                fill_row_wide(&data, cols, k0, len, -7, g, o, &mut b);
+                for (x, y) in [(&a.x, &b.x), (&a.y, &b.y), (&a.rbin, &b.rbin), (&a.cbin, &b.cbin), (&a.w, &b.w)] {
+                    let bits = |v: &Vec<f32>| v[o..o + len].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(x), bits(y), "len {len} row {row} offset {o}");
+                }
             }
         }
     }
